@@ -1,0 +1,41 @@
+# srl — developer tasks.  `make setup`, `make run ARGS="..."`, `make test`.
+PYTHON ?= python
+MUJOCO_GL ?= egl
+export PYTHON MUJOCO_GL
+
+ARGS ?=
+PYTEST_ARGS ?=
+LINT_DIRS := $(wildcard srl tests examples benchmarks)
+BENCHMARKS := $(wildcard benchmarks/*.py)
+
+.PHONY: setup run lint test test-all bench docs clean
+
+setup:
+	bash scripts/setup.sh
+
+run: setup
+	$(PYTHON) -m srl.cli.demo $(ARGS)
+
+lint: setup
+	$(PYTHON) -m ruff check $(LINT_DIRS)
+
+# pytest exits 5 when it collects no test: make treats that as a failure, on purpose.
+test: setup
+	$(PYTHON) -m ruff check $(LINT_DIRS)
+	$(PYTHON) -m pytest -m "not slow" $(PYTEST_ARGS)
+
+test-all: setup
+	$(PYTHON) -m ruff check $(LINT_DIRS)
+	$(PYTHON) -m pytest $(PYTEST_ARGS)
+
+bench: setup
+	@if [ -z "$(BENCHMARKS)" ]; then echo "bench: no benchmarks/*.py"; exit 1; fi
+	@set -e; for f in $(BENCHMARKS); do echo "== $$f"; $(PYTHON) $$f; done
+
+docs: setup
+	@$(PYTHON) -c "import sphinx, myst_parser, sphinx_rtd_theme" 2>/dev/null || $(PYTHON) -m pip install -q -e ".[docs]"
+	$(PYTHON) -m sphinx -W -b html docs docs/_build/html
+
+clean:
+	rm -rf build dist *.egg-info .pytest_cache .ruff_cache docs/_build .make
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +
