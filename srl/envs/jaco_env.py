@@ -92,21 +92,24 @@ class JacoEnv(EnvBase):
         composer_task = self.spec_.build()
         cameras.configure_cameras(composer_task, size=image_size, enabled=self.use_pixels)
         _disable_state_observables(composer_task)
-        self._env = composer.Environment(
-            composer_task,
-            time_limit=float("inf"),  # JacoEnv counts steps itself
-            random_state=seed,
-            strip_singleton_obs_buffer_dim=True,
-            recompile_mjcf_every_episode=self.spec_.recompile_every_episode,
-        )
+        try:
+            # Building the environment renders the cameras once.
+            self._env = composer.Environment(
+                composer_task,
+                time_limit=float("inf"),  # JacoEnv counts steps itself
+                random_state=seed,
+                strip_singleton_obs_buffer_dim=True,
+                recompile_mjcf_every_episode=self.spec_.recompile_every_episode,
+            )
+        except Exception as error:
+            # A GL stack that cannot render fails in many different ways (a FatalError,
+            # an AttributeError inside PyOpenGL, a GLFWError): say what to do instead.
+            if self.use_pixels:
+                raise gl.rendering_error(error) from error
+            raise
         self.expert = self.spec_.make_expert(self._env) if expert else None
         self._env.reset()
         self._bind()
-        if self.use_pixels:
-            try:
-                self._env.physics.render(image_size, image_size, camera_id=0)
-            except Exception as error:  # the GL stack fails in many different ways
-                raise gl.rendering_error(error) from error
         self._make_specs()
         self.episode = -1  # incremented by every reset
         if seed is not None:

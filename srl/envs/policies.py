@@ -39,9 +39,12 @@ class ExpertPolicy(TensorDictModuleBase):
         if noise < 0:
             raise ValueError(f"noise must be >= 0, got {noise}.")
         self.noise = float(noise)
-        self.register_buffer("low", action_spec.space.low.clone())
-        self.register_buffer("high", action_spec.space.high.clone())
-        self._generator = torch.Generator().manual_seed(seed)
+        # Held as lists and the generator made lazily: the policy has no weights, and
+        # multi-process collectors pickle it into their workers, where shared tensors fail.
+        self.low = action_spec.space.low.tolist()
+        self.high = action_spec.space.high.tolist()
+        self.seed = seed
+        self._generator: torch.Generator | None = None
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if "expert_action" not in tensordict.keys():
@@ -51,7 +54,10 @@ class ExpertPolicy(TensorDictModuleBase):
             )
         action = tensordict.get("expert_action")
         if self.noise > 0:
+            if self._generator is None:
+                self._generator = torch.Generator().manual_seed(self.seed)
+            low, high = torch.tensor(self.low), torch.tensor(self.high)
             eps = torch.randn(action.shape, generator=self._generator, dtype=action.dtype)
-            action = (action + self.noise * self.high * eps).clamp(self.low, self.high)
+            action = (action + self.noise * high * eps).clamp(low, high)
         tensordict.set("action", action)
         return tensordict

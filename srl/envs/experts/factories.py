@@ -10,6 +10,7 @@ from dm_control import composer
 
 from srl.envs.control import quat_to_mat, yaw_of
 from srl.envs.experts.pick_place import PickPlaceExpert
+from srl.envs.experts.place import ClearGraspPlaceExpert
 from srl.envs.experts.push import PushExpert
 
 # A Duplo brick's centre above its frame origin, and the rise of its grasp point.
@@ -73,7 +74,7 @@ def lift(env: composer.Environment) -> PickPlaceExpert:
     return PickPlaceExpert(env, _brick_grasp(env.task._prop), None, lift_z=0.45)
 
 
-def place_cradle(env: composer.Environment) -> PickPlaceExpert:
+def place_cradle(env: composer.Environment) -> ClearGraspPlaceExpert:
     task = env.task
 
     def goal(physics):
@@ -81,10 +82,11 @@ def place_cradle(env: composer.Environment) -> PickPlaceExpert:
         target[2] += 0.012 + _BRICK_CENTRE_Z
         return target, None
 
-    def cradle(physics):
-        return physics.bind(task._pedestal.target_site).xpos[None, :2]
+    def pedestal(physics):
+        # The column and the cradle spheres: the brick often lies right beside them.
+        return task._pedestal.mjcf_model.find_all("geom")
 
-    return PickPlaceExpert(env, _brick_grasp(task._prop), goal, obstacles=cradle)
+    return ClearGraspPlaceExpert(env, task._prop, goal, pedestal, centre_z=_BRICK_CENTRE_Z)
 
 
 def insertion(env: composer.Environment):

@@ -1,0 +1,7 @@
+"""Shared fixtures and helpers for srl's tests."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
