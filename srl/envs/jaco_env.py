@@ -21,6 +21,7 @@ Observation keys (all at the root of the tensordict, and under ``"next"``):
 
 from __future__ import annotations
 
+import os
 from typing import Literal
 
 import numpy as np
@@ -54,6 +55,9 @@ class JacoEnv(EnvBase):
         steps_after_success: termination delay after being solved (20 in the paper).
         success_hold: consecutive successful steps that count as solved.
         expert: also output ``expert_action``, the scripted expert's action.
+        render_threads: threads of Mesa's llvmpipe software renderer in this process
+            (``LP_NUM_THREADS``; set before the first render). 1 suits one env per worker
+            process; ``None`` keeps Mesa's default (one per core).
         device: where output tensors live.
 
     Examples:
@@ -75,6 +79,7 @@ class JacoEnv(EnvBase):
         steps_after_success: int = 20,
         success_hold: int = 5,
         expert: bool = False,
+        render_threads: int | None = None,
         device: str | torch.device = "cpu",
     ) -> None:
         self.spec_ = get_task(task)
@@ -87,6 +92,8 @@ class JacoEnv(EnvBase):
         self.use_pixels = obs in ("pixels", "both")
         self.use_features = obs in ("features", "both")
         gl.check_backend()
+        if render_threads is not None:
+            os.environ["LP_NUM_THREADS"] = str(int(render_threads))
         super().__init__(device=device, batch_size=torch.Size([]))
 
         composer_task = self.spec_.build()
@@ -235,7 +242,10 @@ class JacoEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").detach().cpu().numpy().astype(np.float64)
         timestep = self._env.step(action)
-        success = self.success_now()
+        # Every task's composer reward is 1 exactly on success (custom tasks return the
+        # success itself, dm_control's `rewards.tolerance` is 1 inside its bounds), so the
+        # reward composer already computed saves evaluating the success twice.
+        success = bool(timestep.reward >= 1.0 - 1e-6)
         terminated, truncated = self.tracker.update(success)
         out = self._observe(timestep, success)
         out["reward"] = torch.tensor([float(success)], dtype=torch.float32)

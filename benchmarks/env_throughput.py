@@ -1,0 +1,130 @@
+"""Env steps/s: ``make_env(task, obs="pixels")`` against a raw dm_control loop, and 2 workers.
+
+For each task, in one run:
+
+* **raw**: the very composer environment inside ``make_env`` (same model, same two 64x64
+  cameras, same render settings), stepped in a plain Python loop;
+* **torchrl**: ``env.rollout`` of the ``JacoEnv`` itself, with the same action sequence;
+* **2 workers**: a ``MultiSyncCollector`` with two spawned worker processes, each one
+  ``make_env`` with a single llvmpipe render thread.
+
+Targets: torchrl/raw >= 0.9 (TorchRL's wrapping costs at most 10%) and
+2 workers / torchrl >= 1.7. Writes ``benchmarks/results/env_throughput.json``.
+
+    python benchmarks/env_throughput.py [--tasks box lift] [--steps 400]
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from srl.envs import TASKS, make_env
+
+
+def raw_steps_per_second(env, actions: np.ndarray, max_steps: int) -> float:
+    denv = env.composer_env
+    denv.reset()
+    start = time.perf_counter()
+    for i, action in enumerate(actions):
+        denv.step(action)
+        if (i + 1) % max_steps == 0:
+            denv.reset()
+    return len(actions) / (time.perf_counter() - start)
+
+
+def torchrl_steps_per_second(env, actions: np.ndarray) -> float:
+    sequence = iter(torch.as_tensor(actions, dtype=torch.float32))
+
+    def replay(td):
+        return td.set("action", next(sequence))
+
+    env.reset()
+    start = time.perf_counter()
+    td = env.rollout(len(actions), replay, break_when_any_done=False)
+    elapsed = time.perf_counter() - start
+    assert td.shape[0] == len(actions)
+    return len(actions) / elapsed
+
+
+def collector_steps_per_second(task: str, steps_per_worker: int, workers: int = 2) -> float:
+    from torchrl.collectors import MultiSyncCollector
+
+    fns = [
+        functools.partial(make_env, task, obs="pixels", seed=i, render_threads=1)
+        for i in range(workers)
+    ]
+    batch = 100 * workers
+    collector = MultiSyncCollector(
+        fns, None, frames_per_batch=batch, total_frames=batch + workers * steps_per_worker
+    )
+    iterator = iter(collector)
+    next(iterator)  # worker start-up and warm-up
+    frames, start = 0, time.perf_counter()
+    for data in iterator:
+        frames += data.numel()
+    elapsed = time.perf_counter() - start
+    collector.shutdown()
+    return frames / elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--tasks", nargs="+", default=list(TASKS))
+    parser.add_argument("--steps", type=int, default=400, help="steps per measurement")
+    parser.add_argument("--out", default="benchmarks/results/env_throughput.json")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rows = []
+    for task in args.tasks:
+        env = make_env(task, obs="pixels", seed=0)
+        spec = env.composer_env.action_spec()
+        rng = np.random.default_rng(0)
+        actions = rng.uniform(spec.minimum, spec.maximum, (args.steps, spec.shape[0]))
+        raw_steps_per_second(env, actions[:20], env.tracker.max_steps)  # warm-up
+        # Interleave raw and torchrl twice so that load drifts hit both alike.
+        raw = [raw_steps_per_second(env, actions, env.tracker.max_steps) for _ in range(2)]
+        wrapped = [torchrl_steps_per_second(env, actions) for _ in range(2)]
+        raw.append(raw_steps_per_second(env, actions, env.tracker.max_steps))
+        wrapped.append(torchrl_steps_per_second(env, actions))
+        env.close()
+        parallel = collector_steps_per_second(task, args.steps)
+        row = {
+            "task": task,
+            "raw_steps_per_s": float(np.median(raw)),
+            "torchrl_steps_per_s": float(np.median(wrapped)),
+            "two_workers_steps_per_s": parallel,
+        }
+        row["torchrl_over_raw"] = row["torchrl_steps_per_s"] / row["raw_steps_per_s"]
+        row["two_workers_over_one"] = parallel / row["torchrl_steps_per_s"]
+        rows.append(row)
+        print(
+            f"{task:>13}: raw {row['raw_steps_per_s']:6.1f} steps/s | torchrl "
+            f"{row['torchrl_steps_per_s']:6.1f} ({row['torchrl_over_raw']:.2f}x raw, target >= 0.9)"
+            f" | 2 workers {parallel:6.1f} ({row['two_workers_over_one']:.2f}x one, target >= 1.7)",
+            flush=True,
+        )
+    result = {
+        "benchmark": "env_throughput",
+        "obs": "pixels (2 x 64x64 cameras + proprio)",
+        "machine": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread",
+        "steps_per_measurement": args.steps,
+        "rows": rows,
+        "min_torchrl_over_raw": min(r["torchrl_over_raw"] for r in rows),
+        "min_two_workers_over_one": min(r["two_workers_over_one"] for r in rows),
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

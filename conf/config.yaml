@@ -1,0 +1,27 @@
+# srl: the composed configuration. Each group decides one thing and never reads another
+# group's internals; values every stage shares sit at the top level.
+defaults:
+  - task: box       # box | insertion | slide | stack_banana | lift | place_cradle
+  - obs: pixels     # pixels | features | both: what the env emits and the nets read
+  - scale: cpu      # tiny (tests) | cpu (this 2-core machine) | paper (a GPU)
+  - _self_
+
+seed: 0
+device: cpu
+
+# `srl-demo` (what `make run` runs until the full pipeline exists): the scripted expert
+# on the composed task, its success rate, and a PNG strip of both cameras.
+demo:
+  episodes: ${scale.demo_episodes}
+  noise: 0.0          # Gaussian action noise, as a fraction of each action bound
+  frames: 8           # frames in the PNG strip, spread over the first episode
+  zoom: 3             # nearest-neighbour upscaling of the 64x64 frames in the strip
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: runs/${hydra:job.name}/task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},scale=${hydra:runtime.choices.scale},seed=${seed}
+  sweep:
+    dir: multirun/${hydra:job.name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},scale=${hydra:runtime.choices.scale},seed=${seed}

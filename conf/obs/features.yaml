@@ -1,0 +1,9 @@
+# Proprioception and object state; nothing is rendered.
+defaults:
+  - schema
+  - _self_
+
+env: features
+reward: features
+policy: features
+image_size: 64

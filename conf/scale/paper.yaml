@@ -1,0 +1,7 @@
+# The paper's setting (Konyushkova et al. 2020): for a GPU.
+defaults:
+  - schema
+  - _self_
+
+name: paper
+demo_episodes: 50

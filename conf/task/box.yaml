@@ -1,0 +1,9 @@
+# The `box` task (srl.envs.tasks.TASKS["box"]).
+defaults:
+  - schema
+  - _self_
+
+name: box
+max_steps: 400            # truncation (the paper's 400 steps)
+steps_after_success: 20   # termination delay after being solved
+success_hold: 5           # consecutive successful steps that count as solved

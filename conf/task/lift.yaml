@@ -1,0 +1,9 @@
+# The `lift` task (srl.envs.tasks.TASKS["lift"]).
+defaults:
+  - schema
+  - _self_
+
+name: lift
+max_steps: 400            # truncation (the paper's 400 steps)
+steps_after_success: 20   # termination delay after being solved
+success_hold: 5           # consecutive successful steps that count as solved

@@ -1,0 +1,66 @@
+"""Every combination of the Hydra groups composes and validates; bad values name the key."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+
+import srl.config  # noqa: F401  (registers the schemas)
+from srl.config import validate
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+def make(overrides):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def test_every_group_has_its_options():
+    assert options("task") == sorted(
+        ["box", "insertion", "slide", "stack_banana", "lift", "place_cradle"]
+    )
+    assert options("obs") == ["both", "features", "pixels"]
+    assert options("scale") == ["cpu", "paper", "tiny"]
+
+
+@pytest.mark.parametrize(
+    "task, obs, scale",
+    list(itertools.product(options("task"), options("obs"), options("scale"))),
+)
+def test_every_combination_composes_and_validates(task, obs, scale):
+    cfg = make([f"task={task}", f"obs={obs}", f"scale={scale}"])
+    objects = validate(cfg)
+    assert objects["task"].name == task
+    assert objects["obs"].env == obs
+    assert objects["scale"].name == scale
+    assert cfg.demo.episodes == objects["scale"].demo_episodes
+
+
+def test_wrong_type_fails_at_composition_naming_the_key():
+    with pytest.raises(ConfigCompositionException, match="max_steps"):
+        make(["task.max_steps=many"])
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ("task.name=stack", "task.name='stack' is not allowed; choose one of: box"),
+        ("obs.env=rgb", "obs.env='rgb' is not allowed"),
+        ("obs.image_size=0", "obs.image_size must be >= 1"),
+        ("task.success_hold=0", "task.success_hold must be >= 1"),
+        ("obs.reward=pixels", None),
+    ],
+)
+def test_invalid_values_fail_validation_naming_the_key(override, match):
+    cfg = make(["obs=features", override] if override.startswith("obs.reward") else [override])
+    with pytest.raises(ValueError, match=match or "obs.reward='pixels' needs the env to emit it"):
+        validate(cfg)
