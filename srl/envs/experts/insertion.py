@@ -41,7 +41,7 @@ class InsertionExpert(PickPlaceExpert):
         hover_dz: height above the seated pose where the brick is aligned before lowering.
         align_tolerance: xy error to reach before lowering (m); relaxed over time.
         yaw_tolerance: yaw error to reach before lowering (rad); relaxed over time.
-        lower_tolerance: xy error beyond which lowering pauses (m).
+        lower_tolerance: xy error beyond which lowering pauses (m); relaxed over time.
         press_speed: TCP speed limit while pressing (m/s). The velocity-servoed arm
             pushes the harder the faster it is told to move: at 0.01 no press clicked
             the brick, at 0.02 about half, from 0.03 all.
@@ -154,16 +154,17 @@ class InsertionExpert(PickPlaceExpert):
             yaw = yaw_of(rot[:, 0]) + yaw_err
             target_rot = down_rotation(np.array([np.cos(yaw), np.sin(yaw)]))
             aim = goal.copy()
+            xy_off = np.linalg.norm((goal - centre)[:2])
             if phase == "carry":
                 # Come in from above: the further away in xy, the higher.
-                aim[2] += self.hover_dz + min(np.linalg.norm((goal - centre)[:2]), 0.05)
-            elif np.linalg.norm((goal - centre)[:2]) < self.lower_tolerance:
+                aim[2] += self.hover_dz + min(xy_off, 0.05)
+            elif xy_off < self.lower_tolerance * (1 + self.t_phase / 30):
                 aim[2] -= 0.005  # below the first stud contact, where the phase ends
             else:  # drifted off (action noise): hold the height until aligned again
                 aim[2] = centre[2]
             err = aim - centre
             # Integral action on xy: with P-control alone the velocity-servoed arm sags
-            # about 1 mm under gravity, which leaves the brick jammed askew on the studs.
+            # about 1 mm under gravity and never reached the alignment tolerance.
             if np.linalg.norm(err[:2]) < 0.01:
                 self._xy_bias = np.clip(self._xy_bias + self.ki * err[:2], -0.005, 0.005)
             target = tcp + err + np.r_[self._xy_bias, 0.0]

@@ -20,17 +20,18 @@ BRICK_HALF_LENGTH = 0.0318  # along the brick's y axis; the short side (x) is 3.
 class Insertion(JacoTask):
     """Seat a free Duplo brick on the studs of a brick fixed to the table.
 
-    Both bricks are dm_control's ``Duplo(flanges=False)``: without the flanges a brick
-    clicks on at about 2 N of downward force instead of about 20 N, which a press with
-    the Jaco hand can deliver. The base brick is attached to the table (no joint) at a
-    random position and yaw in the workspace, so pressing cannot push it away; the top
-    brick starts on the table at least ``MIN_START_GAP`` from the base along a base axis.
+    Both bricks are dm_control's ``Duplo(flanges=False)``: without the flanges a free,
+    aligned brick clicks on under 2-3 N of downward force instead of about 20 N. The
+    base brick is attached to the table (no joint) at a random position and yaw in the
+    workspace, so pressing cannot push it away; the top brick starts upright on the
+    table, at least ``MIN_START_GAP`` from the base along one of the base's axes.
 
     Success: the bricks are clicked together, i.e. the sum of the distances from two
     diagonally opposite studs of the base to the matching holes of the top brick is at
-    most 1 mm (dm_control's ``_min_stud_to_hole_distance``, either of the two 180-degree
-    symmetric matchings); the top brick is at rest; and no arm or hand geom touches it,
-    so a brick held in place by the hand does not count.
+    most 1 mm (dm_control's ``_min_stud_to_hole_distance``, the smaller of the two
+    matchings, as a 2x4 brick seats either way round); the top brick is at rest (below
+    3 cm/s and 0.5 rad/s); and no arm or hand geom touches it, so a brick held or
+    pressed into place does not count until the hand has let go.
     """
 
     # Minimum base-to-brick distance along a base axis at the start, so the pre-shaped
@@ -92,10 +93,15 @@ class Insertion(JacoTask):
         return body.xpos.copy(), body.xmat.reshape(3, 3).copy()
 
     def stud_to_hole_distance(self, physics) -> float:
-        """Sum of two stud-to-hole distances (m); 0 when fully seated."""
+        """Sum of the two corner stud-to-hole distances (m), the smaller of the two matchings.
+
+        A clicked brick settles at about 0.5 mm (the soft contacts let it sink in a
+        little); one resting unclicked on the stud tops, at about 4 mm.
+        """
         return float(bricks._min_stud_to_hole_distance(physics, self._base, self._brick))
 
     def clicked(self, physics) -> bool:
+        """Whether the top brick is seated on the base's studs."""
         return self.stud_to_hole_distance(physics) <= self.CLICK_DISTANCE
 
     def target_points(self, physics) -> np.ndarray:
