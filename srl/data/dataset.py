@@ -1,0 +1,182 @@
+"""``TrajectoryDataset``: a finalised dataset directory as a TorchRL replay buffer.
+
+Built the way TorchRL's own offline datasets are (``BaseDatasetExperienceReplay``: a
+memmap TensorDict behind a ``TensorStorage`` with an immutable writer), on the layout of
+:mod:`srl.data.schema`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data.datasets.common import BaseDatasetExperienceReplay
+from torchrl.data.replay_buffers import ImmutableDatasetWriter, RandomSampler, Sampler
+
+from srl.data.schema import HIDDEN_KEYS, Manifest, observation_keys
+from srl.data.storage import (
+    DatasetError,
+    TrajectoryStorage,
+    check_finite,
+    content_hash,
+    load_part,
+    read_manifest,
+)
+
+
+class EpisodeSubsetSampler(Sampler):
+    """Samples transitions uniformly from the rows of some episodes only.
+
+    Args:
+        rows: the storage rows the sampler may return.
+        generator: an optional torch generator for reproducible batches.
+    """
+
+    def __init__(self, rows: torch.Tensor, generator: torch.Generator | None = None) -> None:
+        super().__init__()
+        if rows.numel() == 0:
+            raise ValueError("EpisodeSubsetSampler needs at least one row.")
+        self.rows, self.generator = rows, generator
+
+    def sample(self, storage, batch_size: int):
+        pick = torch.randint(len(self.rows), (batch_size,), generator=self.generator)
+        return self.rows[pick], {}
+
+    def _empty(self) -> None:
+        pass
+
+    def dumps(self, path) -> None:
+        raise NotImplementedError
+
+    def loads(self, path) -> None:
+        raise NotImplementedError
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state_dict) -> None:
+        pass
+
+
+class TrajectoryDataset(BaseDatasetExperienceReplay):
+    """A dataset of Jaco trajectories, opened lazily from disk and checked first.
+
+    Sampling returns transitions: every stored key of step t plus ``("next", <obs>)``,
+    the observation after it (rebuilt from step t + 1 of the same episode, or from the
+    episode's final observation). Hidden ground-truth keys (``gt_success``) are left out
+    unless ``with_ground_truth=True``, which only the annotation simulator and the metrics
+    should pass.
+
+    Args:
+        path: a directory written by ``srl-generate``.
+        batch_size: default sample size.
+        sampler: a TorchRL sampler; uniform transitions by default. For slices use
+            ``SliceSampler(slice_len=L, traj_key="episode")``.
+        transform: applied to sampled batches (e.g. ``RewardRelabel``).
+        with_ground_truth: also return the hidden keys.
+        check_values: scan float observations for NaN or infinity when opening.
+        verify_hash: recompute the content hash (reads every byte; slow on big data).
+        prefetch: batches to prefetch in background threads.
+
+    Raises:
+        DatasetError: naming the file and the problem, for a missing or unfinished
+            dataset, a schema-version mismatch, a missing key, a wrong dtype or shape,
+            a truncated file, non-finite observations or a hash mismatch.
+
+    Examples:
+        >>> ds = TrajectoryDataset("data/box-cpu", batch_size=256)  # doctest: +SKIP
+        >>> batch = ds.sample()  # doctest: +SKIP
+        >>> batch["next", "pixels_front"].shape  # doctest: +SKIP
+        torch.Size([256, 64, 64, 3])
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        batch_size: int | None = None,
+        sampler: Sampler | None = None,
+        transform=None,
+        with_ground_truth: bool = False,
+        check_values: bool = True,
+        verify_hash: bool = False,
+        prefetch: int | None = None,
+    ) -> None:
+        self.root = Path(path)
+        self.manifest: Manifest = read_manifest(self.root)
+        keys = self.manifest.keys
+        steps = load_part(self.root, "steps", keys["steps"], self.manifest.steps)
+        final = load_part(self.root, "final", keys["final"], self.manifest.episodes)
+        self._episodes = load_part(self.root, "episodes", keys["episodes"], self.manifest.episodes)
+        if check_values:
+            check_finite(self.root, "steps", steps)
+            check_finite(self.root, "final", final)
+        if verify_hash:
+            named = [("steps", steps), ("final", final), ("episodes", self._episodes)]
+            if content_hash(named) != self.manifest.content_hash:
+                raise DatasetError(f"{self.root}: content hash differs from the manifest's.")
+        self.obs_keys = observation_keys(self.manifest.obs)
+        self.hidden_keys = () if with_ground_truth else HIDDEN_KEYS
+        storage = TrajectoryStorage(steps, final, self.obs_keys, self.hidden_keys)
+        super().__init__(
+            storage=storage,
+            sampler=sampler if sampler is not None else RandomSampler(),
+            writer=ImmutableDatasetWriter(),
+            batch_size=batch_size,
+            transform=transform,
+            prefetch=prefetch,
+        )
+
+    # BaseDatasetExperienceReplay's interface: srl datasets are made locally, never downloaded.
+    @property
+    def data_path(self) -> Path:
+        return self.root
+
+    @property
+    def data_path_root(self) -> Path:
+        return self.root.parent
+
+    def _is_downloaded(self) -> bool:
+        return True
+
+    # ------------------------------------------------------------------ episodes
+    @property
+    def num_episodes(self) -> int:
+        return self.manifest.episodes
+
+    @property
+    def episodes(self) -> TensorDictBase:
+        """Per-episode table: ``start``, ``length``, ``generator_index`` (and hidden keys)."""
+        hidden = [k for k in ("gt_solved",) if k in self._episodes.keys()]
+        return self._episodes if not self.hidden_keys else self._episodes.exclude(*hidden)
+
+    def episode_rows(self, episode_ids: Sequence[int] | torch.Tensor) -> torch.Tensor:
+        """Storage rows of the given episodes, concatenated in the given order."""
+        ids = torch.as_tensor(episode_ids, dtype=torch.long).reshape(-1)
+        if ids.numel() and (ids.min() < 0 or ids.max() >= self.num_episodes):
+            raise IndexError(f"episode ids must lie in [0, {self.num_episodes}).")
+        starts, lengths = self._episodes.get("start")[ids], self._episodes.get("length")[ids]
+        if not ids.numel():
+            return torch.zeros(0, dtype=torch.long)
+        return torch.cat(
+            [torch.arange(s, s + n) for s, n in zip(starts.tolist(), lengths.tolist())]
+        )
+
+    def episode(self, episode_id: int) -> TensorDict:
+        """One whole episode as transitions ``[T]``, next observations included."""
+        return self._storage.get(self.episode_rows([episode_id]))
+
+    def split(self, fraction: float, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+        """Randomly splits the episode ids into two disjoint sets, ``fraction`` in the first."""
+        if not 0.0 < fraction < 1.0:
+            raise ValueError(f"fraction must lie in (0, 1), got {fraction}.")
+        perm = torch.randperm(self.num_episodes, generator=torch.Generator().manual_seed(seed))
+        cut = round(fraction * self.num_episodes)
+        return perm[:cut].sort().values, perm[cut:].sort().values
+
+    def subset_sampler(self, episode_ids, *, seed: int | None = None) -> EpisodeSubsetSampler:
+        """A sampler of transitions from the given episodes only (pass it to a new dataset)."""
+        generator = None if seed is None else torch.Generator().manual_seed(seed)
+        return EpisodeSubsetSampler(self.episode_rows(episode_ids), generator)

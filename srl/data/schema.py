@@ -1,0 +1,78 @@
+"""The on-disk layout of a trajectory dataset: its keys, dtypes and shapes, and the manifest.
+
+A dataset directory holds::
+
+    manifest.json        schema version, task, counts, success fraction, keys, content hash
+    steps/               TensorDict memmap, one row per step (TorchRL's TED layout)
+    final/               TensorDict memmap, one row per episode: its last next-observation
+    episodes/            TensorDict memmap, one row per episode: start, length, plan info
+
+Observations are stored once: the next observation of step t is row t + 1 of the same
+episode, or ``final`` for the episode's last step; it is rebuilt at sampling.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+
+SCHEMA_VERSION = 1
+MANIFEST = "manifest.json"
+
+#: Keys only the annotation simulator and the metrics may read.
+HIDDEN_KEYS = ("gt_success",)
+PIXEL_KEYS = ("pixels_front", "pixels_hand")
+FLOAT_OBS_KEYS = ("proprio", "features")
+
+
+def observation_keys(obs: str) -> tuple[str, ...]:
+    """The observation keys a dataset generated with ``obs`` stores."""
+    keys = {"pixels": (*PIXEL_KEYS, "proprio"), "features": ("proprio", "features")}
+    keys["both"] = (*PIXEL_KEYS, "proprio", "features")
+    return keys[obs]
+
+
+@dataclass(frozen=True)
+class KeySpec:
+    """dtype and per-row shape of one stored key."""
+
+    dtype: str
+    shape: tuple[int, ...]
+
+    @classmethod
+    def of(cls, tensor: torch.Tensor) -> KeySpec:
+        return cls(str(tensor.dtype).removeprefix("torch."), tuple(tensor.shape[1:]))
+
+    def matches(self, tensor: torch.Tensor) -> bool:
+        return KeySpec.of(tensor) == self
+
+
+@dataclass
+class Manifest:
+    """What a finalised dataset claims about itself; written last, atomically."""
+
+    task: str
+    obs: str
+    episodes: int
+    steps: int
+    success_fraction: float
+    content_hash: str
+    keys: dict[str, dict[str, KeySpec]]  # part ("steps", "final", "episodes") -> key -> spec
+    generator: dict = field(default_factory=dict)
+    schema_version: int = SCHEMA_VERSION
+
+    def write(self, directory: Path) -> None:
+        data = asdict(self)
+        (Path(directory) / MANIFEST).write_text(json.dumps(data, indent=2))
+
+    @classmethod
+    def read(cls, directory: Path) -> Manifest:
+        data = json.loads((Path(directory) / MANIFEST).read_text())
+        data["keys"] = {
+            part: {key: KeySpec(spec["dtype"], tuple(spec["shape"])) for key, spec in keys.items()}
+            for part, keys in data["keys"].items()
+        }
+        return cls(**data)
