@@ -43,13 +43,15 @@ def specs_of(td: TensorDictBase) -> dict[str, KeySpec]:
 
 def read_manifest(directory: Path) -> Manifest:
     directory = Path(directory)
-    if not directory.is_dir():
-        raise DatasetError(f"{directory}: no such dataset directory.")
     if not (directory / MANIFEST).is_file():
-        hint = ""
         if Path(f"{directory}.partial").exists():
-            hint = " Generation was interrupted: run the same srl-generate command again to resume."
-        raise DatasetError(f"{directory}: no {MANIFEST}, so the dataset was never finalised.{hint}")
+            raise DatasetError(
+                f"{directory}: never finalised, generation was interrupted; run the same "
+                "srl-generate command again to resume it."
+            )
+        if not directory.is_dir():
+            raise DatasetError(f"{directory}: no such dataset directory.")
+        raise DatasetError(f"{directory}: no {MANIFEST}, so the dataset was never finalised.")
     try:
         manifest = Manifest.read(directory)
     except (ValueError, KeyError, TypeError) as error:

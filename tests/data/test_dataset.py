@@ -1,0 +1,179 @@
+"""TrajectoryDataset: sampling correctness, episodes, splits, and every validation error."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import torch
+from torchrl.data.replay_buffers import SliceSampler
+
+from srl.data import DatasetError, ShardWriter, TrajectoryDataset, episode_record
+from srl.data.schema import MANIFEST, SCHEMA_VERSION, observation_keys
+from srl.envs import ExpertPolicy, make_env
+
+LENGTHS = (30, 40, 25, 40, 35)
+
+
+@pytest.fixture(scope="module")
+def dataset_dir(tmp_path_factory):
+    dest = tmp_path_factory.mktemp("ds") / "lift"
+    env = make_env("lift", obs="both", seed=0, expert=True)
+    policy = ExpertPolicy(env.action_spec, noise=0.2)
+    writer = ShardWriter(dest, shard_steps=60)
+    # Written out of order, as parallel workers finish them.
+    for index in (3, 0, 4, 1, 2):
+        env.tracker.max_steps = LENGTHS[index]
+        td = env.rollout(400, policy)
+        writer.add(index, episode_record(td, observation_keys("both")))
+    writer.finalise(task="lift", obs="both", generator={"test": True})
+    env.close()
+    return dest
+
+
+@pytest.fixture
+def copy(dataset_dir, tmp_path):
+    target = tmp_path / "copy"
+    shutil.copytree(dataset_dir, target)
+    return target
+
+
+def test_manifest_counts_and_episode_order(dataset_dir):
+    ds = TrajectoryDataset(dataset_dir, verify_hash=True)
+    assert ds.manifest.episodes == 5 and ds.manifest.steps == sum(LENGTHS) == len(ds)
+    assert ds.manifest.schema_version == SCHEMA_VERSION
+    assert ds.episodes.get("generator_index").tolist() == [0, 1, 2, 3, 4]
+    assert ds.episodes.get("length").tolist() == list(LENGTHS)
+
+
+def test_next_observation_is_the_following_step_and_never_crosses_episodes(dataset_dir):
+    ds = TrajectoryDataset(dataset_dir, batch_size=64)
+    steps = ds._storage._storage
+    for _ in range(5):
+        batch = ds.sample()
+        rows = batch.get("index")
+        for key in ("pixels_front", "pixels_hand", "proprio", "features"):
+            inner = ~batch.get(("next", "done")).reshape(-1)
+            assert torch.equal(batch.get(("next", key))[inner], steps.get(key)[rows[inner] + 1])
+    for episode in range(5):
+        ep = ds.episode(episode)
+        assert (ep.get("episode") == episode).all()
+        assert torch.equal(ep.get("step_count"), torch.arange(LENGTHS[episode]))
+        assert torch.equal(ep.get(("next", "proprio"))[:-1], ep.get("proprio")[1:])
+        assert ep.get(("next", "done"))[-1] and not ep.get(("next", "done"))[:-1].any()
+        # The last step's next observation is the stored final one, not the next episode's.
+        assert torch.equal(
+            ep.get(("next", "pixels_hand"))[-1], ds._storage.final.get("pixels_hand")[episode]
+        )
+
+
+def test_pixels_are_stored_once(dataset_dir):
+    names = {p.name for p in (dataset_dir / "steps" / "next").iterdir()}
+    assert not {"pixels_front.memmap", "pixels_hand.memmap", "proprio.memmap"} & names
+
+
+def test_ground_truth_is_hidden_unless_asked_for(dataset_dir):
+    assert "gt_success" not in TrajectoryDataset(dataset_dir, batch_size=4).sample().keys()
+    assert "gt_solved" not in TrajectoryDataset(dataset_dir).episodes.keys()
+    batch = TrajectoryDataset(dataset_dir, batch_size=4, with_ground_truth=True).sample()
+    assert batch.get("gt_success").dtype == torch.bool
+    # The stored reward is a placeholder until relabelled.
+    assert (batch.get(("next", "reward")) == 0).all()
+
+
+def test_split_and_subset_sampler_keep_to_their_episodes(dataset_dir):
+    ds = TrajectoryDataset(dataset_dir)
+    a, b = ds.split(0.4, seed=1)
+    assert len(a) == 2 and len(b) == 3 and not set(a.tolist()) & set(b.tolist())
+    sub = TrajectoryDataset(dataset_dir, batch_size=256, sampler=ds.subset_sampler(a, seed=0))
+    assert set(sub.sample().get("episode").tolist()) <= set(a.tolist())
+
+
+def test_slices_come_from_one_episode_each(dataset_dir):
+    ds = TrajectoryDataset(
+        dataset_dir, batch_size=40, sampler=SliceSampler(slice_len=10, traj_key="episode")
+    )
+    batch = ds.sample().reshape(4, 10)
+    assert (batch.get("episode") == batch.get("episode")[:, :1]).all()
+    assert (batch.get("step_count").diff(dim=1) == 1).all()
+
+
+def test_interrupted_generation_is_not_a_dataset(tmp_path):
+    writer = ShardWriter(tmp_path / "half")
+    writer.flush()
+    with pytest.raises(DatasetError, match="never finalised.*run the same srl-generate"):
+        TrajectoryDataset(tmp_path / "half")
+    with pytest.raises(DatasetError, match="no such dataset"):
+        TrajectoryDataset(tmp_path / "nothing")
+
+
+def test_incomplete_shard_is_dropped_on_resume(tmp_path, dataset_dir):
+    writer = ShardWriter(tmp_path / "ds")
+    (writer.partial / "shard_00000" / "steps").mkdir(parents=True)  # killed mid-write
+    assert (
+        ShardWriter(tmp_path / "ds").shards() == []
+        and not (writer.partial / "shard_00000").exists()
+    )
+
+
+def test_schema_version_mismatch(copy):
+    manifest = json.loads((copy / MANIFEST).read_text())
+    manifest["schema_version"] = SCHEMA_VERSION + 1
+    (copy / MANIFEST).write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match="schema version 2, but this srl reads version 1"):
+        TrajectoryDataset(copy)
+
+
+def test_missing_key(copy):
+    (copy / "steps" / "proprio.memmap").unlink()
+    with pytest.raises(DatasetError, match=r"proprio.memmap: missing file for key 'proprio'"):
+        TrajectoryDataset(copy)
+
+
+def test_truncated_file(copy):
+    path = copy / "steps" / "pixels_front.memmap"
+    with open(path, "r+b") as f:
+        f.truncate(path.stat().st_size // 2)
+    with pytest.raises(DatasetError, match=r"pixels_front.memmap: truncated"):
+        TrajectoryDataset(copy)
+
+
+def test_wrong_dtype(copy):
+    meta = json.loads((copy / "steps" / "meta.json").read_text())
+    meta["action"]["dtype"] = "torch.float16"
+    (copy / "steps" / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(
+        DatasetError, match="key 'action' is float16 \\[9\\], expected float32 \\[9\\]"
+    ):
+        TrajectoryDataset(copy)
+
+
+def test_wrong_shape(copy):
+    manifest = json.loads((copy / MANIFEST).read_text())
+    manifest["keys"]["steps"]["features"]["shape"] = [21]
+    (copy / MANIFEST).write_text(json.dumps(manifest))
+    with pytest.raises(
+        DatasetError, match="key 'features' is float32 \\[22\\], expected float32 \\[21\\]"
+    ):
+        TrajectoryDataset(copy)
+
+
+def test_nan_in_observations(copy):
+    from tensordict import TensorDict
+
+    steps = TensorDict.load_memmap(copy / "steps")
+    steps.get("proprio")[7, 3] = float("nan")  # writes through to the memmap
+    with pytest.raises(
+        DatasetError, match=r"proprio.memmap: non-finite value in 'proprio' at row 7"
+    ):
+        TrajectoryDataset(copy)
+
+
+def test_content_change_is_caught_by_the_hash(copy):
+    from tensordict import TensorDict
+
+    TensorDict.load_memmap(copy / "steps").get("pixels_hand")[3] += 1
+    TrajectoryDataset(copy)  # a cheap open does not read every byte
+    with pytest.raises(DatasetError, match="content hash differs"):
+        TrajectoryDataset(copy, verify_hash=True)
