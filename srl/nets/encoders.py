@@ -1,0 +1,264 @@
+"""Observation encoders shared by the actor and the critic (and the reward nets).
+
+``PixelEncoder`` reads the two uint8 HWC cameras and ``proprio``; ``FeatureEncoder``
+reads ``features`` and ``proprio``. Both map any leading batch shape to one vector.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Literal
+
+import torch
+import torch.nn.functional as F
+from tensordict.nn import TensorDictModule
+from torch import Tensor, nn
+
+from srl.nets.mlp import make_mlp
+
+PIXEL_KEYS = ("pixels_front", "pixels_hand")
+PROPRIO_KEY = "proprio"
+FEATURES_KEY = "features"
+EMBEDDING_KEY = "embedding"
+#: JacoEnv's ``proprio`` size (see :mod:`srl.envs.jaco_env`).
+PROPRIO_DIM = 33
+
+EncoderObs = Literal["pixels", "features"]
+ENCODER_OBS = ("pixels", "features")
+
+
+class RandomShift(nn.Module):
+    """DrQ's random-shift augmentation (Kostrikov et al. 2020, Sec. 3.1).
+
+    Pads each image by ``pad`` pixels, repeating the border, and crops it back to its
+    size at an offset drawn uniformly per image in ``[0, 2 * pad]²``. Identity in eval
+    mode, so evaluation and acting never see shifted images.
+
+    Args:
+        pad: border width in pixels (DrQ: 4 for 84×84; we keep 4 at 64×64).
+
+    Examples:
+        >>> shift = RandomShift(pad=4).eval()
+        >>> x = torch.rand(2, 3, 8, 8)
+        >>> torch.equal(shift(x), x)
+        True
+    """
+
+    def __init__(self, pad: int = 4) -> None:
+        super().__init__()
+        if pad < 0:
+            raise ValueError(f"pad must be >= 0, got {pad}.")
+        self.pad = pad
+
+    def forward(self, images: Tensor) -> Tensor:
+        """Shifts a float ``(N, C, H, W)`` batch; returns the same shape."""
+        if not self.training or self.pad == 0:
+            return images
+        n, _, height, width = images.shape
+        padded = F.pad(images, (self.pad,) * 4, mode="replicate")  # (N, C, H+2p, W+2p)
+        offsets = torch.randint(0, 2 * self.pad + 1, (n, 2), device=images.device)
+        rows = torch.arange(height, device=images.device) + offsets[:, :1]  # (N, H)
+        cols = torch.arange(width, device=images.device) + offsets[:, 1:]  # (N, W)
+        batch = torch.arange(n, device=images.device)[:, None, None]
+        # Advanced indices around a slice put their dims first: (N, H, W, C).
+        crops = padded[batch, :, rows[:, :, None], cols[:, None, :]]
+        return crops.permute(0, 3, 1, 2)  # (N, H, W, C) -> (N, C, H, W)
+
+
+class PixelEncoder(nn.Module):
+    """Camera images and proprioception to one feature vector.
+
+    Each camera goes through the same conv trunk (DrQ/SAC-AE's small encoder: a 3×3
+    stride-2 conv, then stride-1 3×3 convs, ``channels`` wide, ReLU); the flattened
+    maps of all cameras are projected to ``feature_dim`` with LayerNorm and tanh, and
+    concatenated with an MLP embedding of ``proprio``. Images arrive as stored: uint8,
+    HWC; they are scaled to ``[0, 1]`` and moved to CHW here.
+
+    Args:
+        num_cameras: how many images ``forward`` receives before ``proprio``.
+        image_size: height and width of each image.
+        channels: conv width.
+        num_layers: number of conv layers (the first has stride 2).
+        feature_dim: size of the projected image features.
+        proprio_dim: size of ``proprio``.
+        proprio_embed_dim: size of the proprio embedding.
+        augment: apply :class:`RandomShift` in training mode.
+        pad: the shift's padding.
+
+    Attributes:
+        out_dim: ``feature_dim + proprio_embed_dim``.
+
+    Examples:
+        >>> enc = PixelEncoder()
+        >>> front = torch.zeros(5, 64, 64, 3, dtype=torch.uint8)
+        >>> enc(front, front.clone(), torch.zeros(5, 33)).shape
+        torch.Size([5, 114])
+    """
+
+    def __init__(
+        self,
+        *,
+        num_cameras: int = len(PIXEL_KEYS),
+        image_size: int = 64,
+        channels: int = 32,
+        num_layers: int = 4,
+        feature_dim: int = 50,
+        proprio_dim: int = PROPRIO_DIM,
+        proprio_embed_dim: int = 64,
+        augment: bool = True,
+        pad: int = 4,
+    ) -> None:
+        super().__init__()
+        if num_layers < 1:
+            raise ValueError(f"num_layers must be >= 1, got {num_layers}.")
+        self.num_cameras = num_cameras
+        self.image_size = image_size
+        self.proprio_dim = proprio_dim
+        self.shift = RandomShift(pad) if augment else nn.Identity()
+        layers: list[nn.Module] = [nn.Conv2d(3, channels, 3, stride=2), nn.ReLU()]
+        for _ in range(num_layers - 1):
+            layers += [nn.Conv2d(channels, channels, 3, stride=1), nn.ReLU()]
+        self.trunk = nn.Sequential(*layers, nn.Flatten())
+        with torch.no_grad():
+            flat = self.trunk(torch.zeros(1, 3, image_size, image_size)).shape[-1]
+        self.projection = nn.Sequential(
+            nn.Linear(num_cameras * flat, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh()
+        )
+        self.proprio_mlp = make_mlp(
+            proprio_dim, proprio_embed_dim, hidden_dims=(proprio_embed_dim,), layer_norm=True
+        )
+        self.out_dim = feature_dim + proprio_embed_dim
+
+    def _check(self, images: Sequence[Tensor], proprio: Tensor) -> None:
+        if len(images) != self.num_cameras:
+            raise ValueError(
+                f"PixelEncoder expects {self.num_cameras} images then proprio, got "
+                f"{len(images)} images."
+            )
+        size = self.image_size
+        for image in images:
+            if image.dtype != torch.uint8 or tuple(image.shape[-3:]) != (size, size, 3):
+                raise ValueError(
+                    f"PixelEncoder expects uint8 HWC images of shape (..., {size}, {size}, 3), "
+                    f"got {image.dtype} {tuple(image.shape)}."
+                )
+        if proprio.shape[-1] != self.proprio_dim:
+            raise ValueError(
+                f"PixelEncoder expects proprio of shape (..., {self.proprio_dim}), "
+                f"got {tuple(proprio.shape)}."
+            )
+
+    def forward(self, *inputs: Tensor) -> Tensor:
+        """Encodes ``(*images, proprio)``, each with leading shape ``batch``.
+
+        Returns:
+            ``(*batch, out_dim)`` features.
+        """
+        *images, proprio = inputs
+        self._check(images, proprio)
+        batch = proprio.shape[:-1]
+        size = self.image_size
+        stacked = torch.stack(images, dim=len(batch))  # (*batch, K, H, W, 3)
+        x = stacked.reshape(-1, size, size, 3)  # (*batch, K, H, W, 3) -> (N*K, H, W, 3)
+        x = x.permute(0, 3, 1, 2).float().div(255.0)  # (N*K, H, W, 3) -> (N*K, 3, H, W)
+        maps = self.trunk(self.shift(x))  # (N*K, flat)
+        maps = maps.reshape(*batch, -1)  # (N*K, flat) -> (*batch, K*flat)
+        return torch.cat([self.projection(maps), self.proprio_mlp(proprio)], dim=-1)
+
+
+class FeatureEncoder(nn.Module):
+    """Object features and proprioception to one vector: their concatenation, or an MLP of it.
+
+    Args:
+        features_dim: size of ``features``.
+        proprio_dim: size of ``proprio``.
+        embed_dim: output size of the MLP; ``None`` skips the MLP (identity on the
+            concatenation).
+        hidden_dims: the MLP's hidden widths.
+        layer_norm: LayerNorm in the MLP.
+
+    Attributes:
+        out_dim: ``embed_dim``, or ``features_dim + proprio_dim`` without an MLP.
+
+    Examples:
+        >>> enc = FeatureEncoder(7, embed_dim=None)
+        >>> enc(torch.ones(2, 7), torch.zeros(2, 33)).shape
+        torch.Size([2, 40])
+    """
+
+    def __init__(
+        self,
+        features_dim: int,
+        proprio_dim: int = PROPRIO_DIM,
+        *,
+        embed_dim: int | None = 256,
+        hidden_dims: Sequence[int] = (256,),
+        layer_norm: bool = True,
+    ) -> None:
+        super().__init__()
+        in_dim = features_dim + proprio_dim
+        self.features_dim = features_dim
+        self.proprio_dim = proprio_dim
+        if embed_dim is None:
+            self.mlp: nn.Module = nn.Identity()
+            self.out_dim = in_dim
+        else:
+            self.mlp = make_mlp(
+                in_dim,
+                embed_dim,
+                hidden_dims=hidden_dims,
+                layer_norm=layer_norm,
+                output_activation=nn.ReLU,
+            )
+            self.out_dim = embed_dim
+
+    def forward(self, features: Tensor, proprio: Tensor) -> Tensor:
+        """Maps ``(*batch, features_dim)``, ``(*batch, proprio_dim)`` to ``(*batch, out_dim)``."""
+        if features.shape[-1] != self.features_dim or proprio.shape[-1] != self.proprio_dim:
+            raise ValueError(
+                f"FeatureEncoder expects features (..., {self.features_dim}) and proprio "
+                f"(..., {self.proprio_dim}), got {tuple(features.shape)} and "
+                f"{tuple(proprio.shape)}."
+            )
+        return self.mlp(torch.cat([features, proprio], dim=-1))
+
+
+def make_encoder(
+    obs: EncoderObs,
+    *,
+    features_dim: int | None = None,
+    out_key: str = EMBEDDING_KEY,
+    **kwargs,
+) -> TensorDictModule:
+    """Wraps :class:`PixelEncoder` or :class:`FeatureEncoder` to read and write srl's keys.
+
+    Args:
+        obs: ``"pixels"`` reads ``pixels_front``, ``pixels_hand`` and ``proprio``;
+            ``"features"`` reads ``features`` and ``proprio``.
+        features_dim: size of ``features`` (required for ``obs="features"``).
+        out_key: where the embedding is written.
+        **kwargs: passed to the encoder class.
+
+    Returns:
+        A ``TensorDictModule``; the encoder itself is its ``.module`` (with ``out_dim``).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> enc = make_encoder("features", features_dim=7, embed_dim=16)
+        >>> td = TensorDict(features=torch.zeros(3, 7), proprio=torch.zeros(3, 33), batch_size=[3])
+        >>> enc(td)["embedding"].shape
+        torch.Size([3, 16])
+    """
+    if obs == "pixels":
+        return TensorDictModule(
+            PixelEncoder(**kwargs), in_keys=[*PIXEL_KEYS, PROPRIO_KEY], out_keys=[out_key]
+        )
+    if obs == "features":
+        if features_dim is None:
+            raise ValueError('make_encoder("features") needs features_dim.')
+        return TensorDictModule(
+            FeatureEncoder(features_dim, **kwargs),
+            in_keys=[FEATURES_KEY, PROPRIO_KEY],
+            out_keys=[out_key],
+        )
+    raise ValueError(f"obs={obs!r} is not allowed; choose one of: {', '.join(ENCODER_OBS)}.")
