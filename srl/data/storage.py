@@ -129,6 +129,22 @@ def content_hash(tds: Iterable[tuple[str, TensorDictBase]], chunk: int = 16384) 
     return digest.hexdigest()
 
 
+def gather(td: TensorDictBase, index: torch.Tensor) -> TensorDict:
+    """Rows ``index`` of every leaf of ``td``, as a new TensorDict in RAM.
+
+    Uses ``index_select`` on each leaf viewed as ``(N, -1)``: for image rows that is ~5x
+    faster than advanced indexing, whose uint8 kernel copies element by element.
+    """
+    out = {}
+    for key, leaf in td.items(include_nested=True, leaves_only=True):
+        flat = torch.index_select(leaf.reshape(leaf.shape[0], -1), 0, index)  # (B, prod(shape))
+        out[key] = flat.reshape(index.shape[0], *leaf.shape[1:])
+    td = TensorDict(batch_size=index.shape)
+    for key, value in out.items():
+        td.set(key, value)
+    return td
+
+
 class TrajectoryStorage(TensorStorage):
     """A read-only storage over ``steps/`` that adds ``("next", <obs>)`` to what it returns.
 
@@ -156,25 +172,26 @@ class TrajectoryStorage(TensorStorage):
         visible = steps.exclude(*hidden_keys) if hidden_keys else steps
         super().__init__(visible, max_size=steps.shape[0])
         self.final = final
-        self._episode = (
-            steps.get("episode").as_tensor()
-            if hasattr(steps.get("episode"), "as_tensor")
-            else steps.get("episode")
-        )
-        self._last = steps.get(("next", "done")).reshape(-1)
+        self._obs = steps.select(*obs_keys)
+        self._final_obs = final.select(*obs_keys)
+        # Small per-row columns, held in RAM: the episode id and whether a row ends it.
+        self._episode = torch.as_tensor(steps.get("episode")).clone()
+        self._last = torch.as_tensor(steps.get(("next", "done"))).reshape(-1).clone()
 
     def get(self, index):
         if isinstance(index, slice) or index is Ellipsis:
             return super().get(index)
         if isinstance(index, tuple) and len(index) == 1:
             index = index[0]
-        idx = torch.as_tensor(index, dtype=torch.long)
-        rows = self._storage[idx]
-        flat = idx.reshape(-1)
-        last = self._last[flat]
-        following = (flat + 1).clamp(max=len(self) - 1)
-        nxt = self._storage.select(*self.obs_keys)[following]  # (B,)
-        if last.any():
-            nxt[last] = self.final.select(*self.obs_keys)[self._episode[flat[last]]]
-        rows.get("next").update(nxt.reshape(idx.shape))
-        return rows
+        shape_index = torch.as_tensor(index, dtype=torch.long)
+        idx = shape_index.reshape(-1)
+        rows = gather(self._storage, idx)
+        following = (idx + 1).clamp(max=len(self) - 1)
+        nxt = gather(self._obs, following)  # (B,)
+        ends = self._last[idx].nonzero().squeeze(-1)
+        if ends.numel():
+            finals = gather(self._final_obs, self._episode[idx[ends]])
+            for key in self.obs_keys:
+                nxt.get(key).index_copy_(0, ends, finals.get(key))
+        rows.get("next").update(nxt)
+        return rows.reshape(shape_index.shape) if shape_index.dim() != 1 else rows
