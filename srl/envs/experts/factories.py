@@ -15,20 +15,32 @@ from srl.envs.experts.push import PushExpert
 
 # A Duplo brick's centre above its frame origin, and the rise of its grasp point.
 _BRICK_CENTRE_Z = 0.0096
+# Half sizes of a Duplo brick's box about that centre (x is the short side), studs included.
+_BRICK_HALF = (0.016, 0.032, 0.012)
 
 
 def _brick_grasp(brick):
     """Pinch a Duplo brick at its centre, closing along its short (x) side."""
 
     def grasp(physics):
-        pos, quat = brick.get_pose(physics)
-        rot = quat_to_mat(quat)
-        return np.asarray(pos) + rot @ np.array([0.0, 0.0, _BRICK_CENTRE_Z]), rot[:2, 0]
+        centre, rot = _brick_frame(brick)(physics)
+        return centre, rot[:2, 0]
 
     return grasp
 
 
-def box(env: composer.Environment) -> PickPlaceExpert:
+def _brick_frame(brick):
+    """A Duplo brick's bounding-box centre and axes."""
+
+    def frame(physics):
+        pos, quat = brick.get_pose(physics)
+        rot = quat_to_mat(quat)
+        return np.asarray(pos) + rot @ np.array([0.0, 0.0, _BRICK_CENTRE_Z]), rot
+
+    return frame
+
+
+def box(env: composer.Environment) -> ClearGraspPlaceExpert:
     task = env.task
 
     def goal(physics):
@@ -38,32 +50,47 @@ def box(env: composer.Environment) -> PickPlaceExpert:
         return np.array([pos[0], pos[1], task.box.wall_top + _BRICK_CENTRE_Z + 0.015]), None
 
     def walls(physics):
-        pos, rot = task.box_frame(physics)
-        o = task.box.outer_half
-        corners = np.array([[i * o, j * o, 0.0] for i in (-1, 0, 1) for j in (-1, 0, 1)])
-        return (pos + corners @ rot.T)[:, :2]
+        # A brick close to the box puts a finger on a wall top unless the grasp avoids it.
+        return task.box.mjcf_model.find_all("geom")
 
-    return PickPlaceExpert(env, _brick_grasp(task.brick), goal, obstacles=walls, release_dz=0.0)
+    return ClearGraspPlaceExpert(
+        env, _brick_frame(task.brick), goal, walls, half_extents=_BRICK_HALF, release_dz=0.0
+    )
 
 
-def stack_banana(env: composer.Environment) -> PickPlaceExpert:
+def stack_banana(env: composer.Environment) -> ClearGraspPlaceExpert:
     task = env.task
+    radius, half_length = task.BANANA_RADIUS, task.BANANA_HALF_LENGTH
 
-    def grasp(physics):
+    def frame(physics):
+        # The capsule is symmetric about its axis (body x) and may have rolled, so build
+        # the frame from that axis alone: y, the closing axis, is horizontal across it.
         pos, quat = task.banana.get_pose(physics)
-        return np.asarray(pos), quat_to_mat(quat)[:2, 1]  # close across the banana's axis
+        x = quat_to_mat(quat)[:, 0] * np.array([1.0, 1.0, 0.0])
+        x /= max(np.linalg.norm(x), 1e-9)
+        z = np.array([0.0, 0.0, 1.0])
+        return np.asarray(pos), np.stack([x, np.cross(z, x), z], axis=1)
 
     def goal(physics):
         base_pos, base_quat = task.base.get_pose(physics)
         rot = quat_to_mat(base_quat)
-        height = task.BASE_HALF[2] + task.BANANA_RADIUS + 0.005
+        height = task.BASE_HALF[2] + radius + 0.005
         # Lay the banana along the base's long (x) side: close along the base's y.
         return np.asarray(base_pos) + rot @ np.array([0.0, 0.0, height]), yaw_of(rot[:2, 1])
 
     def base(physics):
-        return np.asarray(task.base.get_pose(physics)[0])[None, :2]
+        return task.base.mjcf_model.find_all("geom")
 
-    return PickPlaceExpert(env, grasp, goal, obstacles=base, grasp_dz=0.008, release_dz=0.0)
+    return ClearGraspPlaceExpert(
+        env,
+        frame,
+        goal,
+        base,
+        half_extents=(half_length + radius, radius, radius),
+        axes=(1,),  # only across the banana
+        grasp_dz=0.008,
+        release_dz=0.0,
+    )
 
 
 def slide(env: composer.Environment) -> PushExpert:
@@ -86,7 +113,9 @@ def place_cradle(env: composer.Environment) -> ClearGraspPlaceExpert:
         # The column and the cradle spheres: the brick often lies right beside them.
         return task._pedestal.mjcf_model.find_all("geom")
 
-    return ClearGraspPlaceExpert(env, task._prop, goal, pedestal, centre_z=_BRICK_CENTRE_Z)
+    return ClearGraspPlaceExpert(
+        env, _brick_frame(task._prop), goal, pedestal, half_extents=_BRICK_HALF
+    )
 
 
 def insertion(env: composer.Environment):

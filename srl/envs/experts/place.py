@@ -1,15 +1,16 @@
 """Pick-and-place next to tall obstacles: plan a grasp whose hand sweep clears them.
 
 In dm_control's ``place_cradle`` the brick often lies beside the pedestal, a 7 cm-radius
-column topped by a cradle that reaches 8.3 cm out. A top-down grasp across the brick's
-short side, centred on the brick, then puts a finger or the 9 cm-wide palm inside the
-column. This expert scores candidate grasps (closing axis, yaw, offset along the brick,
-finger pre-shape) against the obstacles with the hand's own collision meshes, and takes
-the simplest one that clears them along its whole vertical descent.
+column topped by a cradle that reaches 8.3 cm out. A top-down grasp centred on the brick
+then puts a finger, or the 9 cm-wide palm, into the column. This expert scores candidate
+grasps (closing axis, yaw, grasp-point offsets, finger pre-shape) with the hand's own
+collision meshes against the obstacles and the prop, and takes the simplest one that
+clears the obstacles along its whole vertical descent.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -17,12 +18,34 @@ import mujoco
 import numpy as np
 from dm_control import composer
 
-from srl.envs.control import down_rotation, quat_to_mat
+from srl.envs.control import down_rotation, yaw_of
 from srl.envs.experts.pick_place import GoalFn, PickPlaceExpert
 
 _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 _CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+_BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 _MESH = int(mujoco.mjtGeom.mjGEOM_MESH)
+
+FrameFn = Callable[[object], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class _Obstacle:
+    """The points within ``radius`` of an upright box: a rectangle (centre, 2x2 rotation,
+    half sizes) swept from ``z0`` to ``z1``. Spheres and vertical capsules have zero half
+    sizes; tilted shapes become chains of spheres or their bounding sphere."""
+
+    xy: np.ndarray
+    rot: np.ndarray
+    half: np.ndarray
+    z0: float
+    z1: float
+    radius: float
+
+    @classmethod
+    def ball(cls, centre: np.ndarray, radius: float, z1: float | None = None) -> _Obstacle:
+        z1 = centre[2] if z1 is None else z1
+        return cls(centre[:2], np.eye(2), np.zeros(2), float(centre[2]), float(z1), float(radius))
 
 
 @dataclass(frozen=True)
@@ -34,70 +57,103 @@ class GraspPlan:
         sign: which of the two symmetric hand yaws (+1 or -1).
         yaw: extra turn of the closing axis about z (rad).
         offset: shift of the grasp point along the prop's other horizontal axis (m).
+        shift: shift of the hand along its closing axis (m); the fingers then close
+            off-centre and drag the prop toward the middle of the hand.
         open_q: finger pre-shape (joint position) while approaching.
+        cost: preference (lower is simpler and faster).
         clearance: smallest hand-to-obstacle distance along the descent (m).
-        cost: preference among clear plans (lower is simpler).
+        prop_clearance: smallest hand-to-prop distance in the grasp pose (m).
     """
 
     axis: int
     sign: float
     yaw: float
     offset: float
+    shift: float
     open_q: float
-    clearance: float = 0.0
     cost: float = 0.0
+    clearance: float = -np.inf
+    prop_clearance: float = -np.inf
+
+
+def _obstacle_distance(obstacles: Sequence[_Obstacle], points: np.ndarray, rise: float):
+    """Distance (N,) from each point's vertical sweep ``[z, z + rise]`` to the obstacles.
+
+    Zero inside an obstacle (penetration depth is not needed to reject a plan).
+    """
+    dist = np.full(len(points), np.inf)
+    for ob in obstacles:
+        local = np.abs((points[:, :2] - ob.xy) @ ob.rot) - ob.half
+        rho = np.linalg.norm(np.maximum(local, 0.0), axis=1)
+        gap = np.maximum(0.0, np.maximum(ob.z0 - (points[:, 2] + rise), points[:, 2] - ob.z1))
+        dist = np.minimum(dist, np.hypot(rho, gap) - ob.radius)
+    return dist
 
 
 class ClearGraspPlaceExpert(PickPlaceExpert):
     """:class:`PickPlaceExpert` for a box-shaped prop, with obstacle-aware grasp planning.
 
-    At every (re-)approach it plans a :class:`GraspPlan`, travels above the obstacles,
-    descends vertically into the planned pose, and hands over to the base class from the
-    ``close`` phase on (lift, carry, lower, release, retreat).
+    It plans a :class:`GraspPlan` at reset, and again whenever the prop has moved during
+    an approach; travels above the obstacles; descends vertically into the planned pose;
+    and hands over to the base class from the ``close`` phase on (lift, carry, lower,
+    release, retreat).
 
     Args:
         env: the composer environment.
-        prop: the prop entity; its frame's x and y axes are the candidate closing axes.
+        frame: ``physics -> (centre (3,), rotation (3, 3))`` of the prop's bounding box;
+            its x and y axes are the candidate closing axes, and its centre is the grasp
+            point the goal refers to.
         goal: ``physics -> (goal for the prop's grasp point, yaw or None)``.
         obstacle_geoms: ``physics -> geoms`` (MJCF elements) the hand must avoid;
-            spheres and capsules are exact, other types use their bounding sphere.
-        centre_z: height of the prop's grasp point above its frame origin.
-        open_qs: per closing axis (x, y), the finger pre-shapes to try; the first is the
-            default. Closing along a longer side needs the fingers opened wider.
-        offsets: per closing axis, the grasp-point shifts to try (m, both signs).
+            spheres, capsules and upright boxes are exact, other types use their
+            bounding sphere.
+        half_extents: the bounding box's half sizes along its axes (m).
+        axes: the frame axes the fingers may close along; the first is preferred.
+        open_qs: finger pre-shapes to try; the first is the default.
+        offsets: grasp-point shifts along the non-closing axis to try (m, both signs).
+        shifts: hand shifts along the closing axis to try (m, both signs).
         yaws: extra closing-axis turns to try (rad, both signs).
         min_clearance: plans at least this far from every obstacle count as clear.
+        min_prop_clearance: fingers must open at least this far around the prop.
         **kwargs: passed to :class:`PickPlaceExpert`.
     """
 
     def __init__(
         self,
         env: composer.Environment,
-        prop: composer.Entity,
+        frame: FrameFn,
         goal: GoalFn,
         obstacle_geoms: Callable[[object], Sequence[object]],
         *,
-        centre_z: float = 0.0,
-        open_qs: tuple[Sequence[float], Sequence[float]] = ((0.6, 0.8), (0.35,)),
-        offsets: tuple[Sequence[float], Sequence[float]] = ((0.0, 0.01, 0.02), (0.0, 0.01)),
+        half_extents: tuple[float, float, float],
+        axes: Sequence[int] = (0, 1),
+        open_qs: Sequence[float] = (0.6, 0.8, 0.45, 0.3),
+        offsets: Sequence[float] = (0.0, 0.01, 0.02),
+        shifts: Sequence[float] = (0.0, 0.01, 0.02),
         yaws: Sequence[float] = (0.0, np.deg2rad(10)),
         min_clearance: float = 0.012,
+        min_prop_clearance: float = 0.005,
         **kwargs,
     ) -> None:
-        self.prop, self.centre_z, self.obstacle_geoms = prop, centre_z, obstacle_geoms
-        self.open_qs, self.offsets, self.yaws = open_qs, offsets, tuple(yaws)
-        self.min_clearance = min_clearance
-        self.plan = GraspPlan(axis=0, sign=1.0, yaw=0.0, offset=0.0, open_q=open_qs[0][0])
+        self.frame, self.obstacle_geoms = frame, obstacle_geoms
+        self.half_extents = np.asarray(half_extents, dtype=float)
+        self.axes, self.open_qs = tuple(axes), tuple(open_qs)
+        self.offsets, self.shifts, self.yaws = (
+            _symmetric(offsets),
+            _symmetric(shifts),
+            _symmetric(yaws),
+        )
+        self.min_clearance, self.min_prop_clearance = min_clearance, min_prop_clearance
+        self.plan = GraspPlan(self.axes[0], 1.0, 0.0, 0.0, 0.0, self.open_qs[0])
         self._clouds: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._cloud_model = None
-        self._top = 0.0
-        super().__init__(env, self._grasp, goal, open_q=open_qs[0][0], **kwargs)
+        self._top, self._planned_at = 0.0, (np.zeros(3), np.eye(3))
+        super().__init__(env, self._grasp, goal, open_q=self.open_qs[0], **kwargs)
 
     # ------------------------------------------------------------------ geometry
     def _prop_frame(self, physics) -> tuple[np.ndarray, np.ndarray]:
-        pos, quat = self.prop.get_pose(physics)
-        rot = quat_to_mat(quat)
-        return np.asarray(pos) + rot[:, 2] * self.centre_z, rot
+        centre, rot = self.frame(physics)
+        return np.asarray(centre, dtype=float), np.asarray(rot, dtype=float)
 
     def _grasp(self, physics) -> tuple[np.ndarray, np.ndarray]:
         centre, rot = self._prop_frame(physics)
@@ -130,7 +186,7 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
                     start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
                     local = model.mesh_vert[start : start + count][:: max(1, count // 150)]
                 else:  # a primitive: its bounding-box corners
-                    corners = np.array(np.meshgrid(*[[-1, 1]] * 3)).reshape(3, -1).T
+                    corners = np.array(list(itertools.product((-1, 1), repeat=3)))
                     local = model.geom_aabb[gid, :3] + corners * model.geom_aabb[gid, 3:]
                 world = data.geom_xpos[gid] + local @ data.geom_xmat[gid].reshape(3, 3).T
                 points.append((world - tcp) @ rot)
@@ -138,90 +194,111 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
             self._clouds[open_q] = (np.concatenate(points), grip)
         return self._clouds[open_q]
 
-    def _obstacles(self, physics) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
-        """(type, centre, size, z axis) of every obstacle geom."""
+    def _obstacles(self, physics) -> list[_Obstacle]:
         out = []
         for geom in self.obstacle_geoms(physics):
             bound = physics.bind(geom)
-            kind = int(physics.model.geom_type[bound.element_id])
-            size = np.array(bound.size, dtype=float)
-            if kind not in (_SPHERE, _CAPSULE):
-                kind, size = _SPHERE, np.array([physics.model.geom_rbound[bound.element_id]])
-            out.append((kind, np.array(bound.xpos), size, bound.xmat.reshape(3, 3)[:, 2].copy()))
-        return out
-
-    @staticmethod
-    def _distance(obstacles, points: np.ndarray) -> np.ndarray:
-        """Distance (N,) from each point to the nearest obstacle surface."""
-        dist = np.full(len(points), np.inf)
-        for kind, centre, size, z_axis in obstacles:
-            if kind == _CAPSULE:
-                a, ab = centre - z_axis * size[1], 2 * z_axis * size[1]
-                s = np.clip((points - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0)
-                d = np.linalg.norm(points - (a + s[:, None] * ab), axis=1) - size[0]
+            gid = bound.element_id
+            if physics.model.geom_contype[gid] == 0 and physics.model.geom_conaffinity[gid] == 0:
+                continue  # visual only
+            kind, centre = int(physics.model.geom_type[gid]), np.array(bound.xpos)
+            rot, size = bound.xmat.reshape(3, 3), np.array(bound.size, dtype=float)
+            upright = abs(rot[2, 2]) > 0.999
+            if kind == _SPHERE:
+                out.append(_Obstacle.ball(centre, size[0]))
+            elif kind == _CAPSULE and upright:
+                out.append(_Obstacle.ball(centre - [0, 0, size[1]], size[0], centre[2] + size[1]))
+            elif kind == _CAPSULE:
+                half = rot[:, 2] * size[1]
+                count = int(np.ceil(4 * size[1] / size[0])) + 1  # spheres r/2 apart
+                out += [
+                    _Obstacle.ball(centre + s * half, size[0]) for s in np.linspace(-1, 1, count)
+                ]
+            elif kind == _BOX and upright:
+                out.append(
+                    _Obstacle(
+                        centre[:2],
+                        rot[:2, :2],
+                        size[:2],
+                        centre[2] - size[2],
+                        centre[2] + size[2],
+                        0.0,
+                    )
+                )
             else:
-                d = np.linalg.norm(points - centre, axis=1) - size[0]
-            dist = np.minimum(dist, d)
-        return dist
-
-    @staticmethod
-    def _top_of(obstacles) -> float:
-        tops = [
-            c[2] + s[0] + (abs(z[2]) * s[1] if kind == _CAPSULE else 0.0)
-            for kind, c, s, z in obstacles
-        ]
-        return max(tops, default=0.0)
+                out.append(_Obstacle.ball(centre, physics.model.geom_rbound[gid]))
+        return out
 
     # ------------------------------------------------------------------ planning
     def _pose(self, physics, plan: GraspPlan) -> tuple[np.ndarray, np.ndarray]:
         """Target TCP position and rotation for ``plan`` at the prop's current pose."""
         centre, rot = self._prop_frame(physics)
         c, s = np.cos(plan.yaw), np.sin(plan.yaw)
-        axis = plan.sign * np.array([[c, -s], [s, c]]) @ rot[:2, plan.axis]
-        target_rot = down_rotation(axis)
-        other = rot[:, 1 - plan.axis].copy()
-        other[2] = 0.0
+        target_rot = down_rotation(plan.sign * np.array([[c, -s], [s, c]]) @ rot[:2, plan.axis])
+        other = np.r_[rot[:2, 1 - plan.axis], 0.0]
         other /= max(np.linalg.norm(other), 1e-9)
         _, grip = self._hand_cloud(plan.open_q)
         # Put the hand's centre line (the grip site's x/y) over the grasp point.
-        point = centre + plan.offset * other + np.array([0.0, 0.0, self.grasp_dz])
+        point = centre + plan.offset * other + plan.shift * target_rot[:, 0]
+        point[2] += self.grasp_dz
         return point - target_rot @ np.array([grip[0], grip[1], 0.0]), target_rot
 
-    def _score(self, physics, plan: GraspPlan, obstacles) -> GraspPlan:
+    def _candidates(self) -> list[GraspPlan]:
+        """Every candidate, cheapest first."""
+        physics = self.env.physics
+        _, prop_rot = self._prop_frame(physics)
+        hand_yaw = yaw_of(self.ctl.tcp()[1][:, 0])
+        plans = []
+        for axis, sign, yaw, offset, shift, open_q in itertools.product(
+            self.axes, (1.0, -1.0), self.yaws, self.offsets, self.shifts, self.open_qs
+        ):
+            if abs(offset) > self.half_extents[1 - axis] - 0.006:
+                continue  # the fingers would pinch only the prop's edge
+            # The wrist turns slowly (half a turn takes ~100 steps) and the controller's
+            # orientation error vanishes near a half turn: prefer the nearer yaw.
+            turn = abs(
+                (yaw_of(sign * prop_rot[:2, axis]) + yaw - hand_yaw + np.pi) % (2 * np.pi) - np.pi
+            )
+            cost = (
+                abs(offset) / 0.01
+                + abs(shift) / 0.01
+                + abs(yaw) / np.deg2rad(10)
+                + 0.5 * (open_q != self.open_qs[0])
+                + 1.5 * (axis != self.axes[0])  # e.g. across a brick's long side
+                + 3.0 * turn / np.pi
+            )
+            plans.append(GraspPlan(axis, sign, yaw, offset, shift, open_q, cost=cost))
+        return sorted(plans, key=lambda p: p.cost)
+
+    def _score(self, physics, plan: GraspPlan, obstacles: Sequence[_Obstacle]) -> GraspPlan:
         tcp, rot = self._pose(physics, plan)
         cloud, _ = self._hand_cloud(plan.open_q)
         world = tcp + cloud @ rot.T
+        # The fingers must come down beside the prop, not on it.
+        centre, prop_rot = self._prop_frame(physics)
+        q = np.abs((world - centre) @ prop_rot) - self.half_extents
+        prop = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
         # The hand descends vertically from above the obstacles: check the whole sweep.
-        rise = max(0.0, self._top_of(obstacles) - world[:, 2].min()) + 0.02
-        heights = np.arange(0.0, rise + 0.01, 0.01)
-        sweep = (world[None] + heights[:, None, None] * np.array([0.0, 0.0, 1.0])).reshape(-1, 3)
-        cost = (
-            abs(plan.offset) / 0.01
-            + abs(plan.yaw) / np.deg2rad(10)
-            + 0.5 * (plan.open_q != self.open_qs[plan.axis][0])
-            + 1.5 * (plan.axis != 0)  # across the long side the fingers barely fit
-        )
-        return replace(plan, clearance=float(self._distance(obstacles, sweep).min()), cost=cost)
+        rise = max(0.0, self._top - world[:, 2].min()) + 0.02
+        clearance = _obstacle_distance(obstacles, world, rise).min()
+        return replace(plan, clearance=float(clearance), prop_clearance=float(prop.min()))
 
     def _replan(self) -> None:
         physics = self.env.physics
         obstacles = self._obstacles(physics)
-        self._top = self._top_of(obstacles)
-        yaws = sorted({y * s for y in self.yaws for s in (1, -1)})
-        plans = []
-        for axis in (0, 1):
-            offsets = sorted({o * s for o in self.offsets[axis] for s in (1, -1)})
-            for sign in (1.0, -1.0):
-                for yaw in yaws:
-                    for offset in offsets:
-                        for open_q in self.open_qs[axis]:
-                            plan = GraspPlan(axis, sign, yaw, offset, open_q)
-                            plans.append(self._score(physics, plan, obstacles))
-        clear = [p for p in plans if p.clearance >= self.min_clearance]
-        if clear:
-            self.plan = min(clear, key=lambda p: (p.cost, -p.clearance))
-        else:
-            self.plan = max(plans, key=lambda p: p.clearance)
+        self._top = max((ob.z1 + ob.radius for ob in obstacles), default=0.0)
+        self._planned_at = self._prop_frame(physics)
+        best = None
+        for plan in self._candidates():
+            plan = self._score(physics, plan, obstacles)
+            if plan.prop_clearance < self.min_prop_clearance:
+                continue
+            if plan.clearance >= self.min_clearance:
+                self.plan = plan  # the cheapest clear plan
+                return
+            if best is None or plan.clearance > best.clearance:
+                best = plan
+        self.plan = best if best is not None else self.plan
 
     # ------------------------------------------------------------------ control
     def reset(self) -> None:
@@ -234,9 +311,25 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
             self._replan()
 
     def act(self) -> np.ndarray:
+        physics, ctl = self.env.physics, self.ctl
+        if self.phase == "lift":
+            action = super().act()
+            # The base class starts carrying 10 cm below the lift height, which would
+            # sweep the prop through the top of a tall obstacle: keep rising until clear.
+            bottom = self._prop_frame(physics)[0][2] - self.half_extents[2]
+            low = bottom < self._top + 0.02 and ctl.tcp()[0][2] < self.lift_z - 0.01
+            if self.phase == "carry" and low:
+                self.phase = "lift"
+            return action
         if self.phase not in ("approach", "descend"):
             return super().act()
-        physics, ctl = self.env.physics, self.ctl
+        if self.phase == "approach" and self.t_phase % 4 == 0:
+            # A dropped prop may still be tumbling when the approach starts. (Checked
+            # every few steps: a plan with no clear candidate scores them all.)
+            (pos, rot), (pos0, rot0) = self._prop_frame(physics), self._planned_at
+            turned = np.arccos(np.clip((np.trace(rot0.T @ rot) - 1) / 2, -1.0, 1.0))
+            if np.linalg.norm(pos - pos0) > 0.005 or turned > 0.1:
+                self._replan()
         tcp, _ = ctl.tcp()
         target, target_rot = self._pose(physics, self.plan)
         fingers = np.clip(8.0 * (self.plan.open_q - self.finger_q()), -5, 5)
@@ -249,8 +342,9 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
             if travelling and tcp[2] < safe_z - 0.02:
                 goal[:2] = tcp[:2]  # rise clear of the obstacles before travelling
             dq, err, rot_err = ctl.arm_action(goal, target_rot)
-            over = np.linalg.norm(goal[:2] - target[:2]) < 1e-9
-            if (over and err < 0.015 and rot_err < 0.05) or self.t_phase > 120:
+            # Line up precisely: the descent is a straight line from here.
+            lined_up = not travelling and err < 0.005 and rot_err < 0.03
+            if lined_up or self.t_phase > 120:
                 self.set_phase("descend")
         else:
             dq, err, _ = ctl.arm_action(target, target_rot)
@@ -258,3 +352,8 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
                 self.hold, self.hold_rot = target.copy(), target_rot
                 self.set_phase("close")
         return self.finish(dq, fingers)
+
+
+def _symmetric(values: Sequence[float]) -> tuple[float, ...]:
+    """The values and their negatives, sorted, without duplicates."""
+    return tuple(sorted({float(v) * s for v in values for s in (1.0, -1.0)}))
