@@ -9,6 +9,25 @@ defaults:
 seed: 0
 device: cpu
 
+# Where datasets live; a dataset's name says what made it.
+data:
+  root: data
+  name: ${task.name}-${obs.env}-${scale.name}-seed${seed}
+
+# `srl-generate`: the behaviour mix (srl.data.behaviour.BehaviourConfig); each pair is
+# (value at the start of the dataset, value at its end).
+behaviour:
+  success_band: [0.3, 0.7]
+  suboptimal: [0.5, 0.2]
+  noise: [0.05, 0.01]   # Gaussian action noise, fraction of each action bound (<= 0.05)
+  pushes: [1.5, 0.5]    # mean external pushes per episode
+  pauses: [1.0, 0.3]    # mean pauses per episode
+
+# How generation writes (not what): batch per worker and steps per shard on disk.
+generate:
+  frames_per_batch: 200
+  shard_steps: 20000
+
 # `srl-demo` (what `make run` runs until the full pipeline exists): the scripted expert
 # on the composed task, its success rate, and a PNG strip of both cameras.
 demo:

@@ -73,10 +73,14 @@ class ScaleConfig:
 
     name: str = "cpu"
     demo_episodes: int = 10
+    episodes: int = 1000  # dataset size
+    workers: int = 2  # generation worker processes
 
     def __post_init__(self) -> None:
         _check_choice("scale.name", self.name, SCALES)
         _check_positive("scale.demo_episodes", self.demo_episodes)
+        _check_positive("scale.episodes", self.episodes)
+        _check_positive("scale.workers", self.workers)
 
 
 SCHEMAS = {"task": TaskConfig, "obs": ObsConfig, "scale": ScaleConfig}

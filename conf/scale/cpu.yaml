@@ -5,3 +5,5 @@ defaults:
 
 name: cpu
 demo_episodes: 10
+episodes: 1000     # dataset size (see docs/datasets.md for the time it takes here)
+workers: 2

@@ -5,3 +5,5 @@ defaults:
 
 name: paper
 demo_episodes: 50
+episodes: 8000     # the paper's dataset size per task
+workers: 16

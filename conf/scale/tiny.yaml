@@ -5,3 +5,5 @@ defaults:
 
 name: tiny
 demo_episodes: 1
+episodes: 6        # dataset size: seconds to generate
+workers: 2

@@ -16,19 +16,20 @@ Observation keys (all at the root of the tensordict, and under ``"next"``):
 * ``success``: whether this state is a success (the reward is ``float(success)``);
   ``solved``: whether the episode has been solved (success held for ``success_hold``
   steps); see :mod:`srl.envs.success`;
-* ``expert_action`` (``expert=True``): the scripted expert's clean action in this state.
+* ``expert_action`` (``expert=True``): the scripted expert's clean action in this state;
+* whatever keys a ``behaviour`` hook adds (see :class:`BehaviourHook`).
 """
 
 from __future__ import annotations
 
 import os
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import torch
 from dm_control import composer, mjcf
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.data import Bounded, Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import EnvBase
 
 from srl.envs import cameras, gl
@@ -40,6 +41,25 @@ OBS_TYPES = ("pixels", "features", "both")
 PROPRIO_DIM = 33
 _PROP_FEATURES, _TARGET_FEATURES = 16, 6
 PIXEL_KEYS = {"pixels_front": cameras.FRONT, "pixels_hand": cameras.HAND}
+
+
+class BehaviourHook(Protocol):
+    """A behaviour policy that runs inside the env, beside the expert.
+
+    Data generation uses one (``srl.data.behaviour.BehaviourMix``) to perturb the simulator
+    and to emit what the behaviour policy does; the env knows only these four calls.
+    ``reset`` runs before the simulator resets (so the hook can seed it), ``before_step``
+    before each simulator step (to apply external forces), and ``observe`` after each
+    reset and step, with the expert's clean action; its output joins the observation.
+    """
+
+    def specs(self, env: JacoEnv) -> dict[str, TensorSpec]: ...
+
+    def reset(self, env: JacoEnv) -> None: ...
+
+    def before_step(self, env: JacoEnv) -> None: ...
+
+    def observe(self, env: JacoEnv, expert_action: np.ndarray) -> dict[str, torch.Tensor]: ...
 
 
 class JacoEnv(EnvBase):
@@ -55,6 +75,7 @@ class JacoEnv(EnvBase):
         steps_after_success: termination delay after being solved (20 in the paper).
         success_hold: consecutive successful steps that count as solved.
         expert: also output ``expert_action``, the scripted expert's action.
+        behaviour: a :class:`BehaviourHook` that runs inside the env (implies ``expert``).
         render_threads: threads of Mesa's llvmpipe software renderer in this process
             (``LP_NUM_THREADS``; set before the first render). 1 suits one env per worker
             process; ``None`` keeps Mesa's default (one per core).
@@ -79,6 +100,7 @@ class JacoEnv(EnvBase):
         steps_after_success: int = 20,
         success_hold: int = 5,
         expert: bool = False,
+        behaviour: BehaviourHook | None = None,
         render_threads: int | None = None,
         device: str | torch.device = "cpu",
     ) -> None:
@@ -114,7 +136,8 @@ class JacoEnv(EnvBase):
             if self.use_pixels:
                 raise gl.rendering_error(error) from error
             raise
-        self.expert = self.spec_.make_expert(self._env) if expert else None
+        self.behaviour = behaviour
+        self.expert = self.spec_.make_expert(self._env) if expert or behaviour is not None else None
         self._env.reset()
         self._bind()
         self._make_specs()
@@ -162,6 +185,8 @@ class JacoEnv(EnvBase):
             obs["features"] = Unbounded((dim,), dtype=torch.float32, device=self.device)
         if self.expert is not None:
             obs["expert_action"] = self.action_spec.clone()
+        if self.behaviour is not None:
+            obs.update(self.behaviour.specs(self))
         self.observation_spec = Composite(obs, device=self.device)
         self.reward_spec = Unbounded((1,), dtype=torch.float32, device=self.device)
         self.done_spec = Composite(
@@ -223,11 +248,16 @@ class JacoEnv(EnvBase):
         if self.use_features:
             out["features"] = torch.from_numpy(self._features().astype(np.float32))
         if self.expert is not None:
-            out["expert_action"] = torch.from_numpy(self.expert.act().astype(np.float32))
+            expert_action = self.expert.act()
+            out["expert_action"] = torch.from_numpy(expert_action.astype(np.float32))
+            if self.behaviour is not None:
+                out.update(self.behaviour.observe(self, expert_action))
         return out
 
     # ------------------------------------------------------------------ EnvBase API
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        if self.behaviour is not None:
+            self.behaviour.reset(self)
         timestep = self._env.reset()
         if self.spec_.recompile_every_episode:
             self._bind()
@@ -241,6 +271,8 @@ class JacoEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").detach().cpu().numpy().astype(np.float64)
+        if self.behaviour is not None:
+            self.behaviour.before_step(self)
         timestep = self._env.step(action)
         # Every task's composer reward is 1 exactly on success (custom tasks return the
         # success itself, dm_control's `rewards.tolerance` is 1 inside its bounds), so the

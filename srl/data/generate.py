@@ -1,0 +1,179 @@
+"""Dataset generation: the behaviour mix in TorchRL collector workers, written resumably.
+
+Worker ``w`` of ``n`` generates episodes ``w, w + n, ...`` (each a pure function of the
+dataset seed and its index, see :mod:`srl.data.behaviour`); the parent reassembles
+whole episodes from the collector's batches by their ``behaviour_episode`` index and
+hands them to a :class:`~srl.data.writer.ShardWriter`. Killed and run again with the same
+configuration, generation resumes from the episodes already on disk and yields the same
+dataset, byte for byte, as an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from srl.data.behaviour import BEHAVIOUR_KEYS, BehaviourConfig, BehaviourMix, BehaviourPolicy
+from srl.data.schema import Manifest, observation_keys
+from srl.data.writer import ShardWriter, episode_record
+from srl.envs import make_env
+
+log = logging.getLogger(__name__)
+_PLAN = "generator.json"
+
+
+@dataclass
+class GenerateConfig:
+    """Everything that decides a dataset's content (and so its resume compatibility)."""
+
+    task: str
+    obs: str
+    episodes: int
+    seed: int = 0
+    workers: int = 2
+    image_size: int = 64
+    max_steps: int = 400
+    steps_after_success: int = 20
+    success_hold: int = 5
+    behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
+    frames_per_batch: int = 200
+    shard_steps: int = 20000
+
+    def __post_init__(self) -> None:
+        for key, low in (("episodes", 1), ("workers", 1), ("frames_per_batch", 1)):
+            if getattr(self, key) < low:
+                raise ValueError(f"{key} must be >= {low}, got {getattr(self, key)}.")
+
+    def content(self) -> dict:
+        """The fields that change the data (not how fast it is written)."""
+        data = asdict(self)
+        for key in ("frames_per_batch", "shard_steps"):
+            data.pop(key)
+        return data
+
+
+def _worker_env(cfg: GenerateConfig, worker: int, first_episode: int):
+    mix = BehaviourMix(
+        cfg.task, seed=cfg.seed, total_episodes=cfg.episodes, first_episode=first_episode,
+        stride=cfg.workers, config=cfg.behaviour,
+    )  # fmt: skip
+    return make_env(
+        cfg.task, obs=cfg.obs, seed=cfg.seed + worker, image_size=cfg.image_size,
+        max_steps=cfg.max_steps, steps_after_success=cfg.steps_after_success,
+        success_hold=cfg.success_hold, behaviour=mix,
+        render_threads=1 if cfg.workers > 1 else None,
+    )  # fmt: skip
+
+
+def _check_resumable(partial: Path, cfg: GenerateConfig) -> None:
+    plan = partial / _PLAN
+    content = json.loads(json.dumps(cfg.content()))  # tuples as lists, as on disk
+    if plan.exists():
+        previous = json.loads(plan.read_text())
+        if previous != content:
+            changed = sorted(k for k in content if previous.get(k) != content[k])
+            raise ValueError(
+                f"{partial} was started with a different configuration ({', '.join(changed)} "
+                f"differ). Run with the same overrides to resume, or delete {partial}."
+            )
+    else:
+        plan.write_text(json.dumps(content, indent=2))
+
+
+def generate(cfg: GenerateConfig, dest: str | Path, *, progress: bool = True) -> Manifest:
+    """Generates (or resumes, or finds already finished) the dataset at ``dest``."""
+    dest = Path(dest)
+    if (dest / "manifest.json").exists():
+        manifest = Manifest.read(dest)
+        if manifest.generator == json.loads(json.dumps(cfg.content())):
+            log.info("%s is already complete", dest)
+            return manifest
+        raise ValueError(
+            f"{dest} holds a dataset made with another configuration; delete it first."
+        )
+    writer = ShardWriter(dest, shard_steps=cfg.shard_steps)
+    _check_resumable(writer.partial, cfg)
+    done = writer.completed()
+    remaining = [i for i in range(cfg.episodes) if i not in done]
+    if remaining:
+        _collect(cfg, writer, done, progress=progress)
+    return writer.finalise(task=cfg.task, obs=cfg.obs, generator=cfg.content())
+
+
+def _collect(cfg: GenerateConfig, writer: ShardWriter, done: set[int], *, progress: bool) -> None:
+    from torchrl.collectors import Collector, MultiSyncCollector
+
+    # Each worker resumes at the first episode of its own sequence not yet on disk.
+    firsts = []
+    for w in range(cfg.workers):
+        k = w
+        while k in done:
+            k += cfg.workers
+        firsts.append(k)
+    factories = [functools.partial(_worker_env, cfg, w, firsts[w]) for w in range(cfg.workers)]
+    policy = BehaviourPolicy()
+    batch = cfg.frames_per_batch * cfg.workers
+    keys = (*observation_keys(cfg.obs), "action", "expert_action", *BEHAVIOUR_KEYS[1:], "next")
+    pending: list[list] = [[] for _ in range(cfg.workers)]  # partial episodes, per worker
+    solved = 0  # over the episodes this run writes
+    todo = cfg.episodes - len(done)
+    bar = tqdm(total=todo, desc=f"generating {cfg.task}", unit="episode", disable=not progress)
+    if cfg.workers == 1:
+        collector = Collector(factories[0], policy, frames_per_batch=batch, total_frames=-1)
+    else:
+        collector = MultiSyncCollector(
+            factories, policy, frames_per_batch=batch, total_frames=-1, cat_results="stack"
+        )
+    steps, start = 0, time.perf_counter()
+    try:
+        for data in collector:
+            data = data.reshape(1, -1) if cfg.workers == 1 else data  # (workers, T)
+            steps += data.numel()
+            for w in range(cfg.workers):
+                for record in _complete_episodes(data[w].select(*keys), pending[w]):
+                    index = int(record[0])
+                    if index >= cfg.episodes or index in done:
+                        continue
+                    rollout = record[1]
+                    writer.add(
+                        index,
+                        episode_record(rollout, observation_keys(cfg.obs), BEHAVIOUR_KEYS[1:]),
+                    )
+                    done.add(index)
+                    solved += int(rollout.get(("next", "solved"))[-1])
+                    bar.update()
+                    bar.set_postfix(
+                        steps_per_s=f"{steps / (time.perf_counter() - start):.0f}",
+                        success=f"{solved / bar.n:.0%}",
+                    )
+            if len(done) >= cfg.episodes:
+                break
+    finally:
+        collector.shutdown()
+        bar.close()
+    writer.flush()
+
+
+def _complete_episodes(stream, pending: list):
+    """Yields ``(episode index, rollout)`` for each episode that ends in ``stream``."""
+    index = stream.get("behaviour_episode").reshape(-1)
+    done = stream.get(("next", "done")).reshape(-1)
+    start = 0
+    for t in range(stream.shape[0]):
+        if done[t] or t == stream.shape[0] - 1 or index[t + 1] != index[t]:
+            chunk = stream[start : t + 1]
+            if pending and int(pending[0].get("behaviour_episode")[0]) != int(index[t]):
+                pending.clear()  # a fragment of an episode that never finished
+            pending.append(chunk)
+            if done[t]:
+                rollout = torch.cat(pending) if len(pending) > 1 else pending[0]
+                pending.clear()
+                yield int(index[t]), rollout
+            start = t + 1

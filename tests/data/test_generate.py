@@ -1,0 +1,57 @@
+"""``srl-generate``: a finished run, and one killed with SIGKILL then resumed, agree byte for byte."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from srl.data import TrajectoryDataset
+
+ARGS = ["task=lift", "obs=features", "scale=tiny", "scale.episodes=16", "generate.shard_steps=600"]
+
+
+def run(root, *, wait=True):
+    cmd = [sys.executable, "-m", "srl.cli.generate", *ARGS, f"data.root={root}"]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    if wait:
+        out, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, err[-3000:]
+        return out
+    return proc
+
+
+def test_sigkill_then_resume_gives_the_same_dataset(tmp_path):
+    reference = tmp_path / "reference"
+    out = run(reference)
+    assert "16 episodes" in out
+    full = TrajectoryDataset(reference / "lift-features-tiny-seed0", with_ground_truth=True)
+    # The behaviour mix keeps the success fraction inside the default 30-70% band.
+    assert 0.3 <= full.manifest.success_fraction <= 0.7
+    solved = full.episodes.get("gt_solved").reshape(-1).float()
+    assert solved[:8].mean() <= solved[8:].mean()  # later episodes are no worse
+
+    killed = tmp_path / "killed"
+    partial = killed / "lift-features-tiny-seed0.partial"
+    proc = run(killed, wait=False)
+    deadline = time.time() + 300
+    while not list(partial.glob("shard_*/COMPLETE")):
+        assert proc.poll() is None and time.time() < deadline, "no shard was written"
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the parent and its collector workers
+    proc.wait()
+    assert not (killed / "lift-features-tiny-seed0").exists()
+    written = len(list(partial.glob("shard_*/COMPLETE")))
+    assert 0 < written
+
+    out = run(killed)
+    resumed = TrajectoryDataset(killed / "lift-features-tiny-seed0", verify_hash=True)
+    assert resumed.manifest.content_hash == full.manifest.content_hash
+    assert resumed.manifest.steps == full.manifest.steps
+    assert not partial.exists()
+    # A finished dataset is reused, not regenerated.
+    assert "16 episodes" in run(killed)
