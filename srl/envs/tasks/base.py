@@ -22,6 +22,8 @@ from dm_control.manipulation.shared import (
     workspaces,
 )
 
+from srl.envs.control import quat_to_mat, yaw_quat
+
 # The 20x20 cm workspace in which props spawn, as the paper's basket.
 WORKSPACE_LOW, WORKSPACE_HIGH = -0.1, 0.1
 _TCP_BOX = workspaces.BoundingBox(lower=(-0.1, -0.1, 0.2), upper=(0.1, 0.1, 0.4))
@@ -120,3 +122,26 @@ class JacoTask(composer.Task):
 def uniform_xy(random_state: np.random.RandomState) -> np.ndarray:
     """A point drawn uniformly from the workspace."""
     return random_state.uniform(WORKSPACE_LOW, WORKSPACE_HIGH, 2)
+
+
+def fixture_and_start(
+    random_state: np.random.RandomState, min_gap: float
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """A fixed object's xy and yaw, and a prop start at least ``min_gap`` from it along
+    one of its axes, by joint rejection sampling (the fingers must clear the fixture)."""
+    for _ in range(1000):
+        fixture, yaw, start = (
+            uniform_xy(random_state),
+            random_state.uniform(-np.pi, np.pi),
+            uniform_xy(random_state),
+        )
+        rot = quat_to_mat(yaw_quat(yaw))[:2, :2]
+        if np.max(np.abs(rot.T @ (start - fixture))) > min_gap:
+            break
+    return fixture, yaw, start
+
+
+def body_frame(physics: mjcf.Physics, entity: composer.Entity) -> tuple[np.ndarray, np.ndarray]:
+    """An entity's root-body position (3,) and rotation matrix (3, 3)."""
+    body = physics.bind(entity.mjcf_model.worldbody)
+    return body.xpos.copy(), body.xmat.reshape(3, 3).copy()

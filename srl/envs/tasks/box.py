@@ -9,7 +9,7 @@ from dm_control.entities import props
 from dm_control.manipulation.shared import constants, workspaces
 
 from srl.envs.control import quat_to_mat, yaw_quat
-from srl.envs.tasks.base import JacoTask, uniform_xy
+from srl.envs.tasks.base import JacoTask, body_frame, fixture_and_start
 
 _BROWN = (0.6, 0.45, 0.3, 1.0)
 # Height of a Duplo brick's centre above its frame origin.
@@ -98,17 +98,8 @@ class PutInBox(JacoTask):
         return (self._brick,)
 
     def initialize_episode(self, physics, random_state) -> None:
-        # Joint rejection sampling (~30% accepted) of box pose and a brick start that is
-        # well outside the box, so the fingers clear the walls.
-        for _ in range(1000):
-            box_xy, yaw, brick_xy = (
-                uniform_xy(random_state),
-                random_state.uniform(-np.pi, np.pi),
-                uniform_xy(random_state),
-            )
-            rot = quat_to_mat(yaw_quat(yaw))[:2, :2]
-            if np.max(np.abs(rot.T @ (brick_xy - box_xy))) > self.MIN_START_GAP:
-                break
+        # A brick start well outside the box (~30% of draws accepted).
+        box_xy, yaw, brick_xy = fixture_and_start(random_state, self.MIN_START_GAP)
         self.park(physics, self._brick)
         self._box.set_pose(physics, position=(*box_xy, 0.0), quaternion=yaw_quat(yaw))
         self._brick_xy = brick_xy
@@ -117,8 +108,7 @@ class PutInBox(JacoTask):
 
     def box_frame(self, physics) -> tuple[np.ndarray, np.ndarray]:
         """Box floor position (3,) and rotation (3, 3)."""
-        body = physics.bind(self._box.mjcf_model.worldbody)
-        return body.xpos.copy(), body.xmat.reshape(3, 3).copy()
+        return body_frame(physics, self._box)
 
     def brick_centre(self, physics) -> np.ndarray:
         pos, quat = self._brick.get_pose(physics)

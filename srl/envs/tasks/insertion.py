@@ -8,8 +8,8 @@ from dm_control.entities import props
 from dm_control.manipulation import bricks
 from dm_control.manipulation.shared import workspaces
 
-from srl.envs.control import quat_to_mat, yaw_quat
-from srl.envs.tasks.base import JacoTask, uniform_xy
+from srl.envs.control import yaw_quat
+from srl.envs.tasks.base import JacoTask, body_frame, fixture_and_start
 
 # Duplo 2x4 geometry (dm_control's duplo2x4.xml), in the brick frame at its underside.
 BRICK_HEIGHT = 0.0192  # body height; the studs rise 4.6 mm above it
@@ -70,16 +70,7 @@ class Insertion(JacoTask):
         return (self._brick,)
 
     def initialize_episode(self, physics, random_state) -> None:
-        # Joint rejection sampling of the base pose and a brick start well clear of it.
-        for _ in range(1000):
-            base_xy, yaw, brick_xy = (
-                uniform_xy(random_state),
-                random_state.uniform(-np.pi, np.pi),
-                uniform_xy(random_state),
-            )
-            rot = quat_to_mat(yaw_quat(yaw))[:2, :2]
-            if np.max(np.abs(rot.T @ (brick_xy - base_xy))) > self.MIN_START_GAP:
-                break
+        base_xy, yaw, brick_xy = fixture_and_start(random_state, self.MIN_START_GAP)
         # Last episode's brick may sit on the base; move it before the base moves.
         self.park(physics, self._brick)
         self._base.set_pose(physics, position=(*base_xy, 0.0), quaternion=yaw_quat(yaw))
@@ -89,8 +80,7 @@ class Insertion(JacoTask):
 
     def base_frame(self, physics) -> tuple[np.ndarray, np.ndarray]:
         """Base brick frame (its underside centre) position (3,) and rotation (3, 3)."""
-        body = physics.bind(self._base.mjcf_model.worldbody)
-        return body.xpos.copy(), body.xmat.reshape(3, 3).copy()
+        return body_frame(physics, self._base)
 
     def stud_to_hole_distance(self, physics) -> float:
         """Sum of the two corner stud-to-hole distances (m), the smaller of the two matchings.
