@@ -21,7 +21,10 @@ from srl.data.generate import GenerateConfig, generate
 def generate_config(cfg: DictConfig) -> GenerateConfig:
     groups = validate(cfg)
     task, obs, scale = groups["task"], groups["obs"], groups["scale"]
-    behaviour = {k: tuple(v) for k, v in OmegaConf.to_container(cfg.behaviour).items()}
+    behaviour = {
+        k: tuple(v) if isinstance(v, list) else v
+        for k, v in OmegaConf.to_container(cfg.behaviour).items()
+    }
     return GenerateConfig(
         task=task.name, obs=obs.env, episodes=scale.episodes, seed=cfg.seed,
         workers=scale.workers, image_size=obs.image_size, max_steps=task.max_steps,

@@ -48,7 +48,6 @@ from srl.envs.experts.base import FINGERS_CLOSE, FINGERS_OPEN, Expert
 from srl.envs.tasks import TASKS
 
 Group = Literal["expert", "suboptimal", "failure"]
-GROUPS: tuple[Group, ...] = ("expert", "suboptimal", "failure")
 #: Keys the env emits with a :class:`BehaviourMix` (each ``(1,)`` but the action).
 BEHAVIOUR_KEYS = (
     "behaviour_action",
@@ -338,20 +337,21 @@ def _off_target(rng: np.random.Generator, p: float) -> dict:
     return {"dist": rng.uniform(0.06, 0.12), "angle": rng.uniform(-np.pi, np.pi)}
 
 
-ALL = tuple(TASKS)
-PICK = tuple(t for t in TASKS if t != "slide")
-#: Every variant, by name; ``VARIANT_IDS`` gives its ``behaviour_variant`` code.
+_ALL = tuple(TASKS)
+_PICK = tuple(t for t in TASKS if t != "slide")
+#: Every variant, by name; ``VARIANT_IDS`` gives its ``behaviour_variant`` code (by
+#: position: record the names with a dataset, since adding a variant shifts them).
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
-        Variant("expert", "expert", ALL),
+        Variant("expert", "expert", _ALL),
         Variant(
-            "slow", "suboptimal", ALL,
+            "slow", "suboptimal", _ALL,
             draw=lambda rng, p: {"scale": rng.uniform(0.3, 0.5) + 0.2 * p},
             step=_slow,
         ),
         Variant(
-            "detour", "suboptimal", ALL,
+            "detour", "suboptimal", _ALL,
             draw=lambda rng, p: {
                 "x": rng.uniform(-0.15, 0.15), "y": rng.uniform(-0.15, 0.15),
                 "z": rng.uniform(0.2, 0.35), "steps": int(rng.integers(30, 61)),
@@ -359,19 +359,19 @@ VARIANTS: dict[str, Variant] = {
             step=_detour,
         ),
         Variant(
-            "slip", "suboptimal", tuple(t for t in PICK if t != "lift"),
+            "slip", "suboptimal", tuple(t for t in _PICK if t != "lift"),
             draw=lambda rng, p: {"after": int(rng.integers(3, 25)), "length": int(rng.integers(6, 11))},
             step=_slip,
         ),
         Variant(
-            "random", "suboptimal", ALL,
+            "random", "suboptimal", _ALL,
             draw=lambda rng, p: {
                 "start": int(rng.integers(0, 120)), "length": int(rng.integers(20, 60) + 60 * (1 - p)),
             },
             step=_random,
         ),
         Variant(
-            "high_grasp", "failure", PICK,
+            "high_grasp", "failure", _PICK,
             draw=lambda rng, p: {"dz": rng.uniform(0.035, 0.06)},
             program=_raise_grasp,
         ),
@@ -382,18 +382,18 @@ VARIANTS: dict[str, Variant] = {
         ),
         Variant("wrong_yaw", "failure", ("insertion",), draw=_turn, program=_turn_grasp),
         Variant(
-            "wrong_target", "failure", tuple(t for t in ALL if t != "lift"),
+            "wrong_target", "failure", tuple(t for t in _ALL if t != "lift"),
             draw=_off_target,
             program=_shift_goal,
         ),
         Variant(
-            "early_release", "failure", PICK,
+            "early_release", "failure", _PICK,
             draw=lambda rng, p: {"after": int(rng.integers(3, 30))},
             step=_early_release,
             private=True,
         ),
         Variant(
-            "stall", "failure", ALL,
+            "stall", "failure", _ALL,
             draw=lambda rng, p: {"start": int(rng.integers(10, 80))},
             step=_stall,
         ),
