@@ -54,7 +54,14 @@ def torchrl_steps_per_second(env, actions: np.ndarray) -> float:
     return len(actions) / elapsed
 
 
-def collector_steps_per_second(task: str, steps_per_worker: int, workers: int = 2) -> float:
+def collector_steps_per_second(
+    task: str, steps_per_worker: int, workers: int = 2, *, warm_up: bool = True
+) -> float:
+    """Random-action steps/s of ``workers`` spawned collector workers.
+
+    With ``warm_up``, worker start-up and the first batch are not timed; without it the
+    clock runs from the collector's creation (to compare with a whole generation run).
+    """
     from torchrl.collectors import MultiSyncCollector
 
     fns = [
@@ -62,12 +69,15 @@ def collector_steps_per_second(task: str, steps_per_worker: int, workers: int = 
         for i in range(workers)
     ]
     batch = 100 * workers
+    start = time.perf_counter()
     collector = MultiSyncCollector(
-        fns, None, frames_per_batch=batch, total_frames=batch + workers * steps_per_worker
+        fns, None, frames_per_batch=batch, total_frames=batch * warm_up + workers * steps_per_worker
     )
     iterator = iter(collector)
-    next(iterator)  # worker start-up and warm-up
-    frames, start = 0, time.perf_counter()
+    if warm_up:
+        next(iterator)
+        start = time.perf_counter()
+    frames = 0
     for data in iterator:
         frames += data.numel()
     elapsed = time.perf_counter() - start

@@ -141,7 +141,6 @@ class JacoEnv(EnvBase):
         self._env.reset()
         self._bind()
         self._make_specs()
-        self.episode = -1  # incremented by every reset
         if seed is not None:
             self.set_seed(seed)
 
@@ -262,7 +261,6 @@ class JacoEnv(EnvBase):
         if self.spec_.recompile_every_episode:
             self._bind()
         self.tracker.reset()
-        self.episode += 1
         if self.expert is not None:
             self.expert.reset()
         out = self._observe(timestep, self.success_now())
