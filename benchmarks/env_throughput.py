@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -124,7 +125,7 @@ def main() -> None:
     result = {
         "benchmark": "env_throughput",
         "obs": "pixels (2 x 64x64 cameras + proprio)",
-        "machine": f"{platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread",
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
         "steps_per_measurement": args.steps,
         "rows": rows,
         "min_torchrl_over_raw": min(r["torchrl_over_raw"] for r in rows),
