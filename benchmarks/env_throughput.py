@@ -3,8 +3,9 @@
 For each task, in one run:
 
 * **raw**: the very composer environment inside ``make_env`` (same model, same two 64x64
-  cameras, same render settings), stepped in a plain Python loop;
-* **torchrl**: ``env.rollout`` of the ``JacoEnv`` itself, with the same action sequence;
+  cameras, same render settings), reset and stepped in a plain Python loop;
+* **torchrl**: ``env.rollout`` of the ``JacoEnv`` itself (which resets first), replaying
+  the same action sequence; the two alternate in blocks, ABBA, so load drifts cancel;
 * **2 workers**: a ``MultiSyncCollector`` with two spawned worker processes, each one
   ``make_env`` with a single llvmpipe render thread.
 
@@ -30,29 +31,42 @@ import torch
 from srl.envs import TASKS, make_env
 
 
-def raw_steps_per_second(env, actions: np.ndarray, max_steps: int) -> float:
+def raw_seconds(env, actions: np.ndarray) -> float:
+    """Seconds for a plain dm_control loop: reset, then step through ``actions``."""
     denv = env.composer_env
-    denv.reset()
     start = time.perf_counter()
-    for i, action in enumerate(actions):
+    denv.reset()
+    for action in actions:
         denv.step(action)
-        if (i + 1) % max_steps == 0:
-            denv.reset()
-    return len(actions) / (time.perf_counter() - start)
+    return time.perf_counter() - start
 
 
-def torchrl_steps_per_second(env, actions: np.ndarray) -> float:
+def torchrl_seconds(env, actions: np.ndarray) -> float:
+    """Seconds for ``env.rollout`` (which resets first) replaying the same ``actions``."""
     sequence = iter(torch.as_tensor(actions, dtype=torch.float32))
 
     def replay(td):
         return td.set("action", next(sequence))
 
-    env.reset()
     start = time.perf_counter()
     td = env.rollout(len(actions), replay, break_when_any_done=False)
     elapsed = time.perf_counter() - start
     assert td.shape[0] == len(actions)
-    return len(actions) / elapsed
+    return elapsed
+
+
+def compare(env, actions: np.ndarray, rounds: int) -> tuple[float, float]:
+    """Steps/s of both loops, timed in alternating blocks (ABBA) so load drifts cancel."""
+    raw = wrapped = 0.0
+    for r in range(rounds):
+        if r % 2 == 0:
+            raw += raw_seconds(env, actions)
+            wrapped += torchrl_seconds(env, actions)
+        else:
+            wrapped += torchrl_seconds(env, actions)
+            raw += raw_seconds(env, actions)
+    steps = rounds * len(actions)
+    return steps / raw, steps / wrapped
 
 
 def collector_steps_per_second(
@@ -89,7 +103,8 @@ def collector_steps_per_second(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--tasks", nargs="+", default=list(TASKS))
-    parser.add_argument("--steps", type=int, default=400, help="steps per measurement")
+    parser.add_argument("--steps", type=int, default=100, help="steps per timed block")
+    parser.add_argument("--rounds", type=int, default=8, help="alternating blocks per loop")
     parser.add_argument("--out", default="benchmarks/results/env_throughput.json")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -99,18 +114,14 @@ def main() -> None:
         spec = env.composer_env.action_spec()
         rng = np.random.default_rng(0)
         actions = rng.uniform(spec.minimum, spec.maximum, (args.steps, spec.shape[0]))
-        raw_steps_per_second(env, actions[:20], env.tracker.max_steps)  # warm-up
-        # Interleave raw and torchrl twice so that load drifts hit both alike.
-        raw = [raw_steps_per_second(env, actions, env.tracker.max_steps) for _ in range(2)]
-        wrapped = [torchrl_steps_per_second(env, actions) for _ in range(2)]
-        raw.append(raw_steps_per_second(env, actions, env.tracker.max_steps))
-        wrapped.append(torchrl_steps_per_second(env, actions))
+        compare(env, actions[:20], 2)  # warm-up
+        raw, wrapped = compare(env, actions, args.rounds)
         env.close()
-        parallel = collector_steps_per_second(task, args.steps)
+        parallel = collector_steps_per_second(task, args.rounds * len(actions) // 2)
         row = {
             "task": task,
-            "raw_steps_per_s": float(np.median(raw)),
-            "torchrl_steps_per_s": float(np.median(wrapped)),
+            "raw_steps_per_s": raw,
+            "torchrl_steps_per_s": wrapped,
             "two_workers_steps_per_s": parallel,
         }
         row["torchrl_over_raw"] = row["torchrl_steps_per_s"] / row["raw_steps_per_s"]
@@ -126,7 +137,8 @@ def main() -> None:
         "benchmark": "env_throughput",
         "obs": "pixels (2 x 64x64 cameras + proprio)",
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, MUJOCO_GL={os.environ.get('MUJOCO_GL')}",
-        "steps_per_measurement": args.steps,
+        "steps_per_block": args.steps,
+        "rounds": args.rounds,
         "rows": rows,
         "min_torchrl_over_raw": min(r["torchrl_over_raw"] for r in rows),
         "min_two_workers_over_one": min(r["two_workers_over_one"] for r in rows),
