@@ -122,7 +122,7 @@ def _collect(cfg: GenerateConfig, writer: ShardWriter, done: set[int], *, progre
     batch = cfg.frames_per_batch * cfg.workers
     keys = (*observation_keys(cfg.obs), "action", "expert_action", *BEHAVIOUR_KEYS[1:], "next")
     pending: list[list] = [[] for _ in range(cfg.workers)]  # partial episodes, per worker
-    solved = 0  # over the episodes this run writes
+    solved = written = 0  # over the episodes this run writes
     todo = cfg.episodes - len(done)
     bar = tqdm(total=todo, desc=f"generating {cfg.task}", unit="episode", disable=not progress)
     if cfg.workers == 1:
@@ -148,10 +148,11 @@ def _collect(cfg: GenerateConfig, writer: ShardWriter, done: set[int], *, progre
                     )
                     done.add(index)
                     solved += int(rollout.get(("next", "solved"))[-1])
+                    written += 1
                     bar.update()
                     bar.set_postfix(
                         steps_per_s=f"{steps / (time.perf_counter() - start):.0f}",
-                        success=f"{solved / bar.n:.0%}",
+                        success=f"{solved / written:.0%}",
                     )
             if len(done) >= cfg.episodes:
                 break
