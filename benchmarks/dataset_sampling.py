@@ -13,7 +13,6 @@ Writes ``benchmarks/results/dataset_sampling.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import shutil
 import tempfile
@@ -22,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from common import write_result
 from tensordict import TensorDict
 
 from srl.data import ShardWriter, TrajectoryDataset
@@ -139,10 +139,7 @@ def main() -> None:
             f"bytes on disk per step {per_step:,.0f} vs raw obs+action {step_bytes:,} "
             f"= {result['bytes_ratio']:.3f}x (target <= 1.1)"
         )
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(result, indent=2))
-        print(f"wrote {out}")
+        write_result(result, args.out)
         assert math.isfinite(result["ratio"])
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -19,14 +19,13 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import os
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
+from common import write_result
 
 from srl.envs import TASKS, make_env
 
@@ -143,10 +142,7 @@ def main() -> None:
         "min_torchrl_over_raw": min(r["torchrl_over_raw"] for r in rows),
         "min_two_workers_over_one": min(r["two_workers_over_one"] for r in rows),
     }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"wrote {out}")
+    write_result(result, args.out)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ Writes ``benchmarks/results/generation_throughput.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 import tempfile
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
+from common import write_result  # noqa: E402
 from env_throughput import collector_steps_per_second  # noqa: E402
 
 from srl.data.generate import GenerateConfig, generate  # noqa: E402
@@ -56,10 +56,7 @@ def main() -> None:
         f"{generation:.1f} steps/s vs env collector {baseline:.1f} steps/s: ratio "
         f"{result['ratio']:.2f} (target >= 0.85)"
     )
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"wrote {out}")
+    write_result(result, args.out)
 
 
 if __name__ == "__main__":
