@@ -18,10 +18,10 @@ data:
 # (value at the start of the dataset, value at its end).
 behaviour:
   success_band: [0.3, 0.7]
-  suboptimal: [0.5, 0.2]
+  suboptimal: [0.2, 0.05]
   noise: [0.05, 0.01]   # Gaussian action noise, fraction of each action bound (<= 0.05)
   pushes: [1.5, 0.5]    # mean external pushes per episode
-  pauses: [1.0, 0.3]    # mean pauses per episode
+  pauses: [0.0, 0.0]    # mean pauses per episode (off: their labels don't follow from the state)
 
 # How generation writes (not what): batch per worker and steps per shard on disk.
 generate:

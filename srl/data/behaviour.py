@@ -16,9 +16,11 @@ Each episode runs one *variant* of the task's scripted expert, from one of three
   letting go in mid-air and leaving (``early_release``), the arm freezing for good
   (``stall``).
 
-On top, every episode gets a few short pauses (arm still, grip held), external pushes on
-the hand or a prop through ``xfrc_applied`` (state perturbations: the action stays the
-behaviour's own) and Gaussian action noise of at most 0.05 of each action bound. With
+On top, every episode gets external pushes on the hand or a prop through
+``xfrc_applied`` (state perturbations: the action stays the behaviour's own), optional
+short pauses (arm still, grip held; off by default, since a BC probe showed their labels
+do not follow from the state) and Gaussian action noise of at most 0.05 of each action
+bound. With
 progress p = k / total_episodes, the failure probability falls so that the expected
 success fraction moves linearly across ``success_band`` (30% to 70% by default), and
 the sub-optimal share, the noise, the pushes and the pauses fall too.
@@ -98,11 +100,11 @@ class BehaviourConfig:
     """
 
     success_band: tuple[float, float] = (0.3, 0.7)
-    ok_success: float = 0.9
-    suboptimal: tuple[float, float] = (0.5, 0.2)
+    ok_success: float = 0.95
+    suboptimal: tuple[float, float] = (0.2, 0.05)
     noise: tuple[float, float] = (0.05, 0.01)
     pushes: tuple[float, float] = (1.5, 0.5)
-    pauses: tuple[float, float] = (1.0, 0.3)
+    pauses: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         checks = {
