@@ -112,6 +112,19 @@ class JacoTask(composer.Task):
         v, w = prop.get_velocity(physics)
         return bool(np.linalg.norm(v) < REST_SPEED and np.linalg.norm(w) < REST_ANGULAR_SPEED)
 
+    def place_fixture(
+        self, physics: mjcf.Physics, random_state, fixture: composer.Entity,
+        prop: composer.Entity, min_gap: float,
+    ) -> np.ndarray:  # fmt: skip
+        """Moves ``fixture`` to a random pose and returns a start xy for ``prop`` clear of it.
+
+        Last episode's ``prop`` is parked first: it may rest on the fixture's old pose.
+        """
+        fixture_xy, yaw, start = fixture_and_start(random_state, min_gap)
+        self.park(physics, prop)
+        fixture.set_pose(physics, position=(*fixture_xy, 0.0), quaternion=yaw_quat(yaw))
+        return start
+
     @staticmethod
     def park(physics: mjcf.Physics, prop: composer.Entity) -> None:
         """Moves a prop out of the workspace, at rest."""

@@ -8,8 +8,8 @@ from dm_control.composer import initializers
 from dm_control.entities import props
 from dm_control.manipulation.shared import constants, workspaces
 
-from srl.envs.control import quat_to_mat, yaw_quat
-from srl.envs.tasks.base import JacoTask, body_frame, fixture_and_start
+from srl.envs.control import quat_to_mat
+from srl.envs.tasks.base import JacoTask, body_frame
 
 _BROWN = (0.6, 0.45, 0.3, 1.0)
 # Height of a Duplo brick's centre above its frame origin.
@@ -99,10 +99,9 @@ class PutInBox(JacoTask):
 
     def initialize_episode(self, physics, random_state) -> None:
         # A brick start well outside the box (~30% of draws accepted).
-        box_xy, yaw, brick_xy = fixture_and_start(random_state, self.MIN_START_GAP)
-        self.park(physics, self._brick)
-        self._box.set_pose(physics, position=(*box_xy, 0.0), quaternion=yaw_quat(yaw))
-        self._brick_xy = brick_xy
+        self._brick_xy = self.place_fixture(
+            physics, random_state, self._box, self._brick, self.MIN_START_GAP
+        )
         self.initialize_robot(physics, random_state)
         self._brick_placer(physics, random_state)
 

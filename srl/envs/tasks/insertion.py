@@ -8,8 +8,7 @@ from dm_control.entities import props
 from dm_control.manipulation import bricks
 from dm_control.manipulation.shared import workspaces
 
-from srl.envs.control import yaw_quat
-from srl.envs.tasks.base import JacoTask, body_frame, fixture_and_start
+from srl.envs.tasks.base import JacoTask, body_frame
 
 # Duplo 2x4 geometry (dm_control's duplo2x4.xml), in the brick frame at its underside.
 BRICK_HEIGHT = 0.0192  # body height; the studs rise 4.6 mm above it
@@ -70,11 +69,9 @@ class Insertion(JacoTask):
         return (self._brick,)
 
     def initialize_episode(self, physics, random_state) -> None:
-        base_xy, yaw, brick_xy = fixture_and_start(random_state, self.MIN_START_GAP)
-        # Last episode's brick may sit on the base; move it before the base moves.
-        self.park(physics, self._brick)
-        self._base.set_pose(physics, position=(*base_xy, 0.0), quaternion=yaw_quat(yaw))
-        self._brick_xy = brick_xy
+        self._brick_xy = self.place_fixture(
+            physics, random_state, self._base, self._brick, self.MIN_START_GAP
+        )
         self.initialize_robot(physics, random_state)
         self._brick_placer(physics, random_state)
 
