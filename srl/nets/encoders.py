@@ -169,6 +169,12 @@ class PixelEncoder(nn.Module):
 class FeatureEncoder(nn.Module):
     """Object features and proprioception to one vector: their concatenation, or an MLP of it.
 
+    The concatenation is standardised first, ``(x - loc) / scale``, with buffers that
+    start as the identity (0 and 1) and are set from data by :meth:`set_normalization`;
+    being buffers, they travel with the state_dict and the checkpoint. Raw Jaco features
+    mix metres, quaternions and velocities, so standardising them matters to every
+    learner on this data (docs/learnability.md standardises too).
+
     Args:
         features_dim: size of ``features``.
         proprio_dim: size of ``proprio``.
@@ -184,6 +190,9 @@ class FeatureEncoder(nn.Module):
         >>> enc = FeatureEncoder(7, embed_dim=None)
         >>> enc(torch.ones(2, 7), torch.zeros(2, 33)).shape
         torch.Size([2, 40])
+        >>> enc.set_normalization(torch.ones(40), 2 * torch.ones(40))
+        >>> enc(torch.ones(2, 7), torch.ones(2, 33)).abs().max().item()
+        0.0
     """
 
     def __init__(
@@ -199,6 +208,8 @@ class FeatureEncoder(nn.Module):
         in_dim = features_dim + proprio_dim
         self.features_dim = features_dim
         self.proprio_dim = proprio_dim
+        self.register_buffer("loc", torch.zeros(in_dim))
+        self.register_buffer("scale", torch.ones(in_dim))
         if embed_dim is None:
             self.mlp: nn.Module = nn.Identity()
             self.out_dim = in_dim
@@ -212,6 +223,19 @@ class FeatureEncoder(nn.Module):
             )
             self.out_dim = embed_dim
 
+    @torch.no_grad()
+    def set_normalization(self, loc: Tensor, scale: Tensor, *, min_scale: float = 1e-3) -> None:
+        """Sets the standardisation of ``cat(features, proprio)``; ``scale`` is floored at
+        ``min_scale`` so that constant inputs (a fixed goal) do not blow up."""
+        size = self.features_dim + self.proprio_dim
+        if loc.shape != (size,) or scale.shape != (size,):
+            raise ValueError(
+                f"loc and scale must have shape ({size},), got {tuple(loc.shape)} and "
+                f"{tuple(scale.shape)}."
+            )
+        self.loc.copy_(loc)
+        self.scale.copy_(scale.clamp(min=min_scale))
+
     def forward(self, features: Tensor, proprio: Tensor) -> Tensor:
         """Maps ``(*batch, features_dim)``, ``(*batch, proprio_dim)`` to ``(*batch, out_dim)``."""
         if features.shape[-1] != self.features_dim or proprio.shape[-1] != self.proprio_dim:
@@ -220,7 +244,7 @@ class FeatureEncoder(nn.Module):
                 f"(..., {self.proprio_dim}), got {tuple(features.shape)} and "
                 f"{tuple(proprio.shape)}."
             )
-        return self.mlp(torch.cat([features, proprio], dim=-1))
+        return self.mlp((torch.cat([features, proprio], dim=-1) - self.loc) / self.scale)
 
 
 def make_encoder(

@@ -1,5 +1,7 @@
-"""Offline RL losses: CRR (the paper's agent) and its critic-weighted policy."""
+"""Offline RL losses: CRR (the paper's agent), BC (its baseline), D4PG (the supplementary's)."""
 
+from srl.objectives.actor_critic import NOT_RELABELLED, ActorCriticLoss
+from srl.objectives.bc import BCLoss
 from srl.objectives.crr import (
     BASELINE_FNS,
     WEIGHT_FNS,
@@ -12,14 +14,20 @@ from srl.objectives.crr import (
     max_baseline,
     mean_baseline,
 )
+from srl.objectives.d4pg import D4PGConfig, D4PGLoss
 from srl.objectives.distributional import categorical_projection
 
 __all__ = [
     "BASELINE_FNS",
+    "NOT_RELABELLED",
     "WEIGHT_FNS",
+    "ActorCriticLoss",
+    "BCLoss",
     "CRRConfig",
     "CRRLoss",
     "CriticWeightedPolicy",
+    "D4PGConfig",
+    "D4PGLoss",
     "bc_weight",
     "binary_weight",
     "categorical_projection",

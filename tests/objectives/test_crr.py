@@ -382,18 +382,31 @@ def perturb_online(loss: CRRLoss) -> None:
     with torch.no_grad():
         for name in ("actor_network_params", "qvalue_network_params", "encoder_network_params"):
             for p in getattr(loss, name).values(True, True):
-                p.add_(1.0)
+                if isinstance(p, nn.Parameter):
+                    p.add_(1.0)
 
 
 def flat(params) -> list[torch.Tensor]:
-    return [p.detach().clone() for p in params.values(True, True)]
+    """The entries that are parameters online (not buffers such as the input normalisation,
+    which the targets copy once); target entries are all buffers, so keys decide."""
+    return [params.get(k).detach().clone() for k in PARAM_KEYS[id(params)]]
 
 
 NAMES = ("actor_network", "qvalue_network", "encoder_network")
+PARAM_KEYS: dict[int, list] = {}
+
+
+def index_parameters(loss: CRRLoss) -> None:
+    """Records, for online and target params alike, the keys of the online parameters."""
+    for n in NAMES:
+        online = getattr(loss, f"{n}_params")
+        keys = [k for k, v in online.items(True, True) if isinstance(v, nn.Parameter)]
+        PARAM_KEYS[id(online)] = PARAM_KEYS[id(getattr(loss, f"target_{n}_params"))] = keys
 
 
 def test_soft_update_moves_every_target_by_tau():
     loss = feature_loss(num_qvalue_nets=2)
+    index_parameters(loss)
     updater = SoftUpdate(loss, tau=0.25)
     old = {n: flat(getattr(loss, f"target_{n}_params")) for n in NAMES}
     perturb_online(loss)
@@ -407,6 +420,7 @@ def test_soft_update_moves_every_target_by_tau():
 
 def test_hard_update_copies_after_the_interval():
     loss = feature_loss()
+    index_parameters(loss)
     updater = HardUpdate(loss, value_network_update_interval=2)
     perturb_online(loss)
     for step in range(3):

@@ -1,0 +1,147 @@
+"""CRR-GT probe: CRRLoss on a features dataset relabelled with the ground-truth reward.
+
+An experiment script, not library code: it reads the hidden ``gt_success`` to relabel
+``("next", "reward")`` (the ``gt`` reward method of srl.rewards does this in the
+pipeline) and, for ``--method bc-success``, ``gt_solved`` to pick BC's episodes.
+
+    python scripts/crr_probe.py data/lift-features-cpu-seed0 --weight exp --steps 30000
+    python scripts/crr_probe.py data/lift-features-cpu-seed0 --method bc-success
+
+Every ``--eval-every`` steps the deterministic actor (and CWP) is evaluated on
+``--eval-episodes`` episodes of ``make_env(task, seed=1000)``. JSON goes to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+from torchrl.objectives import HardUpdate, SoftUpdate
+
+from srl.data import TrajectoryDataset
+from srl.envs import make_env
+from srl.evaluation import evaluate
+from srl.nets import make_actor, make_critic, make_encoder
+from srl.objectives import CriticWeightedPolicy, CRRConfig, CRRLoss
+
+
+def parse_args():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("dataset")
+    p.add_argument("--method", default="crr", choices=["crr", "bc-success", "bc-all"])
+    p.add_argument("--weight", default="exp", choices=["exp", "binary", "bc"])
+    p.add_argument("--advantage", default="mean", choices=["mean", "max"])
+    p.add_argument("--beta", type=float, default=1.0)
+    p.add_argument("--critic", default="scalar", choices=["scalar", "categorical"])
+    p.add_argument("--v-max", type=float, default=25.0)
+    p.add_argument("--gamma", type=float, default=0.99)
+    p.add_argument("--steps", type=int, default=30_000)
+    p.add_argument("--batch", type=int, default=256)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--hidden", type=int, default=256)
+    p.add_argument("--target", default="soft", choices=["soft", "hard"])
+    p.add_argument("--tau", type=float, default=0.005)
+    p.add_argument("--eval-every", type=int, default=10_000)
+    p.add_argument("--eval-episodes", type=int, default=20)
+    p.add_argument("--eval-seed", type=int, default=1000)
+    p.add_argument("--cwp", action="store_true", help="also evaluate CWP (argmax of 8)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None)
+    return p.parse_args()
+
+
+def main():
+    args = parse_args()
+    torch.manual_seed(args.seed)
+    torch.set_num_threads(1)
+    ds = TrajectoryDataset(args.dataset, with_ground_truth=True, check_values=False)
+    task = ds.manifest.task
+    sampler = None
+    if args.method == "bc-success":
+        solved = ds.episodes["gt_solved"].reshape(-1).bool()
+        sampler = ds.subset_sampler(torch.arange(ds.num_episodes)[solved], seed=args.seed)
+    train = TrajectoryDataset(
+        args.dataset,
+        batch_size=args.batch,
+        with_ground_truth=True,
+        check_values=False,
+        sampler=sampler,
+    )
+    stats = ds._storage.get(torch.randint(len(ds), (50_000,)))
+    x = torch.cat([stats["features"], stats["proprio"]], -1)
+    env = make_env(task, obs="features", seed=args.eval_seed)
+    low, high = env.action_spec.space.low, env.action_spec.space.high
+
+    encoder = make_encoder("features", features_dim=stats["features"].shape[-1], embed_dim=None)
+    encoder.module.set_normalization(x.mean(0), x.std(0))
+    dim, h = encoder.module.out_dim, (args.hidden, args.hidden)
+    actor = make_actor(dim, low, high, hidden_dims=h)
+    kwargs = {"num_atoms": 51, "v_min": 0.0, "v_max": args.v_max} if args.critic != "scalar" else {}
+    critic = make_critic(dim, low.numel(), head=args.critic, hidden_dims=h, **kwargs)
+    weight = "bc" if args.method != "crr" else args.weight
+    loss = CRRLoss(
+        actor,
+        critic,
+        encoder_network=encoder,
+        config=CRRConfig(weight=weight, advantage=args.advantage, beta=args.beta),
+    )
+    loss.make_value_estimator(gamma=args.gamma)
+    updater = (
+        SoftUpdate(loss, tau=args.tau)
+        if args.target == "soft"
+        else HardUpdate(loss, value_network_update_interval=100)
+    )
+    opt = torch.optim.Adam(loss.parameters(), lr=args.lr)
+
+    def policy(td):
+        with loss.encoder_network_params.to_module(loss.encoder_network):
+            td = loss.encoder_network(td)
+        with loss.actor_network_params.to_module(loss.actor_network):
+            return loss.actor_network(td)
+
+    cwp = CriticWeightedPolicy(loss, num_samples=8, selection="argmax")
+    history, t0 = [], time.time()
+    train_time = 0.0
+    for step in range(1, args.steps + 1):
+        batch = train.sample()
+        batch["next", "reward"] = batch["gt_success"].float()
+        out = loss(batch)
+        opt.zero_grad()
+        (out["loss_actor"] + (0 if args.method != "crr" else out["loss_qvalue"])).backward()
+        opt.step()
+        updater.step()
+        if step % 2000 == 0:
+            print(
+                f"step {step}: "
+                + " ".join(f"{k} {v.item():.3f}" for k, v in out.items())
+                + f" ({time.time() - t0:.0f} s)",
+                flush=True,
+            )
+        if step % args.eval_every == 0 or step == args.steps:
+            train_time += time.time() - t0
+            entry = {"step": step}
+            for name, pol in (("actor", policy), *((("cwp", cwp),) if args.cwp else ())):
+                env = make_env(task, obs="features", seed=args.eval_seed)
+                r = evaluate(pol, env, args.eval_episodes)
+                entry[name] = r.success_rate
+                env.close()
+            history.append(entry)
+            print("  eval", entry, flush=True)
+            t0 = time.time()
+    result = {
+        "args": vars(args),
+        "history": history,
+        "train_time_s": train_time,
+        "updates_per_s": args.steps / train_time,
+    }
+    out = Path(args.out or f"runs/crr_probe/{args.method}-{weight}-s{args.seed}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1))
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
