@@ -1,0 +1,110 @@
+"""The ``reward`` group's options: which method, its hyperparameters and how it trains.
+
+One schema for every method; each option's docstring line says which method reads it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from srl.metrics import METRICS
+
+METHODS = ("tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt")
+REGULARIZERS = ("best", "none", "pu", "nnpu", "trail")
+T0_MODES = ("step", "end")
+
+__all__ = ["METHODS", "REGULARIZERS", "T0_MODES", "RewardConfig"]
+
+
+def _choice(key: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ValueError(
+            f"reward.{key}={value!r} is not allowed; choose one of: {', '.join(allowed)}."
+        )
+
+
+@dataclass
+class RewardConfig:
+    """``reward``: the reward-learning method (paper Sec. 3.2-3.3) and its training.
+
+    Attributes:
+        method: ``tgr_i`` | ``tgr`` | ``oril`` | ``sqil`` | ``sup_and_flat`` |
+            ``sup_demo`` | ``gt``.
+        regularizer: oril: ``none`` (eq. 2), ``pu`` (unbiased PU with class prior
+            ``eta``), ``nnpu`` (non-negative PU), ``trail`` (early frames as TRAIL's
+            constraining set) or ``best`` (train ``candidates`` and keep the best on V).
+        candidates: oril with ``regularizer=best``: the regularisers tried.
+        eta: oril PU: the class prior, the share of D_U that looks like D_E, in (0, 1).
+        nnpu_beta: oril nnPU: the slack beta >= 0 of Kiryo et al. (2017).
+        trail_frames: oril TRAIL: the first rows of every episode in the constraining set.
+        trail_weight: oril TRAIL: the weight of the constraint.
+        t0: tgr, tgr_i: the shared time (eq. 3), read as ``t0_mode`` says.
+        t0_mode: ``step``: rows ``t >= t0`` of a demonstration are positive (the paper's
+            wording); ``end``: its last ``t0`` rows are.
+        iterations: tgr_i: refinement iterations i (eq. 6-7); 0 is TGR on halves.
+        learned: gt: train a classifier on the true labels of D instead of reading them.
+        balance: sample positives and negatives equally where a loss term mixes them.
+        lr, weight_decay: Adam's.
+        steps: gradient steps per model (``None``: the scale's ``reward_steps``).
+        batch_size: rows per step (``None``: the scale's ``reward_batch``).
+        eval_every: steps between scores on V.
+        patience: evaluations without improvement before stopping (0: never stop early).
+        metric: the V metric that selects checkpoints and regularisers.
+        hidden_dims: the reward head's MLP widths.
+        augment: random shifts of the images while training (pixels).
+        threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
+    """
+
+    method: str = "tgr_i"
+    regularizer: str = "best"
+    candidates: list[str] = field(default_factory=lambda: ["pu", "nnpu", "trail"])
+    eta: float = 0.5
+    nnpu_beta: float = 0.0
+    trail_frames: int = 10
+    trail_weight: float = 1.0
+    t0: int = 150
+    t0_mode: str = "step"
+    iterations: int = 2
+    learned: bool = False
+    balance: bool = True
+    lr: float = 3e-4
+    weight_decay: float = 0.0
+    steps: int | None = None
+    batch_size: int | None = None
+    eval_every: int = 200
+    patience: int = 10
+    metric: str = "auc_pr"
+    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
+    augment: bool = True
+    threshold: float | None = None
+
+    def __post_init__(self) -> None:
+        _choice("method", self.method, METHODS)
+        _choice("regularizer", self.regularizer, REGULARIZERS)
+        for candidate in self.candidates:
+            _choice("candidates[]", candidate, REGULARIZERS[1:])
+        if not self.candidates:
+            raise ValueError("reward.candidates must name at least one regulariser.")
+        if not 0.0 < self.eta < 1.0:
+            raise ValueError(f"reward.eta must lie in (0, 1), got {self.eta}.")
+        if not self.nnpu_beta >= 0.0:
+            raise ValueError(f"reward.nnpu_beta must be >= 0, got {self.nnpu_beta}.")
+        _choice("t0_mode", self.t0_mode, T0_MODES)
+        _choice("metric", self.metric, METRICS)
+        for key, low in (("t0", 0), ("iterations", 0), ("trail_frames", 1), ("eval_every", 1),
+                         ("patience", 0)):  # fmt: skip
+            if getattr(self, key) < low:
+                raise ValueError(f"reward.{key} must be >= {low}, got {getattr(self, key)}.")
+        for key in ("steps", "batch_size"):
+            value = getattr(self, key)
+            if value is not None and value < 1:
+                raise ValueError(f"reward.{key} must be >= 1 (or null), got {value}.")
+        if not self.lr > 0 or not math.isfinite(self.lr):
+            raise ValueError(f"reward.lr must be a positive number, got {self.lr}.")
+        if self.threshold is not None and not 0.0 < self.threshold < 1.0:
+            raise ValueError(
+                f"reward.threshold must lie in (0, 1) or be null, got {self.threshold}."
+            )
+        if any(width < 1 for width in self.hidden_dims):
+            raise ValueError(f"reward.hidden_dims must be positive, got {self.hidden_dims}.")

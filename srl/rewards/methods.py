@@ -1,0 +1,398 @@
+"""The seven reward-learning methods behind one interface: ``fit(annotations) -> RewardModel``.
+
+Each method is its label scheme (``pools``: rows, synthetic labels, loss terms) plus how
+it trains; :func:`make_reward_method` builds one from the ``reward`` config.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import torch
+from torch import Tensor
+
+from srl.data.annotate import Annotations
+from srl.metrics import RewardQuality, select_best
+from srl.rewards.config import RewardConfig
+from srl.rewards.ground_truth import GroundTruthReward, row_labels
+from srl.rewards.labels import flat_labels, tgr_labels
+from srl.rewards.losses import LossFn, nnpu_loss, pu_loss, trail_loss
+from srl.rewards.models import DemoLookupReward, MeanReward, NetReward, RewardModel
+from srl.rewards.nets import input_keys
+from srl.rewards.training import (
+    Pool,
+    RowCache,
+    TrainResult,
+    TrainSettings,
+    score_rows,
+    split_by_label,
+    train_reward,
+)
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "METHOD_CLASSES",
+    "GroundTruthMethod",
+    "OrilMethod",
+    "RewardMethod",
+    "SqilMethod",
+    "SupAndFlatMethod",
+    "SupDemoMethod",
+    "TgrIMethod",
+    "TgrMethod",
+    "make_reward_method",
+]
+
+
+@dataclass
+class FitReport:
+    """One trained head: its name, training rows, who made its labels, and V's scores."""
+
+    name: str
+    train_episodes: list[int]
+    labeller: str
+    result: TrainResult | None = None
+
+
+class RewardMethod:
+    """A reward-learning method: a label scheme and how a reward model is fit to it.
+
+    Args:
+        config: the ``reward`` options.
+        obs: ``"features"`` or ``"pixels"``: what a learned model reads.
+        steps, batch_size: training size per model.
+        seed: initialisation and batches.
+        progress: show tqdm bars.
+        out_dir: where checkpoints go (``<out_dir>/checkpoints/<model>.pt``), if given.
+        preload_bytes: :class:`~srl.rewards.training.RowCache`'s RAM limit.
+
+    Attributes:
+        reports: one :class:`FitReport` per trained head, filled by :meth:`fit`.
+    """
+
+    name: ClassVar[str]
+    supervisions: ClassVar[tuple[str, ...]] = ("episode", "timestep")
+
+    def __init__(
+        self,
+        config: RewardConfig,
+        *,
+        obs: str = "features",
+        steps: int = 2000,
+        batch_size: int = 256,
+        seed: int = 0,
+        progress: bool = True,
+        out_dir: str | Path | None = None,
+        preload_bytes: int = 2 * 1024**3,
+    ) -> None:
+        self.config, self.obs, self.seed = config, obs, seed
+        self.steps = config.steps or steps
+        self.batch_size = config.batch_size or batch_size
+        self.progress, self.preload_bytes = progress, preload_bytes
+        self.out_dir = Path(out_dir) if out_dir is not None else None
+        self.reports: list[FitReport] = []
+        self._cache: RowCache | None = None
+
+    # ---------------------------------------------------------------- label scheme
+    def pools(self, annotations: Annotations) -> list[Pool]:
+        """The rows and synthetic labels of every loss term (the method's label scheme)."""
+        raise NotImplementedError
+
+    def loss(self) -> LossFn | None:
+        """The loss over the pools (``None``: the weighted sum of cross-entropies)."""
+        return None
+
+    # ---------------------------------------------------------------- fitting
+    def check(self, annotations: Annotations) -> None:
+        if annotations.supervision not in self.supervisions:
+            raise ValueError(
+                f"reward={self.name} needs supervision={' or '.join(self.supervisions)} "
+                f"(per-step labels of D_0), got supervision={annotations.supervision}."
+            )
+
+    def fit(self, annotations: Annotations) -> RewardModel:
+        """Fits the reward model of this method to ``annotations``."""
+        self.check(annotations)
+        self.reports = []
+        return self._fit(annotations)
+
+    def _fit(self, annotations: Annotations) -> RewardModel:
+        pools = self.pools(annotations)
+        model, _ = self.train_head(annotations, pools, self.loss(), tag=self.name)
+        return model
+
+    def cache(self, annotations: Annotations) -> RowCache:
+        if self._cache is None or self._cache.dataset is not annotations.dataset:
+            rows = annotations.rows(annotations.reward)
+            self._cache = RowCache(
+                annotations.dataset, rows, input_keys(self.obs), preload_bytes=self.preload_bytes
+            )
+        return self._cache
+
+    def new_model(self, annotations: Annotations, index: int = 0) -> NetReward:
+        torch.manual_seed(self.seed + 1000 * index)
+        specs = annotations.dataset.manifest.keys["steps"]
+        features_dim = specs["features"].shape[0] if "features" in specs else None
+        kwargs = {"hidden_dims": list(self.config.hidden_dims)}
+        if self.obs == "pixels":
+            kwargs["augment"] = self.config.augment
+            image_size = specs["pixels_front"].shape[0] if "pixels_front" in specs else 64
+        else:
+            image_size = 64
+        return NetReward(self.obs, features_dim=features_dim, image_size=image_size, **kwargs)
+
+    def settings(self, tag: str, index: int = 0) -> TrainSettings:
+        cfg = self.config
+        checkpoint = None
+        if self.out_dir is not None:
+            (self.out_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+            checkpoint = self.out_dir / "checkpoints" / f"{tag}.pt"
+        return TrainSettings(
+            steps=self.steps, batch_size=self.batch_size, lr=cfg.lr,
+            weight_decay=cfg.weight_decay, eval_every=cfg.eval_every, patience=cfg.patience,
+            metric=cfg.metric, seed=self.seed + index, progress=self.progress, desc=tag,
+            checkpoint=checkpoint,
+        )  # fmt: skip
+
+    def train_head(
+        self,
+        annotations: Annotations,
+        pools: list[Pool],
+        loss: LossFn | None,
+        *,
+        tag: str,
+        index: int = 0,
+        labeller: str = "annotations",
+    ) -> tuple[NetReward, TrainResult]:
+        cache = self.cache(annotations)
+        model = self.new_model(annotations, index)
+        train_rows = torch.cat([p.rows for p in pools])
+        model.head.set_normalization(cache.normalization(train_rows))
+        validation = (annotations.rows(annotations.validation), annotations.validation_labels)
+        result = train_reward(
+            model, pools, cache=cache, settings=self.settings(tag, index), loss_fn=loss,
+            validation=validation,
+        )  # fmt: skip
+        starts = annotations.dataset.episodes.get("start").reshape(-1)
+        episodes = torch.unique(torch.searchsorted(starts, train_rows, right=True) - 1)
+        self.reports.append(FitReport(tag, episodes.tolist(), labeller, result))
+        return model, result
+
+    def balanced(self, name: str, rows: Tensor, targets: Tensor) -> list[Pool]:
+        """One loss term; split into positives and negatives when ``balance`` is on."""
+        if self.config.balance:
+            return split_by_label(name, rows, targets)
+        return [Pool(name, rows, targets)]
+
+
+# -------------------------------------------------------------------- episode level
+class SqilMethod(RewardMethod):
+    """SQIL (eq. 1): r̄ = 1 on every step of D_E, 0 elsewhere, memorised, not learned."""
+
+    name = "sqil"
+
+    def pools(self, annotations):
+        e, u = annotations.rows(annotations.demos), annotations.rows(annotations.unlabelled)
+        return [
+            Pool("demos", e, flat_labels(len(e), 1)),
+            Pool("unlabelled", u, flat_labels(len(u), 0)),
+        ]
+
+    def _fit(self, annotations):
+        return DemoLookupReward(annotations.demos.tolist())
+
+
+class OrilMethod(RewardMethod):
+    """ORIL (eq. 2): a classifier of D_E (1) against D_U (0), with a regulariser.
+
+    ``none`` is eq. 2; ``pu``/``nnpu`` treat D_U as unlabelled with class prior eta;
+    ``trail`` adds the early-frames constraint; ``best`` fits each of ``candidates`` and
+    keeps the one with the best V ``metric``, as the paper picks ORIL's best.
+    """
+
+    name = "oril"
+
+    def pools(self, annotations, regularizer: str | None = None):
+        regularizer = regularizer or self.config.regularizer
+        e, u = annotations.rows(annotations.demos), annotations.rows(annotations.unlabelled)
+        pools = [
+            Pool("positive", e, flat_labels(len(e), 1)),
+            Pool("unlabelled", u, flat_labels(len(u), 0)),
+        ]
+        if regularizer == "trail":
+            n = self.config.trail_frames
+            for name, ids in (
+                ("early_positive", annotations.demos),
+                ("early_unlabelled", annotations.unlabelled),
+            ):
+                t, _ = annotations.step_index(ids)
+                rows = annotations.rows(ids)[t < n]
+                pools.append(
+                    Pool(name, rows, flat_labels(len(rows), 1 if name == "early_positive" else 0))
+                )
+        return pools
+
+    def regularizer_loss(self, regularizer: str) -> LossFn | None:
+        cfg = self.config
+        return {
+            "none": None,
+            "pu": pu_loss(cfg.eta),
+            "nnpu": nnpu_loss(cfg.eta, cfg.nnpu_beta),
+            "trail": trail_loss(cfg.trail_weight),
+        }[regularizer]
+
+    def _fit(self, annotations):
+        candidates = (
+            self.config.candidates
+            if self.config.regularizer == "best"
+            else [self.config.regularizer]
+        )
+        models, qualities = {}, {}
+        for index, regularizer in enumerate(candidates):
+            tag = f"oril-{regularizer}"
+            model, result = self.train_head(
+                annotations, self.pools(annotations, regularizer),
+                self.regularizer_loss(regularizer), tag=tag, index=index,
+            )  # fmt: skip
+            models[regularizer] = model
+            best = result.best
+            qualities[regularizer] = RewardQuality(
+                **{k: best[k] for k in RewardQuality.__dataclass_fields__}
+            )
+        self.chosen = select_best(qualities, self.config.metric)
+        log.info("oril: regulariser %s has the best V %s", self.chosen, self.config.metric)
+        return models[self.chosen]
+
+
+class TgrMethod(RewardMethod):
+    """TGR (eq. 3-4): D_E rows 0 up to t0 and 1 after, D_U rows 0; three loss terms."""
+
+    name = "tgr"
+
+    def tgr_pools(
+        self, annotations, demos: Tensor, unlabelled: Tensor, suffix: str = ""
+    ) -> list[Pool]:
+        t, length = annotations.step_index(demos)
+        labels = tgr_labels(t, length, self.config.t0, self.config.t0_mode)
+        e, u = annotations.rows(demos), annotations.rows(unlabelled)
+        late = labels == 1
+        pools = [
+            Pool(f"demos_early{suffix}", e[~late], labels[~late]),
+            Pool(f"demos_late{suffix}", e[late], labels[late]),
+            Pool(f"unlabelled{suffix}", u, flat_labels(len(u), 0)),
+        ]
+        return [p for p in pools if len(p.rows)]
+
+    def pools(self, annotations):
+        return self.tgr_pools(annotations, annotations.demos, annotations.unlabelled)
+
+
+class TgrIMethod(TgrMethod):
+    """TGR-i (eq. 5-7): A/B co-training; R^A_i learns on D^A from R^B_(i-1)'s labels.
+
+    R^A_0 and R^B_0 are TGR on their halves; at each iteration every model is retrained
+    from scratch on its own half, labelled (softly) by the other half's previous model,
+    so no model ever trains on labels it produced. The result is the mean of
+    R^A_i and R^B_i.
+    """
+
+    name = "tgr_i"
+
+    def halves(self, annotations):
+        return {
+            "A": (annotations.demos_a, annotations.unlabelled_a),
+            "B": (annotations.demos_b, annotations.unlabelled_b),
+        }
+
+    def _fit(self, annotations):
+        halves = self.halves(annotations)
+        for half, (demos, _) in halves.items():
+            if len(demos) == 0:
+                raise ValueError(
+                    f"tgr_i: half {half} of D_E is empty ({len(annotations.demos)} "
+                    "demonstrations); it needs at least 2; raise supervision.budget."
+                )
+        models: dict[str, NetReward] = {}
+        for index, (half, (demos, unlabelled)) in enumerate(halves.items()):
+            pools = self.tgr_pools(annotations, demos, unlabelled)
+            models[half], _ = self.train_head(
+                annotations, pools, None, tag=f"tgr_i-{half}0", index=index, labeller="tgr"
+            )
+        cache = self.cache(annotations)
+        for i in range(1, self.config.iterations + 1):
+            new = {}
+            for index, (half, (demos, unlabelled)) in enumerate(halves.items()):
+                other = "B" if half == "A" else "A"
+                rows = annotations.rows(torch.cat([demos, unlabelled]))
+                targets = score_rows(models[other], cache, rows)  # eq. 6: R^other_(i-1)
+                pools = self.balanced(f"D{half}", rows, targets)
+                new[half], _ = self.train_head(
+                    annotations, pools, None, tag=f"tgr_i-{half}{i}", index=2 * i + index,
+                    labeller=f"tgr_i-{other}{i - 1}",
+                )  # fmt: skip
+            models = new
+        return MeanReward([models["A"], models["B"]]).eval()
+
+
+class SupDemoMethod(RewardMethod):
+    """sup-demo (eq. 8): supervised on D_0's per-step labels only (timestep supervision)."""
+
+    name = "sup_demo"
+    supervisions = ("timestep",)
+
+    def pools(self, annotations):
+        rows = annotations.rows(annotations.demos)
+        return self.balanced("demos", rows, annotations.demo_labels)
+
+
+class SupAndFlatMethod(SupDemoMethod):
+    """sup-and-flat (eq. 9): D_0's per-step labels plus flat 0 labels on D_U."""
+
+    name = "sup_and_flat"
+
+    def pools(self, annotations):
+        u = annotations.rows(annotations.unlabelled)
+        return [*super().pools(annotations), Pool("unlabelled", u, flat_labels(len(u), 0))]
+
+
+class GroundTruthMethod(RewardMethod):
+    """GT: the true success of the next state (the upper bound, CRR-GT's reward).
+
+    With ``learned=True`` it instead trains a classifier on the true labels of every
+    step of D minus V (the ceiling of a learned reward).
+    """
+
+    name = "gt"
+
+    def pools(self, annotations):
+        ids = torch.cat([annotations.demos, annotations.unlabelled]).sort().values
+        rows = annotations.rows(ids)
+        return self.balanced("all", rows, row_labels(annotations.dataset, rows))
+
+    def _fit(self, annotations):
+        if not self.config.learned:
+            return GroundTruthReward()
+        return super()._fit(annotations)
+
+
+METHOD_CLASSES: dict[str, type[RewardMethod]] = {
+    cls.name: cls
+    for cls in (
+        GroundTruthMethod,
+        SqilMethod,
+        OrilMethod,
+        TgrMethod,
+        TgrIMethod,
+        SupDemoMethod,
+        SupAndFlatMethod,
+    )
+}
+
+
+def make_reward_method(config: RewardConfig, **kwargs) -> RewardMethod:
+    """The method ``config.method`` names; keyword arguments as :class:`RewardMethod`'s."""
+    return METHOD_CLASSES[config.method](config, **kwargs)

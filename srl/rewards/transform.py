@@ -1,0 +1,188 @@
+"""``RewardRelabel``: a TorchRL transform that writes a reward model's R into ``("next", "reward")``.
+
+On an env (``TransformedEnv``), on sampled batches (``rb.append_transform``) and over a
+whole storage in batched no-grad chunks (:meth:`RewardRelabel.relabel`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torch import Tensor
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import Transform
+
+from srl.rewards.models import RewardModel, reward_model_from_dict
+
+FORMAT = "srl.reward_relabel/1"
+
+__all__ = ["RewardRelabel"]
+
+
+class RewardRelabel(Transform):
+    """Relabels transitions with a trained reward model, never training it.
+
+    ``("next", "reward")`` becomes R(s') of the next observation (or ``[R >= threshold]``
+    in {0, 1}); the reward that was there is kept under ``("next", original_key)``.
+    The model runs under ``torch.no_grad`` in eval mode.
+
+    Args:
+        model: a :class:`~srl.rewards.RewardModel` (``load_reward_model(path)``).
+        threshold: if set, write ``float(R >= threshold)``.
+        original_key: where the previous reward goes, under ``"next"``; ``None`` drops it.
+        reward_key: the reward key written, under ``"next"``.
+
+    Examples:
+        On sampled batches of any TorchRL replay buffer whose rows hold ``("next", obs)``::
+
+            rb.append_transform(RewardRelabel(load_reward_model("reward_model.pt")))
+
+        On an env, the rollout's reward is the model's::
+
+            env = TransformedEnv(make_env("lift", obs="features"), RewardRelabel(model))
+
+        Over a whole storage, in chunks, returning ``(N, 1)`` rewards::
+
+            rewards = RewardRelabel(model).relabel(dataset)
+    """
+
+    def __init__(
+        self,
+        model: RewardModel,
+        *,
+        threshold: float | None = None,
+        original_key: str | None = "reward_original",
+        reward_key: str = "reward",
+    ) -> None:
+        if threshold is not None and not 0.0 < threshold < 1.0:
+            raise ValueError(f"threshold must lie in (0, 1) or be None, got {threshold}.")
+        obs_keys = [k[1] for k in model.in_keys if isinstance(k, tuple) and k[0] == "next"]
+        super().__init__(in_keys=obs_keys, out_keys=[reward_key])
+        self.model = model.eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.threshold, self.original_key, self.reward_key = threshold, original_key, reward_key
+
+    # ------------------------------------------------------------------ core
+    @torch.no_grad()
+    def rewards(self, td: TensorDictBase) -> Tensor:
+        """R (or its threshold) of the transitions ``td``: ``(*td.batch_size, 1)`` float32."""
+        self.model.eval()
+        r = self.model(td)
+        if self.threshold is not None:
+            r = (r >= self.threshold).float()
+        return r.float()
+
+    def _write(self, nxt: TensorDictBase, reward: Tensor) -> TensorDictBase:
+        if self.original_key is not None and self.reward_key in nxt.keys():
+            nxt.set(self.original_key, nxt.get(self.reward_key))
+        nxt.set(self.reward_key, reward.to(nxt.device) if nxt.device is not None else reward)
+        return nxt
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Replay-buffer path: ``tensordict`` is a whole transition (root and ``"next"``)."""
+        reward = self.rewards(tensordict)
+        self._write(tensordict.get("next"), reward)
+        return tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        """Env path: the next observation is ``next_tensordict``'s."""
+        transition = TensorDict({"next": next_tensordict}, batch_size=next_tensordict.batch_size)
+        return self._write(next_tensordict, self.rewards(transition))
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return tensordict_reset
+
+    def transform_output_spec(self, output_spec: Composite) -> Composite:
+        if self.original_key is not None:
+            reward_spec = output_spec["full_reward_spec"][self.reward_key]
+            output_spec["full_observation_spec"][self.original_key] = Unbounded(
+                shape=reward_spec.shape, dtype=reward_spec.dtype, device=reward_spec.device
+            )
+        return output_spec
+
+    # ------------------------------------------------------------------ bulk
+    @torch.no_grad()
+    def relabel(
+        self,
+        storage,
+        *,
+        batch_size: int = 4096,
+        rows: Tensor | None = None,
+        write: bool = False,
+    ) -> Tensor:
+        """R of every row of a storage (or of ``rows``), in batched no-grad chunks.
+
+        Args:
+            storage: a TorchRL storage or replay buffer (``TrajectoryDataset`` included)
+                whose rows hold the model's keys (e.g. ``("next", "features")``).
+            batch_size: rows per chunk.
+            rows: the rows to relabel (all by default).
+            write: also write the rewards into the storage's ``("next", reward_key)``
+                (keeping the old ones under ``original_key``); a read-only dataset
+                such as ``TrajectoryDataset`` refuses.
+
+        Returns:
+            ``(rows, 1)`` float32 rewards, in row order.
+        """
+        store = getattr(storage, "storage", storage)
+        if callable(store):  # ReplayBuffer.storage is a property; some versions a method
+            store = store()
+        n = len(store)
+        rows = torch.arange(n) if rows is None else torch.as_tensor(rows, dtype=torch.long)
+        out = torch.empty(len(rows), 1)
+        for start in range(0, len(rows), batch_size):
+            idx = rows[start : start + batch_size]
+            out[start : start + len(idx)] = self.rewards(store.get(idx)).reshape(-1, 1).cpu()
+        if write:
+            data = getattr(store, "_storage", None)
+            if not isinstance(data, TensorDictBase) or type(store).__name__ == "TrajectoryStorage":
+                raise TypeError(
+                    f"cannot write rewards into a {type(store).__name__}: srl datasets are "
+                    "read-only; keep the returned tensor, or relabel sampled batches with "
+                    "rb.append_transform(RewardRelabel(model))."
+                )
+            nxt = data.get("next")
+            reward = nxt.get(self.reward_key)
+            if self.original_key is not None:
+                if self.original_key not in nxt.keys():
+                    nxt.set(self.original_key, reward.clone())
+                else:
+                    nxt.get(self.original_key)[rows] = reward[rows]
+            reward[rows] = out.to(reward.dtype)
+        return out
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict:
+        return {
+            "format": FORMAT,
+            "threshold": self.threshold,
+            "original_key": self.original_key,
+            "reward_key": self.reward_key,
+            "model": self.model.to_dict(),
+        }
+
+    def save(self, path: str | Path) -> None:
+        """Writes the transform's settings with its model (see :meth:`load`)."""
+        torch.save(self.to_dict(), path)
+
+    @classmethod
+    def load(
+        cls, path: str | Path, *, map_location: str | torch.device = "cpu", **overrides
+    ) -> RewardRelabel:
+        """Loads a saved transform, or a bare saved reward model, with weights-only ``torch.load``.
+
+        ``overrides`` (``threshold=...`` etc.) replace the saved settings.
+        """
+        data = torch.load(path, map_location=map_location, weights_only=True)
+        if data.get("format") == FORMAT:
+            settings = {k: data[k] for k in ("threshold", "original_key", "reward_key")}
+            model = reward_model_from_dict(data["model"])
+        else:
+            settings, model = {}, reward_model_from_dict(data)
+        settings.update(overrides)
+        return cls(model, **settings)

@@ -1,0 +1,138 @@
+"""Every method's label scheme against labels computed by hand on the toy dataset.
+
+Toy (tests/rewards/conftest.py): V = episode 5; D_E = episodes 0, 1, 2, 3, 4, 6, 7 of
+lengths 8, 12, 8, 12, 8, 8, 12 (68 rows, the last 4 of each successful); D_U = the 8
+failures of 10 rows (80 rows).
+"""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from srl.rewards import RewardConfig, T0Error, make_reward_method
+from srl.rewards.methods import METHOD_CLASSES
+from tests.rewards.conftest import EPISODES, starts
+
+DEMOS = [0, 1, 2, 3, 4, 6, 7]
+FAILURES = list(range(8, 16))
+
+
+def rows_of(ids, keep=lambda t, n: True):
+    out = []
+    for i in ids:
+        n = EPISODES[i][0]
+        out += [starts()[i] + t for t in range(n) if keep(t, n)]
+    return sorted(out)
+
+
+def pools(method, annotations, **cfg):
+    m = make_reward_method(RewardConfig(method=method, **cfg), progress=False)
+    return {p.name: p for p in m.pools(annotations)}
+
+
+def check(pool, rows, label):
+    assert sorted(pool.rows.tolist()) == rows
+    assert pool.targets.tolist() == [float(label)] * len(rows)
+
+
+def test_toy_sets(toy):
+    assert toy.validation.tolist() == [5]
+    assert toy.demos.tolist() == DEMOS and toy.unlabelled.tolist() == FAILURES
+
+
+def test_sqil_labels_and_lookup(toy):
+    p = pools("sqil", toy)
+    check(p["demos"], rows_of(DEMOS), 1)
+    check(p["unlabelled"], rows_of(FAILURES), 0)
+    model = make_reward_method(RewardConfig(method="sqil")).fit(toy)
+    from tensordict import TensorDict
+
+    td = TensorDict({"episode": torch.tensor([0, 5, 8, 7])}, batch_size=[4])
+    assert model(td).reshape(-1).tolist() == [1.0, 0.0, 0.0, 1.0]
+
+
+@pytest.mark.parametrize("regularizer", ["none", "pu", "nnpu"])
+def test_oril_flat_labels(toy, regularizer):
+    p = pools("oril", toy, regularizer=regularizer)
+    assert set(p) == {"positive", "unlabelled"}
+    check(p["positive"], rows_of(DEMOS), 1)
+    check(p["unlabelled"], rows_of(FAILURES), 0)
+
+
+def test_oril_trail_adds_early_frames(toy):
+    p = pools("oril", toy, regularizer="trail", trail_frames=2)
+    check(p["early_positive"], rows_of(DEMOS, lambda t, n: t < 2), 1)  # 14 rows
+    check(p["early_unlabelled"], rows_of(FAILURES, lambda t, n: t < 2), 0)  # 16 rows
+    assert len(p["early_positive"].rows) == 14 and len(p["early_unlabelled"].rows) == 16
+
+
+def test_tgr_t0_as_a_step_index(toy):
+    p = pools("tgr", toy, t0=3, t0_mode="step")
+    check(p["demos_early"], rows_of(DEMOS, lambda t, n: t < 3), 0)  # 7 * 3 = 21 rows
+    check(p["demos_late"], rows_of(DEMOS, lambda t, n: t >= 3), 1)  # 4 * 5 + 3 * 9 = 47
+    check(p["unlabelled"], rows_of(FAILURES), 0)
+    assert (len(p["demos_early"].rows), len(p["demos_late"].rows)) == (21, 47)
+
+
+def test_tgr_t0_as_steps_before_the_end(toy):
+    p = pools("tgr", toy, t0=4, t0_mode="end")
+    check(p["demos_late"], rows_of(DEMOS, lambda t, n: t >= n - 4), 1)  # 28 rows
+    check(p["demos_early"], rows_of(DEMOS, lambda t, n: t < n - 4), 0)  # 40 rows
+    assert len(p["demos_late"].rows) == 28
+
+
+def test_t0_beyond_every_episode_is_an_error(toy):
+    with pytest.raises(T0Error, match="t0=12 .* beyond every demonstration: the longest has 12"):
+        pools("tgr", toy, t0=12)
+    with pytest.raises(T0Error, match="labels every step of every demonstration positive"):
+        pools("tgr", toy, t0=12, t0_mode="end")
+
+
+def test_sup_demo_balances_the_step_labels(toy_timestep):
+    p = pools("sup_demo", toy_timestep)
+    check(p["demos_pos"], rows_of(DEMOS, lambda t, n: t >= n - 4), 1)
+    check(p["demos_neg"], rows_of(DEMOS, lambda t, n: t < n - 4), 0)
+    unbalanced = pools("sup_demo", toy_timestep, balance=False)
+    assert sorted(unbalanced["demos"].rows.tolist()) == rows_of(DEMOS)
+
+
+def test_sup_and_flat_adds_flat_zeros_on_unlabelled(toy_timestep):
+    p = pools("sup_and_flat", toy_timestep)
+    assert set(p) == {"demos_pos", "demos_neg", "unlabelled"}
+    check(p["demos_pos"], rows_of(DEMOS, lambda t, n: t >= n - 4), 1)
+    check(p["unlabelled"], rows_of(FAILURES), 0)
+
+
+def test_gt_learned_uses_the_true_labels_outside_v(toy):
+    p = pools("gt", toy, learned=True)
+    check(p["all_pos"], rows_of(DEMOS, lambda t, n: t >= n - 4), 1)
+    check(p["all_neg"], sorted(rows_of(DEMOS, lambda t, n: t < n - 4) + rows_of(FAILURES)), 0)
+
+
+@pytest.mark.parametrize("method", ["sup_demo", "sup_and_flat"])
+def test_timestep_methods_refuse_episode_supervision(toy, method):
+    with pytest.raises(ValueError, match=f"reward={method} needs supervision=timestep"):
+        make_reward_method(RewardConfig(method=method)).fit(toy)
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ({"eta": 1.0}, r"reward.eta must lie in \(0, 1\), got 1.0"),
+        ({"eta": 0.0}, r"reward.eta must lie in \(0, 1\)"),
+        ({"method": "gail"}, "reward.method='gail' is not allowed; choose one of: tgr_i"),
+        ({"t0_mode": "time"}, "reward.t0_mode='time' is not allowed"),
+        ({"regularizer": "l2"}, "reward.regularizer='l2' is not allowed"),
+        ({"metric": "accuracy"}, "reward.metric='accuracy' is not allowed"),
+    ],
+)
+def test_bad_config(override, match):
+    with pytest.raises(ValueError, match=match):
+        RewardConfig(**override)
+
+
+def test_every_method_has_a_class():
+    from srl.rewards import METHODS
+
+    assert sorted(METHOD_CLASSES) == sorted(METHODS)

@@ -1,0 +1,145 @@
+"""Training: balanced batches, losses, V-based selection and early stopping, checkpoints,
+and TGR-i's halves never leaking (a model never trains on labels it produced)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import srl.rewards.methods as methods
+from srl.rewards import NetReward, Pool, RewardConfig, RowCache, TrainSettings, make_reward_method
+from srl.rewards.losses import nnpu_loss, pu_loss, trail_loss, weighted_bce
+from srl.rewards.training import split_by_label, train_reward
+from tests.rewards.toy import FEATURES_DIM
+
+FAST = dict(progress=False, steps=60, batch_size=24)
+
+
+def test_split_by_label_gives_each_class_its_own_pool():
+    rows, targets = torch.arange(100), torch.zeros(100)
+    targets[[3, 50]] = torch.tensor([1.0, 0.75])
+    pos, neg = split_by_label("d", rows, targets)
+    assert (pos.name, pos.rows.tolist(), pos.targets.tolist()) == ("d_pos", [3, 50], [1.0, 0.75])
+    assert neg.name == "d_neg" and len(neg.rows) == 98
+    assert [p.name for p in split_by_label("d", rows, torch.zeros(100))] == ["d_neg"]
+
+
+def test_batches_draw_equally_from_every_pool(toy):
+    cache = RowCache(toy.dataset, toy.rows(toy.reward), ("features", "proprio"))
+    pools = split_by_label("d", torch.arange(100), (torch.arange(100) < 2).float())
+    pools.append(Pool("u", torch.arange(100, 150), torch.zeros(50)))
+    seen = []
+
+    def spy(batch):
+        seen.append({name: (len(lg), tg.tolist()) for name, (lg, tg) in batch.items()})
+        return weighted_bce({p.name: 1.0 for p in pools})(batch)
+
+    model = NetReward("features", features_dim=FEATURES_DIM)
+    train_reward(model, pools, cache=cache, settings=TrainSettings(steps=3, batch_size=31,
+                 progress=False), loss_fn=spy)  # fmt: skip
+    assert len(seen) == 3
+    for batch in seen:
+        assert {k: n for k, (n, _) in batch.items()} == {"d_pos": 11, "d_neg": 10, "u": 10}
+        assert set(batch["d_pos"][1]) == {1.0} and set(batch["d_neg"][1]) == {0.0}
+
+
+def test_losses_by_hand():
+    zero = torch.zeros(4)  # R = 1/2 everywhere: every cross-entropy is log 2
+    batch = {"positive": (zero, torch.ones(4)), "unlabelled": (zero, torch.zeros(4))}
+    log2 = math.log(2)
+    assert float(pu_loss(0.3)(batch)[0]) == pytest.approx(0.3 * log2 + log2 - 0.3 * log2)
+    assert float(weighted_bce({"positive": 2.0, "unlabelled": 1.0})(batch)[0]) == pytest.approx(
+        3 * log2
+    )
+    # nnPU: a negative risk below -beta is pushed back up (the step descends -risk).
+    confident = {"positive": (torch.full((4,), 5.0), torch.ones(4)), "unlabelled": (zero, zero)}
+    risk = float(nnpu_loss(0.9)(confident)[1]["negative_risk"])
+    assert risk < 0 and float(nnpu_loss(0.9)(confident)[0]) == pytest.approx(-risk)
+    # TRAIL: separable early frames (accuracy 1) subtract the constraint's cross-entropy.
+    early = {
+        "early_positive": (torch.full((2,), 3.0), None),
+        "early_unlabelled": (torch.full((2,), -3.0), None),
+    }
+    total, logs = trail_loss(1.0)({**batch, **early})
+    sep = -math.log(torch.sigmoid(torch.tensor(3.0)).item()) * 2
+    assert logs["trail_accuracy"] == 1.0 and float(total) == pytest.approx(2 * log2 - sep, rel=1e-5)
+
+
+def test_learns_the_toy_reward_and_selects_on_v(toy_timestep, tmp_path):
+    cfg = RewardConfig(method="sup_and_flat", eval_every=20, patience=0)
+    method = make_reward_method(cfg, progress=False, steps=200, batch_size=48, out_dir=tmp_path)
+    model = method.fit(toy_timestep)
+    result = method.reports[0].result
+    assert result.best_value == pytest.approx(1.0)  # features[0] is the success itself
+    assert [h["step"] for h in result.history] == list(range(20, 201, 20))
+    assert (
+        result.best_step == result.history[[h["auc_pr"] for h in result.history].index(1.0)]["step"]
+    )
+    assert (tmp_path / "checkpoints" / "sup_and_flat.pt").exists()
+    assert not model.training
+
+
+def test_early_stopping_and_resume(toy, tmp_path):
+    cache = RowCache(toy.dataset, toy.rows(toy.reward), ("features", "proprio"))
+    pools = [
+        Pool("e", toy.rows(toy.demos), torch.ones(68)),
+        Pool("u", toy.rows(toy.unlabelled), torch.zeros(80)),
+    ]
+    validation = (toy.rows(toy.validation), toy.validation_labels)
+    settings = TrainSettings(steps=400, batch_size=16, eval_every=10, patience=2, lr=0.0,
+                             progress=False, checkpoint=tmp_path / "c.pt")  # fmt: skip
+    model = NetReward("features", features_dim=FEATURES_DIM)
+    result = train_reward(model, pools, cache=cache, settings=settings, validation=validation)
+    # lr = 0: nothing improves after the first evaluation, so it stops after 2 more.
+    assert result.stopped_early and result.steps_done == 30 and result.best_step == 10
+    resumed = train_reward(model, pools, cache=cache, settings=settings, validation=validation)
+    assert resumed.history[:3] == result.history  # picked up where the checkpoint was
+
+
+def test_tgr_i_halves_never_leak(toy, monkeypatch):
+    trained, scored = {}, []
+    real_train, real_score = methods.train_reward, methods.score_rows
+
+    def spy_train(model, pools, **kw):
+        trained[id(model)] = set(torch.cat([p.rows for p in pools]).tolist())
+        return real_train(model, pools, **kw)
+
+    def spy_score(model, cache, rows):
+        scored.append((id(model), set(rows.tolist())))
+        return real_score(model, cache, rows)
+
+    monkeypatch.setattr(methods, "train_reward", spy_train)
+    monkeypatch.setattr(methods, "score_rows", spy_score)
+    cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30)
+    method = make_reward_method(cfg, **FAST)
+    model = method.fit(toy)
+    assert len(trained) == 6 and len(scored) == 4  # A0 B0, A1 B1, A2 B2
+    for labeller, rows in scored:
+        assert not trained[labeller] & rows  # the labeller never trained on what it labels
+    half = {"A": set(toy.rows(torch.cat([toy.demos_a, toy.unlabelled_a])).tolist()),
+            "B": set(toy.rows(torch.cat([toy.demos_b, toy.unlabelled_b])).tolist())}  # fmt: skip
+    for report in method.reports:
+        own = report.name[len("tgr_i-")]
+        other = "B" if own == "A" else "A"
+        rows = set(toy.rows(torch.tensor(report.train_episodes)).tolist())
+        assert rows <= half[own] and not rows & half[other]
+        assert report.labeller == "tgr" or report.labeller.startswith(f"tgr_i-{other}")
+    assert [r.name for r in method.reports] == [f"tgr_i-{h}{i}" for i in range(3) for h in "AB"]
+    assert type(model).__name__ == "MeanReward" and len(model.members) == 2
+
+
+@pytest.mark.parametrize("method", ["oril", "tgr", "sup_demo", "gt"])
+def test_every_learned_method_fits(toy, toy_timestep, method):
+    annotations = toy_timestep if method == "sup_demo" else toy
+    cfg = RewardConfig(method=method, t0=3, eval_every=30, learned=True, candidates=["pu", "trail"],
+                       trail_frames=2)  # fmt: skip
+    m = make_reward_method(cfg, **FAST)
+    model = m.fit(annotations)
+    assert isinstance(model, NetReward)
+    if method == "oril":
+        assert m.chosen in ("pu", "trail") and [r.name for r in m.reports] == [
+            "oril-pu",
+            "oril-trail",
+        ]
