@@ -4,6 +4,8 @@ defaults:
   - task: box       # box | insertion | slide | stack_banana | lift | place_cradle
   - obs: pixels     # pixels | features | both: what the env emits and the nets read
   - scale: cpu      # tiny (tests) | cpu (this 2-core machine) | paper (a GPU)
+  - reward: tgr_i   # tgr_i | tgr | oril | sqil | sup_and_flat | sup_demo | gt (srl-reward)
+  - supervision: episode  # episode (D_E, p=1/16) | timestep (D_0, p=1/128, step labels)
   - _self_
 
 seed: 0

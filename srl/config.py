@@ -12,8 +12,10 @@ from dataclasses import dataclass
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from srl.data.annotate import SupervisionConfig
 from srl.envs.jaco_env import OBS_TYPES
 from srl.envs.tasks import TASKS
+from srl.rewards.config import RewardConfig
 
 SCALES = ("tiny", "cpu", "paper")
 NET_INPUTS = ("pixels", "features")
@@ -75,15 +77,25 @@ class ScaleConfig:
     demo_episodes: int = 10
     episodes: int = 1000  # dataset size
     workers: int = 2  # generation worker processes
+    reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
+    reward_batch: int = 256  # srl-reward: rows per step
 
     def __post_init__(self) -> None:
         _check_choice("scale.name", self.name, SCALES)
         _check_positive("scale.demo_episodes", self.demo_episodes)
         _check_positive("scale.episodes", self.episodes)
         _check_positive("scale.workers", self.workers)
+        _check_positive("scale.reward_steps", self.reward_steps)
+        _check_positive("scale.reward_batch", self.reward_batch)
 
 
-SCHEMAS = {"task": TaskConfig, "obs": ObsConfig, "scale": ScaleConfig}
+SCHEMAS = {
+    "task": TaskConfig,
+    "obs": ObsConfig,
+    "scale": ScaleConfig,
+    "reward": RewardConfig,
+    "supervision": SupervisionConfig,
+}
 
 
 def register_schemas() -> None:

@@ -7,3 +7,5 @@ name: cpu
 demo_episodes: 10
 episodes: 1000     # dataset size (see docs/datasets.md for the time it takes here)
 workers: 2
+reward_steps: 3000    # srl-reward: gradient steps per reward model (at most)
+reward_batch: 256

@@ -7,3 +7,5 @@ name: paper
 demo_episodes: 50
 episodes: 8000     # the paper's dataset size per task
 workers: 16
+reward_steps: 20000   # srl-reward: gradient steps per reward model (at most)
+reward_batch: 1024

@@ -11,7 +11,7 @@ import logging
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Optional
 
 import torch
 
@@ -32,12 +32,56 @@ __all__ = [
     "AnnotationError",
     "Annotations",
     "Supervision",
+    "SupervisionConfig",
     "annotate",
 ]
 
 
 class AnnotationError(ValueError):
     """The simulated annotators cannot give what a method needs (e.g. no demonstration)."""
+
+
+@dataclass
+class SupervisionConfig:
+    """``supervision``: what the simulated annotators give (the paper's Sec. 4.1).
+
+    Attributes:
+        kind: ``episode`` (D_E: successful episodes, p = 1/16) or ``timestep`` (D_0:
+            successful episodes with per-step labels, p = 1/128).
+        budget: the multiplier of p: 1, 2, 4 or 8 (the supplementary study).
+        probability: overrides p (``None``: the paper's).
+        reward_fraction: the share of D' that reward learning sees (D).
+        validation_fraction: the share of D annotated per step as V.
+    """
+
+    kind: str = "episode"
+    budget: int = 1
+    probability: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    reward_fraction: float = 0.5
+    validation_fraction: float = 0.025
+
+    def __post_init__(self) -> None:
+        if self.kind not in SUPERVISIONS:
+            raise ValueError(
+                f"supervision.kind={self.kind!r} is not allowed; choose one of: "
+                f"{', '.join(SUPERVISIONS)}."
+            )
+        if self.budget not in BUDGETS:
+            raise ValueError(
+                f"supervision.budget={self.budget!r} is not allowed; choose one of: 1, 2, 4, 8."
+            )
+        for key in ("probability", "reward_fraction", "validation_fraction"):
+            value = getattr(self, key)
+            if value is not None and not 0.0 < value <= 1.0:
+                raise ValueError(f"supervision.{key} must lie in (0, 1], got {value}.")
+
+    def kwargs(self) -> dict:
+        """The keyword arguments of :func:`annotate`."""
+        return {
+            "supervision": self.kind, "budget": self.budget, "probability": self.probability,
+            "reward_fraction": self.reward_fraction,
+            "validation_fraction": self.validation_fraction,
+        }  # fmt: skip
 
 
 def _ids(t: torch.Tensor) -> list[int]:

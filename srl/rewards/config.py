@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Optional
 
 from srl.metrics import METRICS
 
@@ -54,6 +55,9 @@ class RewardConfig:
         hidden_dims: the reward head's MLP widths.
         augment: random shifts of the images while training (pixels).
         threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
+        relabel: ``srl-reward`` also writes a relabelled copy of the whole dataset D'.
+        progress: tqdm bars.
+        threads: torch threads while training.
     """
 
     method: str = "tgr_i"
@@ -70,14 +74,18 @@ class RewardConfig:
     balance: bool = True
     lr: float = 3e-4
     weight_decay: float = 0.0
-    steps: int | None = None
-    batch_size: int | None = None
+    # OmegaConf reads typing.Optional, not `int | None`.
+    steps: Optional[int] = None  # noqa: UP045
+    batch_size: Optional[int] = None  # noqa: UP045
     eval_every: int = 200
     patience: int = 10
     metric: str = "auc_pr"
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     augment: bool = True
-    threshold: float | None = None
+    threshold: Optional[float] = None  # noqa: UP045
+    relabel: bool = True
+    progress: bool = True
+    threads: int = 1
 
     def __post_init__(self) -> None:
         _choice("method", self.method, METHODS)
@@ -93,7 +101,7 @@ class RewardConfig:
         _choice("t0_mode", self.t0_mode, T0_MODES)
         _choice("metric", self.metric, METRICS)
         for key, low in (("t0", 0), ("iterations", 0), ("trail_frames", 1), ("eval_every", 1),
-                         ("patience", 0)):  # fmt: skip
+                         ("patience", 0), ("threads", 1)):  # fmt: skip
             if getattr(self, key) < low:
                 raise ValueError(f"reward.{key} must be >= {low}, got {getattr(self, key)}.")
         for key in ("steps", "batch_size"):

@@ -15,13 +15,14 @@ import torch
 from torch import Tensor
 
 from srl.data.annotate import Annotations
-from srl.metrics import RewardQuality, select_best
+from srl.metrics import RewardQuality, reward_quality, select_best
 from srl.rewards.config import RewardConfig
 from srl.rewards.ground_truth import GroundTruthReward, row_labels
 from srl.rewards.labels import flat_labels, tgr_labels
 from srl.rewards.losses import LossFn, nnpu_loss, pu_loss, trail_loss
 from srl.rewards.models import DemoLookupReward, MeanReward, NetReward, RewardModel
 from srl.rewards.nets import input_keys
+from srl.rewards.relabel import source_for
 from srl.rewards.training import (
     Pool,
     RowCache,
@@ -396,3 +397,17 @@ METHOD_CLASSES: dict[str, type[RewardMethod]] = {
 def make_reward_method(config: RewardConfig, **kwargs) -> RewardMethod:
     """The method ``config.method`` names; keyword arguments as :class:`RewardMethod`'s."""
     return METHOD_CLASSES[config.method](config, **kwargs)
+
+
+def validation_quality(
+    transform, annotations: Annotations, *, batch_size: int = 4096
+) -> RewardQuality:
+    """The :mod:`srl.metrics` scores of a relabelling transform's R on V's step labels.
+
+    R is what the transform writes (thresholded if it thresholds), so a thresholded
+    model's AUC-PR is that of its {0, 1} rewards.
+    """
+    rows = annotations.rows(annotations.validation)
+    source = source_for(transform, annotations.dataset)
+    scores = transform.relabel(source, rows=rows, batch_size=batch_size).reshape(-1)
+    return reward_quality(scores, annotations.validation_labels)

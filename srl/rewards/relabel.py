@@ -1,0 +1,92 @@
+"""A relabelled copy of a dataset: the same files, with ``("next", "reward")`` from a model.
+
+Unchanged files are hard-linked (copied across file systems), so a copy of a pixel
+dataset costs one reward column; the source is never written.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from srl.data import TrajectoryDataset
+from srl.data.schema import MANIFEST, Manifest
+from srl.data.storage import content_hash, load_part
+from srl.rewards.ground_truth import GroundTruthReward, ground_truth_dataset
+from srl.rewards.transform import RewardRelabel
+
+__all__ = ["relabel_dataset", "source_for"]
+
+
+def source_for(transform: RewardRelabel, dataset: TrajectoryDataset) -> TrajectoryDataset:
+    """The dataset to read for ``transform``: with its ground truth for the gt model only."""
+    if isinstance(transform.model, GroundTruthReward):
+        return ground_truth_dataset(dataset)
+    return dataset
+
+
+def _link_or_copy(src: str, dst: str) -> None:
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copy2(src, dst)
+
+
+def relabel_dataset(
+    transform: RewardRelabel,
+    source: str | Path | TrajectoryDataset,
+    dest: str | Path,
+    *,
+    batch_size: int = 4096,
+    note: str = "",
+) -> TrajectoryDataset:
+    """Writes ``dest``, a copy of ``source`` whose ``("next", "reward")`` is the model's.
+
+    The rewards are computed over every row in batched no-grad chunks
+    (:meth:`RewardRelabel.relabel`); the manifest gets the new content hash and
+    ``generator["relabelled"] = note``.
+
+    Returns:
+        ``dest`` opened as a :class:`TrajectoryDataset`.
+    """
+    dataset = source if isinstance(source, TrajectoryDataset) else TrajectoryDataset(source)
+    src, dest = dataset.root, Path(dest)
+    rewards = transform.relabel(source_for(transform, dataset), batch_size=batch_size)
+    tmp = Path(f"{dest}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(src, tmp, copy_function=_link_or_copy)
+    # Files that change are unlinked first: writing through a hard link would change the source.
+    reward_file = tmp / "steps" / "next" / "reward.memmap"
+    reward_file.unlink()
+    out = np.memmap(reward_file, dtype=np.float32, mode="w+", shape=(len(rewards), 1))
+    out[:] = rewards.numpy()
+    out.flush()
+    del out
+    manifest = Manifest.read(tmp)
+    (tmp / MANIFEST).unlink()
+    parts = [
+        (
+            part,
+            load_part(
+                tmp,
+                part,
+                manifest.keys[part],
+                manifest.steps if part == "steps" else manifest.episodes,
+            ),
+        )
+        for part in ("steps", "final", "episodes")
+    ]
+    manifest.content_hash = content_hash(parts)
+    manifest.generator = {**manifest.generator, "relabelled": note or transform.model.kind}
+    manifest.write(tmp)
+    shutil.rmtree(dest, ignore_errors=True)
+    os.replace(tmp, dest)
+    relabelled = TrajectoryDataset(dest, check_values=False)
+    check = relabelled.storage.get(torch.arange(min(8, len(rewards)))).get(("next", "reward"))
+    if not torch.allclose(check, rewards[: len(check)]):
+        raise RuntimeError(f"{dest}: the written rewards do not read back.")
+    return relabelled

@@ -1,0 +1,72 @@
+"""``srl-reward``: every method trains from the composed config and writes its outputs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+import srl.config  # noqa: F401  (registers the schemas)
+from srl.cli.reward import run_reward
+from srl.data import TrajectoryDataset
+from srl.rewards import METHODS, RewardRelabel
+from tests.rewards.conftest import SEED
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+def overrides(toy_dir, method, supervision):
+    return [
+        "task=lift", "obs=features", "scale=tiny", f"reward={method}",
+        f"supervision={supervision}", f"seed={SEED}", f"data.root={toy_dir.parent}",
+        f"data.name={toy_dir.name}", "supervision.probability=1.0",
+        "supervision.reward_fraction=1.0", "supervision.validation_fraction=0.0625",
+        "reward.t0=3", "reward.eval_every=20", "reward.trail_frames=2", "reward.progress=false",
+        "reward.iterations=1",
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_runs_and_writes_its_outputs(toy_dir, tmp_path, method):
+    supervision = "timestep" if method.startswith("sup") else "episode"
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("config", overrides=overrides(toy_dir, method, supervision))
+    metrics = run_reward(cfg, tmp_path)
+    out = tmp_path / f"reward={method},supervision={supervision},budget=1"
+    on_disk = json.loads((out / "metrics.json").read_text())
+    assert on_disk["quality"] == metrics["quality"] and on_disk["counts"]["demos"] == 7
+    assert json.loads((out / "annotations.json").read_text())["validation"] == [5]
+    transform = RewardRelabel.load(out / "reward_model.pt")
+    relabelled = TrajectoryDataset(out / "relabelled", verify_hash=True)
+    rewards = relabelled.storage.get(slice(None)).get(("next", "reward"))
+    assert rewards.shape == (160, 1) and ((rewards >= 0) & (rewards <= 1)).all()
+    if method == "gt":
+        assert metrics["quality"]["auc_pr"] == 1.0
+        truth = TrajectoryDataset(toy_dir, with_ground_truth=True).storage.get(slice(None))
+        assert torch.equal(rewards, truth.get("gt_success").float())
+    if method == "sqil":  # 1 on D_E's 68 rows, 0 elsewhere; V (unseen) all 0
+        assert float(rewards.sum()) == 68.0 and metrics["quality"]["precision"] == 0.0
+    if method not in ("gt", "sqil"):
+        assert type(transform.model).__name__ in ("NetReward", "MeanReward")
+        assert (out / "checkpoints").is_dir() and metrics["models"]
+
+
+def test_console_script(toy_dir, tmp_path):
+    if shutil.which("srl-reward") is None:
+        pytest.skip("srl-reward is not installed (pip install -e .)")
+    args = overrides(toy_dir, "sup_and_flat", "timestep") + [f"hydra.run.dir={tmp_path}"]
+    proc = subprocess.run(["srl-reward", *args], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "sup_and_flat on lift (timestep, 1x): V AUC-PR" in proc.stdout
+
+
+def test_wrong_obs_for_the_dataset_names_the_keys(toy_dir, tmp_path):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("config", overrides=overrides(toy_dir, "tgr", "episode") + ["obs=pixels"])
+    with pytest.raises(ValueError, match=r"reads \['pixels_front', 'pixels_hand', 'proprio'\]"):
+        run_reward(cfg, tmp_path)
