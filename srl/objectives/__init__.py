@@ -16,12 +16,14 @@ from srl.objectives.crr import (
 )
 from srl.objectives.d4pg import D4PGConfig, D4PGLoss
 from srl.objectives.distributional import categorical_projection
+from srl.objectives.policy import ActorPolicy
 
 __all__ = [
     "BASELINE_FNS",
     "NOT_RELABELLED",
     "WEIGHT_FNS",
     "ActorCriticLoss",
+    "ActorPolicy",
     "BCLoss",
     "CRRConfig",
     "CRRLoss",

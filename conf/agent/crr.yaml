@@ -1,0 +1,26 @@
+# CRR (Wang et al. 2020), the paper's agent (Sec. 3.4); see docs/objectives.md.
+defaults:
+  - schema
+  - _self_
+
+name: crr
+weight: exp            # f: exp = min(exp(A/beta), max_weight) | binary = 1[A > 0] | bc = 1
+advantage: mean        # baseline over num_action_samples policy samples: mean | max
+beta: 1.0
+max_weight: 20.0
+num_action_samples: 4
+num_qvalue_nets: 1
+target_ensemble: min
+encoder_update: critic
+critic: scalar         # scalar (MSE) | categorical (C51, v_min..v_max, num_atoms)
+num_atoms: 51
+v_min: 0.0
+v_max: 25.0            # 0/1 rewards, episodes end ~20 steps after success: returns <= ~20
+hidden_dims: [256, 256]
+lr: 3e-4
+clip_norm: null
+target_update: soft    # soft (tau) | hard (copy every hard_interval + 1 updates)
+tau: 0.005
+hard_interval: 100
+policy: actor          # what acts in evaluation: actor (its mode) | cwp
+cwp_samples: 4

@@ -1,0 +1,61 @@
+"""Experiment helper: a copy of a dataset with ``("next", "reward")`` = the hidden ``gt_success``.
+
+Until ``srl.rewards``'s ``gt`` method and ``srl-reward`` write relabelled copies, this
+makes one for the CRR-GT experiments (it reads the hidden key, so it lives in scripts/,
+not in the library; the trainer only ever sees the relabelled reward).
+
+    python scripts/relabel_gt.py data/lift-features-cpu-seed0 runs/relabelled/lift-features-cpu-seed0-gt
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from srl.data import TrajectoryDataset
+from srl.data.schema import Manifest
+from srl.data.storage import content_hash, load_part
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("source")
+    p.add_argument("dest")
+    args = p.parse_args()
+    src, dest = Path(args.source), Path(args.dest)
+    TrajectoryDataset(src, check_values=False)  # validates the source first
+    if dest.exists():
+        shutil.rmtree(dest)
+    shutil.copytree(src, dest)
+    manifest = Manifest.read(dest)
+    n = manifest.steps
+    success = np.memmap(
+        dest / "steps" / "gt_success.memmap", dtype=np.bool_, mode="r", shape=(n, 1)
+    )
+    reward = np.memmap(
+        dest / "steps" / "next" / "reward.memmap", dtype=np.float32, mode="r+", shape=(n, 1)
+    )
+    reward[:] = success.astype(np.float32)
+    reward.flush()
+    keys = manifest.keys
+    parts = [
+        (
+            part,
+            load_part(
+                dest, part, keys[part], manifest.steps if part == "steps" else manifest.episodes
+            ),
+        )
+        for part in ("steps", "final", "episodes")
+    ]
+    manifest.content_hash = content_hash(parts)
+    manifest.generator = {**manifest.generator, "relabelled": "gt (next-state gt_success)"}
+    manifest.write(dest)
+    ds = TrajectoryDataset(dest, verify_hash=True)
+    print(f"{dest}: reward mean {float(reward.mean()):.4f} over {len(ds)} steps")
+
+
+if __name__ == "__main__":
+    main()

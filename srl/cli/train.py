@@ -1,0 +1,130 @@
+"""``srl-train``: offline RL (CRR, BC or D4PG) on a relabelled dataset, evaluated in the env.
+
+    srl-train task=lift obs=features agent=crr train.dataset=runs/relabelled/lift-gt
+    srl-train task=lift obs=features agent=bc train.episodes=runs/annotate/d_e.json
+    srl-train ... resume=true          # continue from the run directory's last checkpoint
+
+The reward comes from the dataset (``("next", "reward")``, written by a relabelling
+step); a dataset that was never relabelled is refused before training starts. The run
+directory gets ``logs/`` (TorchRL CSV logger by default), ``eval.jsonl``,
+``checkpoints/last.pt`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from srl.config import validate
+from srl.data import TrajectoryDataset
+from srl.envs import make_env
+from srl.trainers import (
+    DatasetNotReadyError,
+    NonFiniteLossError,
+    TrainConfig,
+    check_dataset,
+    make_agent,
+    make_offline_trainer,
+    write_summary,
+)
+
+log = logging.getLogger(__name__)
+
+NORMALIZATION_ROWS = 50_000
+
+
+def feature_normalization(dataset: TrajectoryDataset, seed: int):
+    """Mean and std of ``cat(features, proprio)`` over a fixed random subset of rows."""
+    generator = torch.Generator().manual_seed(seed)
+    rows = torch.randint(
+        len(dataset), (min(NORMALIZATION_ROWS, len(dataset)),), generator=generator
+    )
+    data = dataset.storage.get(rows)
+    x = torch.cat([data.get("features"), data.get("proprio")], dim=-1)
+    return x.mean(0), x.std(0)
+
+
+def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
+    """Validates ``cfg``, opens the data, builds the agent and the trainer (no training)."""
+    schemas = validate(cfg)
+    task, obs, agent_cfg = schemas["task"], schemas["obs"], schemas["agent"]
+    train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train, resolve=True))
+    torch.set_num_threads(train_cfg.threads)
+    torch.manual_seed(cfg.seed)
+
+    env_kwargs = dict(
+        obs=obs.env, image_size=obs.image_size, max_steps=task.max_steps,
+        steps_after_success=task.steps_after_success, success_hold=task.success_hold,
+    )  # fmt: skip
+    probe_env = make_env(task.name, seed=train_cfg.eval_seed, **env_kwargs)
+    low, high = probe_env.action_spec.space.low, probe_env.action_spec.space.high
+    observation_shapes = {
+        key: tuple(spec.shape) for key, spec in probe_env.observation_spec.items() if spec.ndim
+    }
+    probe_env.close()
+
+    sampler = None
+    plain = TrajectoryDataset(train_cfg.dataset, check_values=False)
+    check_dataset(plain, action_dim=low.numel(), observation_shapes=observation_shapes)
+    if train_cfg.episodes is not None:
+        ids = json.loads(Path(train_cfg.episodes).read_text())
+        sampler = plain.subset_sampler(ids)  # global RNG: checkpointed with the trainer
+    dataset = TrajectoryDataset(
+        train_cfg.dataset, batch_size=train_cfg.batch, sampler=sampler, check_values=True
+    )
+    features_dim = None
+    normalization = None
+    proprio_dim = dataset.manifest.keys["steps"]["proprio"].shape[-1]
+    if obs.policy == "features":
+        features_dim = dataset.manifest.keys["steps"]["features"].shape[-1]
+        normalization = feature_normalization(plain, cfg.seed)
+    agent = make_agent(
+        agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=cfg.gamma,
+        features_dim=features_dim, proprio_dim=proprio_dim, normalization=normalization,
+    )  # fmt: skip
+    make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_kwargs)
+    trainer = make_offline_trainer(
+        train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
+        lr=agent_cfg.lr, clip_norm=agent_cfg.clip_norm, resume=bool(cfg.resume),
+    )  # fmt: skip
+    for stage, hook in extra_hooks:
+        trainer.register_op(stage, hook)
+    return trainer, agent
+
+
+def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
+    """Builds and trains; returns the summary (also written to ``summary.json``)."""
+    trainer, agent = build(cfg, run_dir, extra_hooks=extra_hooks)
+    trainer.train()
+    torch.save(agent.loss.state_dict(), run_dir / "final.pt")
+    return write_summary(
+        trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=cfg.train.dataset
+    )
+
+
+# An absolute path: Hydra resolves a relative one from a console script as the
+# package ``srl.conf``, which has no __init__.py (conf/ is a plain directory).
+CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+
+
+@hydra.main(config_path=CONF_DIR, config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        summary = run_train(cfg, run_dir)
+    except (DatasetNotReadyError, NonFiniteLossError) as error:
+        log.error("%s", error)
+        sys.exit(2)
+    log.info("done: %s", json.dumps({k: v for k, v in summary.items() if k != "evaluations"}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,38 @@
+"""Offline training on TorchRL's ``Trainer``: the collector shim, hooks, agents, factory."""
+
+from srl.trainers.agents import Agent, make_agent
+from srl.trainers.collector import OfflineCollector
+from srl.trainers.hooks import (
+    Checkpoint,
+    Evaluation,
+    FiniteLossStepper,
+    NonFiniteLossError,
+    RNGState,
+    SampleBatch,
+    TargetUpdate,
+)
+from srl.trainers.offline import (
+    DatasetNotReadyError,
+    TrainConfig,
+    check_dataset,
+    make_offline_trainer,
+    write_summary,
+)
+
+__all__ = [
+    "Agent",
+    "Checkpoint",
+    "DatasetNotReadyError",
+    "Evaluation",
+    "FiniteLossStepper",
+    "NonFiniteLossError",
+    "OfflineCollector",
+    "RNGState",
+    "SampleBatch",
+    "TargetUpdate",
+    "TrainConfig",
+    "check_dataset",
+    "make_agent",
+    "make_offline_trainer",
+    "write_summary",
+]

@@ -1,0 +1,284 @@
+"""Trainer hooks for offline training: batches, targets, RNG, evaluation, checkpoints, NaN stop.
+
+Each hook has ``state_dict``/``load_state_dict`` (TorchRL's ``TrainerHookBase``), so a
+checkpoint holds everything a resumed run needs to continue bit-for-bit on CPU.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import random
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+from torchrl.objectives.utils import TargetNetUpdater
+from torchrl.trainers.trainers import DefaultOptimizationStepper, Trainer, TrainerHookBase
+
+from srl.evaluation import evaluate
+
+log = logging.getLogger(__name__)
+
+
+class NonFiniteLossError(RuntimeError):
+    """A loss term was NaN or infinite; training stopped before the optimiser stepped."""
+
+    def __init__(self, step: int, key: str, value: float) -> None:
+        super().__init__(
+            f"non-finite loss at step {step}: {key} = {value}; training stopped, the last "
+            "checkpoint (if any) is the last good one."
+        )
+        self.step, self.key, self.value = step, key, value
+
+
+class FiniteLossStepper(DefaultOptimizationStepper):
+    """TorchRL's default step (sum of ``loss_*``, backward, clip, step) that refuses NaN.
+
+    Every ``loss_*`` entry is checked before ``backward``; a non-finite one raises
+    :class:`NonFiniteLossError` naming the step and the key, so no poisoned update
+    reaches the weights and no checkpoint is written after it.
+    """
+
+    def step(self, trainer: Trainer, sub_batch: TensorDictBase) -> TensorDictBase:
+        losses = trainer.compute_loss(sub_batch)
+        for key, value in losses.items():
+            if key.startswith("loss") and not bool(torch.isfinite(value).all()):
+                raise NonFiniteLossError(trainer._optim_count, key, float(value.detach()))
+        loss = sum(v for k, v in losses.items() if k.startswith("loss"))
+        loss.backward()
+        grad_norm = self._compute_and_clip_grad_norm(
+            trainer.optimizer, trainer.clip_grad_norm, trainer.clip_norm
+        )
+        trainer.optimizer.step()
+        trainer.optimizer.zero_grad()
+        out = losses.detach()
+        out["grad_norm"] = torch.tensor(grad_norm)
+        return out
+
+
+class SampleBatch(TrainerHookBase):
+    """``process_optim_batch``: replaces the shim's empty batch with a dataset sample.
+
+    Args:
+        buffer: a TorchRL replay buffer (e.g. :class:`~srl.data.TrajectoryDataset`).
+        transform: optional ``batch -> batch`` applied to each sample (e.g. a relabel).
+        device: where batches go.
+    """
+
+    def __init__(self, buffer, *, transform: Callable | None = None, device="cpu") -> None:
+        self.buffer, self.transform, self.device = buffer, transform, torch.device(device)
+
+    def __call__(self, _: TensorDictBase) -> TensorDictBase:
+        batch = self.buffer.sample()
+        if self.transform is not None:
+            batch = self.transform(batch)
+        return batch.to(self.device) if batch.device != self.device else batch
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        pass
+
+    def register(self, trainer: Trainer, name: str = "sample_batch") -> None:
+        trainer.register_op("process_optim_batch", self)
+        trainer.register_module(name, self)
+
+
+class TargetUpdate(TrainerHookBase):
+    """``post_optim``: steps a TorchRL ``SoftUpdate``/``HardUpdate``; keeps its counter.
+
+    ``HardUpdate`` counts calls and copies on every ``(interval + 1)``-th; the counter is
+    saved so that a resumed run copies on the same steps.
+    """
+
+    def __init__(self, updater: TargetNetUpdater) -> None:
+        self.updater = updater
+
+    def __call__(self) -> None:
+        self.updater.step()
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"counter": getattr(self.updater, "counter", None)}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        if state_dict.get("counter") is not None:
+            self.updater.counter = state_dict["counter"]
+
+    def register(self, trainer: Trainer, name: str = "target_update") -> None:
+        trainer.register_op("post_optim", self)
+        trainer.register_module(name, self)
+
+
+class RNGState(TrainerHookBase):
+    """Not a hook: a checkpointed component holding the torch, numpy and random states."""
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "torch": torch.get_rng_state(),
+            "numpy": np.random.get_state(),
+            "random": random.getstate(),
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        torch.set_rng_state(state_dict["torch"])
+        np.random.set_state(state_dict["numpy"])
+        random.setstate(state_dict["random"])
+
+    def register(self, trainer: Trainer, name: str = "rng") -> None:
+        trainer.register_module(name, self)
+
+
+class Evaluation(TrainerHookBase):
+    """``post_steps``: every ``every`` steps, the policy's success rate and return in the env.
+
+    A fresh env from ``make_env`` per evaluation (so every evaluation sees the same start
+    states when the env is seeded), under ``torch.random.fork_rng`` (so evaluating
+    consumes none of the training RNG stream: the weights are the same with or without
+    it). Results are logged (``eval/success_rate``, ``eval/return``), shown in the
+    progress bar, and appended to ``history`` and to ``path`` (JSON lines).
+
+    Args:
+        policy: what acts (CWP, or the actor).
+        make_env: builds the evaluation env.
+        every: period in optimisation steps (> 0).
+        episodes: episodes per evaluation.
+        path: optional JSON-lines file.
+        on_result: optional callback ``(step, EvalResult)`` (e.g. to keep the best weights).
+    """
+
+    def __init__(
+        self,
+        policy: Callable,
+        make_env: Callable[[], EnvBase],
+        *,
+        every: int,
+        episodes: int,
+        path: str | Path | None = None,
+        on_result: Callable | None = None,
+    ) -> None:
+        if every < 1 or episodes < 1:
+            raise ValueError(f"need every >= 1 and episodes >= 1, got {every} and {episodes}.")
+        self.policy, self.make_env = policy, make_env
+        self.every, self.episodes = every, episodes
+        self.path = None if path is None else Path(path)
+        self.on_result = on_result
+        self.history: list[dict] = []
+        self._trainer: Trainer | None = None
+
+    def __call__(self) -> None:
+        trainer = self._trainer
+        step = trainer._optim_count
+        if step % self.every and step < trainer.total_frames:
+            return
+        if self.history and self.history[-1]["step"] == step:
+            return
+        self.run(step)
+
+    def run(self, step: int) -> dict:
+        env = self.make_env()
+        loss = self._trainer.loss_module if self._trainer is not None else None
+        mode = loss.training if loss is not None else None
+        try:
+            if loss is not None:
+                loss.eval()
+            with torch.random.fork_rng():
+                result = evaluate(self.policy, env, self.episodes)
+        finally:
+            env.close()
+            if loss is not None:
+                loss.train(mode)
+        entry = {"step": step, "success_rate": result.success_rate, "return": result.return_mean}
+        self.history.append(entry)
+        log.info(
+            "step %d: success %.2f, return %.2f", step, result.success_rate, result.return_mean
+        )
+        if self.path is not None:
+            with self.path.open("a") as f:
+                f.write(json.dumps(entry) + "\n")
+        if self._trainer is not None:
+            trainer = self._trainer
+            if trainer.logger is not None:
+                trainer.logger.log_scalar("eval/success_rate", result.success_rate, step=step)
+                trainer.logger.log_scalar("eval/return", result.return_mean, step=step)
+            if trainer.progress_bar:
+                trainer._pbar_str["success"] = result.success_rate
+        if self.on_result is not None:
+            self.on_result(step, result)
+        return entry
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"history": list(self.history)}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.history = list(state_dict["history"])
+
+    def register(self, trainer: Trainer, name: str = "evaluation") -> None:
+        self._trainer = trainer
+        trainer.register_op("post_steps", self)
+        trainer.register_module(name, self)
+
+
+class Checkpoint(TrainerHookBase):
+    """``post_steps``: every ``every`` steps (and at the end), the trainer's whole state.
+
+    Written to ``<dir>/last.pt`` through a temporary file and an atomic rename, so a kill
+    mid-write leaves the previous checkpoint intact; with ``keep_every``, also a copy at
+    ``<dir>/step_<n>.pt`` every ``keep_every`` steps. ``load`` restores a trainer.
+
+    Args:
+        directory: where checkpoints go.
+        every: period in optimisation steps (> 0).
+        keep_every: optional period of the kept step copies.
+    """
+
+    FILE = "last.pt"
+
+    def __init__(self, directory: str | Path, *, every: int, keep_every: int | None = None) -> None:
+        if every < 1:
+            raise ValueError(f"checkpoint every must be >= 1, got {every}.")
+        self.directory = Path(directory)
+        self.every, self.keep_every = every, keep_every
+        self._trainer: Trainer | None = None
+
+    @property
+    def path(self) -> Path:
+        return self.directory / self.FILE
+
+    def __call__(self) -> None:
+        trainer = self._trainer
+        step = trainer._optim_count
+        if step % self.every == 0 or step >= trainer.total_frames:
+            self.save(trainer)
+        if self.keep_every and step % self.keep_every == 0:
+            torch.save(trainer.loss_module.state_dict(), self.directory / f"step_{step}.pt")
+
+    def save(self, trainer: Trainer) -> Path:
+        self.directory.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(self.FILE + ".tmp")
+        torch.save({"trainer": trainer.state_dict(), "step": trainer._optim_count}, tmp)
+        os.replace(tmp, self.path)
+        return self.path
+
+    @classmethod
+    def load(cls, trainer: Trainer, path: str | Path) -> int:
+        """Restores ``trainer`` from ``path``; returns the step it was saved at."""
+        state = torch.load(path, weights_only=False)
+        trainer.load_state_dict(state["trainer"])
+        return int(state["step"])
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        pass
+
+    def register(self, trainer: Trainer, name: str = "checkpoint") -> None:
+        self._trainer = trainer
+        trainer.register_op("post_steps", self)

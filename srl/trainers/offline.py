@@ -1,0 +1,236 @@
+"""``make_offline_trainer``: TorchRL's ``Trainer`` on a dataset, with srl's hooks.
+
+One shim batch per update (:class:`~srl.trainers.collector.OfflineCollector`); the hooks
+sample the dataset, step the targets, evaluate, checkpoint and refuse NaN losses
+(:mod:`srl.trainers.hooks`). ``resume=True`` restores the last checkpoint, after which a
+CPU run with a fixed seed ends with the same weights as one never interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import torch
+from torchrl.envs import EnvBase
+from torchrl.trainers import Trainer
+
+from srl.data import TrajectoryDataset
+from srl.trainers.agents import Agent
+from srl.trainers.collector import OfflineCollector
+from srl.trainers.hooks import (
+    Checkpoint,
+    Evaluation,
+    FiniteLossStepper,
+    RNGState,
+    SampleBatch,
+    TargetUpdate,
+)
+
+log = logging.getLogger(__name__)
+
+LOGGERS = ("csv", "tensorboard", "wandb", "none")
+
+
+class DatasetNotReadyError(ValueError):
+    """The dataset cannot train this agent: no rewards yet, or actions of the wrong size."""
+
+
+@dataclass
+class TrainConfig:
+    """``train``: what ``srl-train`` runs (the ``agent`` group says what learns).
+
+    Attributes:
+        dataset: a dataset directory whose ``("next", "reward")`` is relabelled.
+        episodes: optional JSON file with a list of episode ids to train on (BC on D_E).
+        steps: gradient updates.
+        batch: transitions per update.
+        eval_every: updates between evaluations; 0 evaluates only at the end.
+        eval_episodes: env episodes per evaluation.
+        eval_seed: the evaluation env's seed (the same start states every time).
+        checkpoint_every: updates between checkpoints (and one at the end).
+        logger: ``csv`` | ``tensorboard`` | ``wandb`` (offline) | ``none``.
+        log_every: updates between logged losses.
+        progress: show a tqdm bar.
+        threads: ``torch.set_num_threads``.
+        compile: ``torch.compile`` the loss module.
+    """
+
+    dataset: str = ""
+    episodes: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    steps: int = 20000
+    batch: int = 256
+    eval_every: int = 5000
+    eval_episodes: int = 20
+    eval_seed: int = 1000
+    checkpoint_every: int = 1000
+    logger: str = "csv"
+    log_every: int = 100
+    progress: bool = True
+    threads: int = 1
+    compile: bool = False
+
+    def __post_init__(self) -> None:
+        if self.logger not in LOGGERS:
+            raise ValueError(
+                f"train.logger={self.logger!r} is not allowed; choose one of: {', '.join(LOGGERS)}."
+            )
+        for key in ("steps", "batch", "eval_episodes", "checkpoint_every", "log_every", "threads"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"train.{key} must be >= 1, got {getattr(self, key)}.")
+        if self.eval_every < 0:
+            raise ValueError(f"train.eval_every must be >= 0, got {self.eval_every}.")
+
+
+def check_dataset(
+    dataset: TrajectoryDataset, *, action_dim: int, observation_shapes: dict | None = None
+) -> None:
+    """Fails before training if the dataset has no usable reward, or actions or
+    observations of other sizes than the env's (``observation_shapes``: key -> shape).
+
+    Raises:
+        DatasetNotReadyError: naming the dataset and what to do.
+    """
+    keys = dataset.manifest.keys["steps"]
+    if "next.reward" not in keys:
+        raise DatasetNotReadyError(
+            f"{dataset.root}: no ('next', 'reward') key: dataset not relabelled; relabel it "
+            "(srl-reward, or reward=gt) and pass the relabelled copy as train.dataset."
+        )
+    reward = dataset.storage[:].get(("next", "reward"))
+    if not bool(reward.any()):
+        raise DatasetNotReadyError(
+            f"{dataset.root}: ('next', 'reward') is all zeros: dataset not relabelled; relabel "
+            "it (srl-reward, or reward=gt) and pass the relabelled copy as train.dataset."
+        )
+    data_dim = keys["action"].shape[-1]
+    if data_dim != action_dim:
+        raise DatasetNotReadyError(
+            f"{dataset.root}: actions have {data_dim} dimensions but the env's have "
+            f"{action_dim}: was the dataset made for another task?"
+        )
+    for key, shape in (observation_shapes or {}).items():
+        if key in keys and tuple(keys[key].shape) != tuple(shape):
+            raise DatasetNotReadyError(
+                f"{dataset.root}: {key!r} has shape {tuple(keys[key].shape)} but the env emits "
+                f"{tuple(shape)}: the dataset was made by another version of the env."
+            )
+
+
+def make_logger(kind: str, run_dir: Path):
+    """A TorchRL logger writing under ``run_dir``; ``None`` for ``"none"``."""
+    if kind == "none":
+        return None
+    if kind == "csv":
+        from torchrl.record.loggers import CSVLogger
+
+        return CSVLogger(exp_name="logs", log_dir=str(run_dir))
+    if kind == "tensorboard":
+        from torchrl.record.loggers import TensorboardLogger
+
+        return TensorboardLogger(exp_name="logs", log_dir=str(run_dir))
+    from torchrl.record.loggers import WandbLogger
+
+    return WandbLogger(exp_name="srl", save_dir=str(run_dir), offline=True)
+
+
+def make_offline_trainer(
+    cfg: TrainConfig,
+    *,
+    agent: Agent,
+    dataset: TrajectoryDataset,
+    make_eval_env: Callable[[], EnvBase] | None,
+    run_dir: str | Path,
+    lr: float,
+    clip_norm: float | None = None,
+    resume: bool = False,
+) -> Trainer:
+    """A TorchRL ``Trainer`` that trains ``agent`` on ``dataset`` for ``cfg.steps`` updates.
+
+    Hooks, in the order they run each update: dataset sample (``process_optim_batch``),
+    NaN-refusing optimiser step, target update (``post_optim``), evaluation every
+    ``cfg.eval_every`` updates and at the end (``post_steps``), checkpoint every
+    ``cfg.checkpoint_every`` updates and at the end (``post_steps``, after evaluation,
+    so the checkpoint holds its history). Losses are logged every ``cfg.log_every``
+    updates through the TorchRL logger ``cfg.logger``; evaluation to
+    ``<run_dir>/eval.jsonl`` too.
+
+    Args:
+        cfg: the ``train`` config.
+        agent: from :func:`~srl.trainers.agents.make_agent`.
+        dataset: its ``batch_size`` is the batch; rewards already relabelled.
+        make_eval_env: builds the evaluation env; ``None`` skips evaluation.
+        run_dir: where logs and ``checkpoints/last.pt`` go.
+        lr: Adam's learning rate, shared by all parameters.
+        clip_norm: optional global gradient-norm clip.
+        resume: restore ``<run_dir>/checkpoints/last.pt`` if it exists.
+
+    Returns:
+        The trainer; call ``.train()``. ``trainer.evaluation`` (or ``None``) holds the
+        evaluation history, ``trainer.checkpoint`` the checkpoint hook.
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    loss_module = torch.compile(agent.loss) if cfg.compile else agent.loss
+    optimizer = torch.optim.Adam(agent.loss.parameters(), lr=lr)
+    trainer = Trainer(
+        collector=OfflineCollector(cfg.steps),
+        total_frames=cfg.steps,
+        frame_skip=1,
+        optim_steps_per_batch=1,
+        loss_module=loss_module,
+        optimizer=optimizer,
+        optimization_stepper=FiniteLossStepper(),
+        logger=make_logger(cfg.logger, run_dir),
+        clip_grad_norm=clip_norm is not None,
+        clip_norm=clip_norm,
+        progress_bar=cfg.progress,
+        log_interval=cfg.log_every - 1,
+    )
+    SampleBatch(dataset).register(trainer)
+    if agent.updater is not None:
+        TargetUpdate(agent.updater).register(trainer)
+    RNGState().register(trainer)
+    trainer.evaluation = None
+    if make_eval_env is not None:
+        every = cfg.eval_every if cfg.eval_every > 0 else cfg.steps
+        trainer.evaluation = Evaluation(
+            agent.policy,
+            make_eval_env,
+            every=every,
+            episodes=cfg.eval_episodes,
+            path=run_dir / "eval.jsonl",
+            on_result=lambda step, _: torch.save(
+                agent.loss.state_dict(), run_dir / "checkpoints" / f"eval_step_{step}.pt"
+            ),
+        )
+        trainer.evaluation.register(trainer)
+    trainer.checkpoint = Checkpoint(run_dir / "checkpoints", every=cfg.checkpoint_every)
+    trainer.checkpoint.register(trainer)
+    (run_dir / "checkpoints").mkdir(exist_ok=True)
+    if resume:
+        if trainer.checkpoint.path.exists():
+            step = Checkpoint.load(trainer, trainer.checkpoint.path)
+            log.info("resumed from %s at step %d", trainer.checkpoint.path, step)
+            if cfg.progress:
+                trainer.register_op("setup", lambda: trainer._pbar.update(step))
+        else:
+            log.warning(
+                "resume=true but %s does not exist: starting afresh", trainer.checkpoint.path
+            )
+    return trainer
+
+
+def write_summary(trainer: Trainer, path: str | Path, **extra) -> dict:
+    """Writes the run's evaluation history and final result as JSON; returns it."""
+    history = trainer.evaluation.history if trainer.evaluation is not None else []
+    summary = {"steps": trainer._optim_count, "evaluations": history, **extra}
+    if history:
+        summary["final_success_rate"] = history[-1]["success_rate"]
+        summary["best_success_rate"] = max(h["success_rate"] for h in history)
+    Path(path).write_text(json.dumps(summary, indent=1))
+    return summary
