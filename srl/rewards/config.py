@@ -54,6 +54,7 @@ class RewardConfig:
         metric: the V metric that selects checkpoints and regularisers.
         hidden_dims: the reward head's MLP widths.
         augment: random shifts of the images while training (pixels).
+        pixel_channels: the conv encoder's width (pixels).
         threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
         relabel: ``srl-reward`` also writes a relabelled copy of the whole dataset D'.
         progress: tqdm bars.
@@ -82,6 +83,7 @@ class RewardConfig:
     metric: str = "auc_pr"
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     augment: bool = True
+    pixel_channels: int = 32
     threshold: Optional[float] = None  # noqa: UP045
     relabel: bool = True
     progress: bool = True
@@ -101,7 +103,7 @@ class RewardConfig:
         _choice("t0_mode", self.t0_mode, T0_MODES)
         _choice("metric", self.metric, METRICS)
         for key, low in (("t0", 0), ("iterations", 0), ("trail_frames", 1), ("eval_every", 1),
-                         ("patience", 0), ("threads", 1)):  # fmt: skip
+                         ("patience", 0), ("threads", 1), ("pixel_channels", 1)):  # fmt: skip
             if getattr(self, key) < low:
                 raise ValueError(f"reward.{key} must be >= {low}, got {getattr(self, key)}.")
         for key in ("steps", "batch_size"):

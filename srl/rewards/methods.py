@@ -141,6 +141,7 @@ class RewardMethod:
         kwargs = {"hidden_dims": list(self.config.hidden_dims)}
         if self.obs == "pixels":
             kwargs["augment"] = self.config.augment
+            kwargs["channels"] = self.config.pixel_channels
             image_size = specs["pixels_front"].shape[0] if "pixels_front" in specs else 64
         else:
             image_size = 64
