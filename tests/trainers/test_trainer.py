@@ -1,0 +1,154 @@
+"""The offline trainer: shim, bad-input errors, NaN stop, hooks' state, every agent trains."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from torchrl.objectives import HardUpdate
+
+import srl.config  # noqa: F401  (registers the schemas)
+from srl.cli.train import build, run_train
+from srl.nets import make_actor, make_critic
+from srl.objectives import CRRLoss
+from srl.trainers import (
+    DatasetNotReadyError,
+    NonFiniteLossError,
+    OfflineCollector,
+    TargetUpdate,
+    TrainConfig,
+)
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+def make_cfg(dataset: Path, *overrides: str):
+    base = [
+        "task=lift", "obs=features", "scale=tiny", f"train.dataset={dataset}", "train.steps=12",
+        "train.batch=8", "train.checkpoint_every=4", "train.eval_episodes=1",
+        "train.progress=false", "train.logger=csv", "task.max_steps=5",
+        "agent.hidden_dims=[8,8]",
+    ]  # fmt: skip
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("config", overrides=[*base, *overrides])
+
+
+def test_collector_yields_one_frame_per_update_and_resumes():
+    collector = OfflineCollector(5)
+    assert sum(b.numel() for b in collector) == 5
+    collector.load_state_dict({"step": 3})
+    assert len(list(collector)) == 2
+    assert collector.state_dict() == {"step": 5}
+    with pytest.raises(ValueError, match="total_steps must be >= 1"):
+        OfflineCollector(0)
+
+
+def test_unlabelled_dataset_is_refused_before_training(tmp_path, unlabelled_dir):
+    with pytest.raises(DatasetNotReadyError, match=r"all zeros: dataset not relabelled"):
+        build(make_cfg(unlabelled_dir), tmp_path)
+    assert not (tmp_path / "checkpoints").exists()
+
+
+def test_mismatched_action_dimensions_are_refused(tmp_path, relabelled_dir):
+    # slide's arm has the same Jaco but the check compares against the env's action spec;
+    # fake a mismatch by pointing the dataset manifest at a different action size
+    manifest_path = relabelled_dir / "manifest.json"
+    original = manifest_path.read_text()
+    manifest = json.loads(original)
+    manifest["keys"]["steps"]["action"]["shape"] = [7]
+    try:
+        manifest_path.write_text(json.dumps(manifest))
+        with pytest.raises(Exception, match="7"):
+            build(make_cfg(relabelled_dir), tmp_path)
+    finally:
+        manifest_path.write_text(original)
+
+
+def test_check_dataset_names_action_and_observation_mismatches(relabelled_dir):
+    from srl.data import TrajectoryDataset
+    from srl.trainers import check_dataset
+
+    ds = TrajectoryDataset(relabelled_dir)
+    with pytest.raises(
+        DatasetNotReadyError, match="actions have 9 dimensions but the env's have 7"
+    ):
+        check_dataset(ds, action_dim=7)
+    with pytest.raises(
+        DatasetNotReadyError, match=r"'proprio' has shape .* but the env emits \(5,\)"
+    ):
+        check_dataset(ds, action_dim=9, observation_shapes={"proprio": (5,)})
+    check_dataset(ds, action_dim=9)
+
+
+def test_nan_loss_stops_naming_step_and_key_and_keeps_the_last_good_checkpoint(
+    tmp_path, relabelled_dir
+):
+    trainer, agent = build(make_cfg(relabelled_dir, "train.checkpoint_every=1"), tmp_path)
+    original = agent.loss._qvalue_loss
+
+    def poisoned(td):
+        loss, meta = original(td)
+        return (loss * float("nan"), meta) if trainer._optim_count == 7 else (loss, meta)
+
+    agent.loss._qvalue_loss = poisoned
+    with pytest.raises(NonFiniteLossError, match=r"step 7: loss_qvalue = nan") as info:
+        trainer.train()
+    assert (info.value.step, info.value.key) == (7, "loss_qvalue")
+    saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
+    assert saved["step"] == 6
+    # no update happened at step 7: the weights in memory are those of the checkpoint
+    for key, value in agent.loss.state_dict().items():
+        assert torch.equal(saved["trainer"]["loss_module"][key], value), key
+
+
+def test_target_update_hook_keeps_the_hard_update_counter():
+    loss = CRRLoss(
+        make_actor(3, -torch.ones(2), torch.ones(2), in_keys=["observation"], hidden_dims=(4,)),
+        make_critic(3, 2, in_keys=["observation"], hidden_dims=(4,)),
+    )
+    hook = TargetUpdate(HardUpdate(loss, value_network_update_interval=5))
+    for _ in range(3):
+        hook()
+    restored = TargetUpdate(HardUpdate(loss, value_network_update_interval=5))
+    restored.load_state_dict(hook.state_dict())
+    assert restored.updater.counter == hook.updater.counter == 3
+
+
+@pytest.mark.parametrize(
+    "agent", ["agent=crr", "agent=bc", "agent=d4pg", "agent=crr agent.policy=cwp"]
+)
+def test_every_agent_trains_evaluates_logs_and_checkpoints(tmp_path, relabelled_dir, agent):
+    cfg = make_cfg(relabelled_dir, *agent.split(), "train.eval_every=6", "train.log_every=2")
+    summary = run_train(cfg, tmp_path)
+    assert [e["step"] for e in summary["evaluations"]] == [6, 12]
+    lines = (tmp_path / "eval.jsonl").read_text().splitlines()
+    assert [json.loads(line)["step"] for line in lines] == [6, 12]
+    assert json.loads((tmp_path / "summary.json").read_text())["steps"] == 12
+    assert torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)["step"] == 12
+    scalars = tmp_path / "logs" / "scalars"
+    logged = {str(p.relative_to(scalars).with_suffix("")) for p in scalars.rglob("*.csv")}
+    loss_keys = {"loss_bc"} if "bc" in agent else {"loss_actor", "loss_qvalue"}
+    assert loss_keys | {"eval/success_rate", "eval/return", "grad_norm"} <= logged
+
+
+def test_train_config_names_bad_keys():
+    with pytest.raises(ValueError, match="train.logger='mlflow' is not allowed"):
+        TrainConfig(dataset="x", logger="mlflow")
+    with pytest.raises(ValueError, match="train.steps must be >= 1"):
+        TrainConfig(dataset="x", steps=0)
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ("agent.weight=softmax", "agent.weight='softmax' is not allowed"),
+        ("agent.policy=cwp agent.name=bc", "agent.policy='cwp' needs agent.name='crr'"),
+        ("agent.v_max=-1", "agent.v_min must be < agent.v_max"),
+    ],
+)
+def test_agent_config_errors_name_the_key(tmp_path, relabelled_dir, override, match):
+    with pytest.raises(ValueError, match=match):
+        build(make_cfg(relabelled_dir, *override.split()), tmp_path)
