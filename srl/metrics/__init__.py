@@ -4,7 +4,7 @@ Classification metrics match scikit-learn; :func:`reward_quality` bundles them.
 """
 
 from srl.metrics.classification import auc_pr, f_score, precision, recall, roc_auc
-from srl.metrics.reward_quality import METRICS, Metric, RewardQuality, reward_quality
+from srl.metrics.reward_quality import METRICS, Metric, RewardQuality, reward_quality, step_labels
 from srl.metrics.selection import pearson, select_best
 
 __all__ = [
@@ -19,4 +19,5 @@ __all__ = [
     "reward_quality",
     "roc_auc",
     "select_best",
+    "step_labels",
 ]

@@ -25,7 +25,7 @@ from srl.metrics.classification import (
 Metric = Literal["precision", "recall", "f_score", "auc_pr", "roc_auc"]
 METRICS: tuple[str, ...] = get_args(Metric)
 
-__all__ = ["METRICS", "Metric", "RewardQuality", "reward_quality"]
+__all__ = ["METRICS", "Metric", "RewardQuality", "reward_quality", "step_labels"]
 
 
 @dataclass(frozen=True)
@@ -76,16 +76,16 @@ def reward_quality(
     To score a trained reward model, run it under ``torch.no_grad()`` over every step of
     V and concatenate, keeping the labels aligned with the scores step for step. The label
     of a step is the ground-truth success of the state the reward is computed from: the
-    relabelled ``("next", "reward")`` is R of the next observation, so pair it with the
-    next state's success. For example, with ``model`` mapping a batch to R(s) in [0, 1]::
+    relabelled ``("next", "reward")`` of a row is R of its next observation, and the
+    dataset's ``gt_success`` *at the root of that row* is the success of the same next
+    state (there is no ``("next", "gt_success")``). :func:`step_labels` reads them::
 
+        rows = dataset.episode_rows(v_ids)
         with torch.no_grad():
-            scores = torch.cat([model(batch).reshape(-1) for batch in v_batches])
-        labels = torch.cat([batch["next", "gt_success"].reshape(-1) for batch in v_batches])
-        quality = reward_quality(scores, labels)
+            scores = RewardRelabel(model).relabel(dataset, rows=rows)  # (n, 1)
+        quality = reward_quality(scores, step_labels(dataset, v_ids))
 
-    (check the key names against ``srl.data``'s schema; only ``srl.metrics`` and the
-    annotation simulator may read the ground truth).
+    (only ``srl.metrics`` and the annotation simulator may read the ground truth).
 
     Args:
         scores: per-step rewards R(s) in [0, 1], 1-D or ``(N, 1)``; pass probabilities,
@@ -130,3 +130,24 @@ def reward_quality(
         n_steps=int(y.shape[0]),
         n_positive=n_positive,
     )
+
+
+def step_labels(dataset, episode_ids) -> torch.Tensor:
+    """Ground-truth success labels of every step of some episodes, for :func:`reward_quality`.
+
+    Row t's label is the dataset's root ``gt_success`` of that row: the success of the
+    state after step t, the state its ``("next", "reward")`` scores.
+
+    Args:
+        dataset: a :class:`srl.data.TrajectoryDataset` (reopened with its ground truth).
+        episode_ids: the episodes, e.g. V's ids; rows come in
+            ``dataset.episode_rows(episode_ids)`` order.
+
+    Returns:
+        ``(rows,)`` float 0/1 labels.
+    """
+    from srl.data import TrajectoryDataset
+
+    truth = TrajectoryDataset(dataset.root, with_ground_truth=True, check_values=False)
+    success = torch.as_tensor(truth.storage.get(slice(None)).get("gt_success")).reshape(-1)
+    return success[truth.episode_rows(episode_ids)].float()
