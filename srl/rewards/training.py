@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 from tqdm.auto import tqdm
 
@@ -115,10 +116,17 @@ class RowCache:
 
     def get(self, rows: Tensor) -> list[Tensor]:
         """The inputs of ``rows``, one tensor per key, leading dim ``len(rows)``."""
+        return self.take(self.positions(rows))
+
+    def positions(self, rows: Tensor) -> Tensor:
+        """Where ``rows`` are held: indices for :meth:`take` (the rows themselves if not preloaded)."""
+        return self.pos[rows] if self.preloaded else rows
+
+    def take(self, positions: Tensor) -> list[Tensor]:
+        """The inputs at ``positions`` (from :meth:`positions`)."""
         if not self.preloaded:
-            return self._gather(rows)
-        pos = self.pos[rows]
-        return [t.index_select(0, pos) for t in self.tensors]
+            return self._gather(positions)
+        return [t.index_select(0, positions) for t in self.tensors]
 
     def normalization(self, rows: Tensor, limit: int = 50000) -> dict:
         """Mean and std of the float inputs over (a sample of) ``rows``."""
@@ -228,11 +236,21 @@ def train_reward(
     empty = [p.name for p in pools if len(p.rows) == 0]
     if not pools or empty:
         raise ValueError(f"every pool needs rows; empty: {empty or 'no pools given'}.")
+    fused = loss_fn is None
     loss_fn = loss_fn or weighted_bce({p.name: p.weight for p in pools})
     k = len(pools)
     sizes = [settings.batch_size // k + (i < settings.batch_size % k) for i in range(k)]
     if min(sizes) < 1:
         raise ValueError(f"batch_size={settings.batch_size} is smaller than the {k} pools.")
+    # Each slot of a batch belongs to one pool: its pool's length, offset and loss weight,
+    # so one uniform draw per slot samples every pool at once (B,).
+    slot_pool = torch.repeat_interleave(torch.arange(k), torch.tensor(sizes))
+    lengths = torch.tensor([len(p.rows) for p in pools])
+    slot_len = lengths[slot_pool]
+    slot_offset = (torch.cumsum(lengths, 0) - lengths)[slot_pool]
+    slot_weight = torch.tensor([p.weight / n for p, n in zip(pools, sizes)])[slot_pool]
+    all_positions = cache.positions(torch.cat([p.rows for p in pools]))
+    all_targets = torch.cat([p.targets for p in pools])
     optimizer = torch.optim.Adam(
         model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay
     )
@@ -283,17 +301,19 @@ def train_reward(
     )  # fmt: skip
     stopped_early, loss_value = False, math.nan
     while step < settings.steps:
-        picks = [
-            p.rows.new_empty(0) if n == 0 else torch.randint(len(p.rows), (n,), generator=generator)
-            for p, n in zip(pools, sizes)
-        ]
-        rows = torch.cat([p.rows[i] for p, i in zip(pools, picks)])
-        targets = torch.cat([p.targets[i] for p, i in zip(pools, picks)])
-        logits = model.logits(*cache.get(rows)).reshape(-1)
-        batch = {
-            p.name: (lg, tg) for p, lg, tg in zip(pools, logits.split(sizes), targets.split(sizes))
-        }
-        loss, logs = loss_fn(batch)
+        draw = torch.rand(len(slot_pool), generator=generator) * slot_len
+        pick = slot_offset + torch.minimum(draw.long(), slot_len - 1)  # (B,) into the pools
+        targets = all_targets[pick]
+        logits = model.logits(*cache.take(all_positions[pick])).reshape(-1)
+        if fused:  # sum_k w_k mean_k(BCE) as one weighted sum over the batch
+            bce = F.binary_cross_entropy_with_logits(logits, targets, reduction="none")
+            loss = (bce * slot_weight).sum()
+        else:
+            batch = {
+                p.name: (lg, tg)
+                for p, lg, tg in zip(pools, logits.split(sizes), targets.split(sizes))
+            }
+            loss, _ = loss_fn(batch)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()

@@ -143,3 +143,17 @@ def test_every_learned_method_fits(toy, toy_timestep, method):
             "oril-pu",
             "oril-trail",
         ]
+
+
+def test_the_fused_loss_is_the_weighted_sum_of_pool_means(toy):
+    cache = RowCache(toy.dataset, toy.rows(toy.reward), ("features", "proprio"))
+    pools = [Pool("e", toy.rows(toy.demos), torch.ones(68), weight=2.0),
+             Pool("u", toy.rows(toy.unlabelled), torch.zeros(80), weight=0.5)]  # fmt: skip
+    losses = []
+    for loss_fn in (None, weighted_bce({"e": 2.0, "u": 0.5})):
+        torch.manual_seed(0)
+        model = NetReward("features", features_dim=FEATURES_DIM)
+        settings = TrainSettings(steps=1, batch_size=10, progress=False, eval_every=1)
+        result = train_reward(model, pools, cache=cache, settings=settings, loss_fn=loss_fn)
+        losses.append(result.history[0]["loss"])  # the same model, the same batch
+    assert losses[0] == pytest.approx(losses[1], rel=1e-6) and losses[0] > 0
