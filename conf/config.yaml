@@ -4,12 +4,15 @@ defaults:
   - task: box       # box | insertion | slide | stack_banana | lift | place_cradle
   - obs: pixels     # pixels | features | both: what the env emits and the nets read
   - scale: cpu      # tiny (tests) | cpu (this 2-core machine) | paper (a GPU)
+  - generate: local # local (worker processes here) | ray (TorchRL's RayCollector)
+  - agent: crr      # crr | bc | d4pg: the offline learner of `srl-train`
   - reward: tgr_i   # tgr_i | tgr | oril | sqil | sup_and_flat | sup_demo | gt (srl-reward)
   - supervision: episode  # episode (D_E, p=1/16) | timestep (D_0, p=1/128, step labels)
   - _self_
 
 seed: 0
 device: cpu
+gamma: 0.99
 
 # Where datasets live; a dataset's name says what made it.
 data:
@@ -25,10 +28,24 @@ behaviour:
   pushes: [1.5, 0.5]    # mean external pushes per episode
   pauses: [0.0, 0.0]    # mean pauses per episode (off: their labels don't follow from the state)
 
-# How generation writes (not what): batch per worker and steps per shard on disk.
-generate:
-  frames_per_batch: 200
-  shard_steps: 20000
+
+# `srl-train`: offline RL on a dataset whose ("next", "reward") is already relabelled
+# (a relabelled copy from srl-reward, or a dataset written with rewards).
+train:
+  dataset: ${data.root}/${data.name}
+  episodes: null        # optional JSON list of episode ids to train on (e.g. D_E for BC)
+  steps: ${scale.train_steps}
+  batch: ${scale.train_batch}
+  eval_every: ${scale.train_eval_every}
+  eval_episodes: ${scale.train_eval_episodes}
+  eval_seed: 1000       # evaluation env seed: every checkpoint sees the same start states
+  checkpoint_every: ${scale.train_checkpoint_every}
+  logger: csv           # csv | tensorboard | wandb (offline) | none
+  log_every: 100        # updates between logged losses
+  progress: true        # tqdm bar
+  threads: 1            # torch threads
+  compile: false        # torch.compile the loss
+resume: false           # srl-train: continue from the run directory's last checkpoint
 
 # `srl-demo` (what `make run` runs until the full pipeline exists): the scripted expert
 # on the composed task, its success rate, and a PNG strip of both cameras.

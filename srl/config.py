@@ -7,7 +7,8 @@ ConfigStore), so a wrong type fails at composition, and :func:`validate` runs th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
@@ -77,11 +78,19 @@ class ScaleConfig:
     demo_episodes: int = 10
     episodes: int = 1000  # dataset size
     workers: int = 2  # generation worker processes
+    train_steps: int = 20000  # srl-train: gradient updates
+    train_batch: int = 256  # srl-train: transitions per update
+    train_eval_every: int = 5000  # srl-train: updates between evaluations (0: final only)
+    train_eval_episodes: int = 20  # srl-train: env episodes per evaluation
+    train_checkpoint_every: int = 1000  # srl-train: updates between checkpoints
     reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
     reward_batch: int = 256  # srl-reward: rows per step
 
     def __post_init__(self) -> None:
         _check_choice("scale.name", self.name, SCALES)
+        for key in ("train_steps", "train_batch", "train_eval_episodes", "train_checkpoint_every"):
+            _check_positive(f"scale.{key}", getattr(self, key))
+        _check_positive("scale.train_eval_every", self.train_eval_every, 0)
         _check_positive("scale.demo_episodes", self.demo_episodes)
         _check_positive("scale.episodes", self.episodes)
         _check_positive("scale.workers", self.workers)
@@ -89,7 +98,82 @@ class ScaleConfig:
         _check_positive("scale.reward_batch", self.reward_batch)
 
 
+@dataclass
+class GenerateRunConfig:
+    """``generate``: how ``srl-generate`` runs its workers and writes (never what they log)."""
+
+    backend: str = "local"
+    frames_per_batch: int = 200
+    shard_steps: int = 20000
+    ray: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _check_choice("generate.backend", self.backend, ("local", "ray"))
+        _check_positive("generate.frames_per_batch", self.frames_per_batch)
+        _check_positive("generate.shard_steps", self.shard_steps)
+
+
+AGENTS = ("crr", "bc", "d4pg")
+
+
+@dataclass
+class AgentConfig:
+    """``agent``: the offline learner (:mod:`srl.objectives`), its nets, optimiser and policy.
+
+    CRR's options (``weight`` .. ``encoder_update``) are :class:`srl.objectives.CRRConfig`'s;
+    D4PG reads the critic and ensemble ones; BC only the actor's and the optimiser's.
+    """
+
+    name: str = "crr"
+    weight: str = "exp"  # CRR's f: exp | binary | bc
+    advantage: str = "mean"  # mean | max
+    beta: float = 1.0
+    max_weight: float = 20.0
+    num_action_samples: int = 4
+    num_qvalue_nets: int = 1
+    target_ensemble: str = "min"  # min | mean
+    encoder_update: str = "critic"  # critic | actor | both
+    critic: str = "scalar"  # scalar (MSE) | categorical (C51)
+    num_atoms: int = 51
+    v_min: float = 0.0
+    v_max: float = 25.0
+    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
+    lr: float = 3e-4
+    clip_norm: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    target_update: str = "soft"  # soft | hard
+    tau: float = 0.005
+    hard_interval: int = 100
+    policy: str = "actor"  # what acts in evaluation: actor (its mode) | cwp
+    cwp_samples: int = 4
+
+    def __post_init__(self) -> None:
+        choices = {
+            "name": AGENTS,
+            "weight": ("exp", "binary", "bc"),
+            "advantage": ("mean", "max"),
+            "target_ensemble": ("min", "mean"),
+            "encoder_update": ("critic", "actor", "both"),
+            "critic": ("scalar", "categorical"),
+            "target_update": ("soft", "hard"),
+            "policy": ("actor", "cwp"),
+        }
+        for key, allowed in choices.items():
+            _check_choice(f"agent.{key}", getattr(self, key), allowed)
+        for key in ("num_action_samples", "num_qvalue_nets", "num_atoms", "hard_interval"):
+            _check_positive(f"agent.{key}", getattr(self, key))
+        _check_positive("agent.cwp_samples", self.cwp_samples)
+        for key in ("beta", "max_weight", "lr", "tau"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"agent.{key} must be > 0, got {getattr(self, key)}.")
+        if not self.v_min < self.v_max:
+            raise ValueError(f"agent.v_min must be < agent.v_max, got {self.v_min}, {self.v_max}.")
+        if self.policy == "cwp" and self.name != "crr":
+            raise ValueError(f"agent.policy='cwp' needs agent.name='crr', got {self.name!r}.")
+
+
 SCHEMAS = {
+    "agent": AgentConfig,
+    "generate": GenerateRunConfig,
     "task": TaskConfig,
     "obs": ObsConfig,
     "scale": ScaleConfig,

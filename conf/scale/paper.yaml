@@ -7,5 +7,10 @@ name: paper
 demo_episodes: 50
 episodes: 8000     # the paper's dataset size per task
 workers: 16
+train_steps: 1000000     # srl-train updates
+train_batch: 1024        # the paper's batch (lr 1e-4: agent.lr=1e-4)
+train_eval_every: 50000
+train_eval_episodes: 50
+train_checkpoint_every: 10000
 reward_steps: 20000   # srl-reward: gradient steps per reward model (at most)
 reward_batch: 1024

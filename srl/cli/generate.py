@@ -20,7 +20,7 @@ from srl.data.generate import GenerateConfig, generate
 
 def generate_config(cfg: DictConfig) -> GenerateConfig:
     groups = validate(cfg)
-    task, obs, scale = groups["task"], groups["obs"], groups["scale"]
+    task, obs, scale, run = groups["task"], groups["obs"], groups["scale"], groups["generate"]
     behaviour = {
         k: tuple(v) if isinstance(v, list) else v
         for k, v in OmegaConf.to_container(cfg.behaviour).items()
@@ -29,8 +29,8 @@ def generate_config(cfg: DictConfig) -> GenerateConfig:
         task=task.name, obs=obs.env, episodes=scale.episodes, seed=cfg.seed,
         workers=scale.workers, image_size=obs.image_size, max_steps=task.max_steps,
         steps_after_success=task.steps_after_success, success_hold=task.success_hold,
-        behaviour=BehaviourConfig(**behaviour), frames_per_batch=cfg.generate.frames_per_batch,
-        shard_steps=cfg.generate.shard_steps,
+        behaviour=BehaviourConfig(**behaviour), frames_per_batch=run.frames_per_batch,
+        shard_steps=run.shard_steps, backend=run.backend, ray=run.ray,
     )  # fmt: skip
 
 

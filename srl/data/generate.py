@@ -27,6 +27,10 @@ from srl.envs import make_env
 
 log = logging.getLogger(__name__)
 _PLAN = "generator.json"
+#: Where the workers run: processes on this machine, or TorchRL's Ray collector.
+BACKENDS = ("local", "ray")
+# Fields of GenerateConfig that change how a dataset is written, never what it holds.
+_HOW = ("frames_per_batch", "shard_steps", "backend", "ray")
 
 
 @dataclass
@@ -45,16 +49,23 @@ class GenerateConfig:
     behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
     frames_per_batch: int = 200
     shard_steps: int = 20000
+    backend: str = "local"
+    ray: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for key, low in (("episodes", 1), ("workers", 1), ("frames_per_batch", 1)):
             if getattr(self, key) < low:
                 raise ValueError(f"{key} must be >= {low}, got {getattr(self, key)}.")
+        if self.backend not in BACKENDS:
+            raise ValueError(
+                f"generate.backend={self.backend!r} is not allowed; choose one of: "
+                f"{', '.join(BACKENDS)}."
+            )
 
     def content(self) -> dict:
-        """The fields that change the data (not how fast it is written)."""
+        """The fields that change the data (not how, or how fast, it is written)."""
         data = asdict(self)
-        for key in ("frames_per_batch", "shard_steps"):
+        for key in _HOW:
             data.pop(key)
         return data
 
@@ -87,8 +98,15 @@ def _check_resumable(partial: Path, cfg: GenerateConfig) -> None:
         plan.write_text(json.dumps(content, indent=2))
 
 
-def generate(cfg: GenerateConfig, dest: str | Path, *, progress: bool = True) -> Manifest:
-    """Generates (or resumes, or finds already finished) the dataset at ``dest``."""
+def generate(
+    cfg: GenerateConfig, dest: str | Path, *, progress: bool = True, stats: dict | None = None
+) -> Manifest:
+    """Generates (or resumes, or finds already finished) the dataset at ``dest``.
+
+    ``stats``, if given, receives the collection timing: ``steps`` collected and
+    ``seconds`` taken after the first batch (worker start-up excluded), as the progress
+    bar's steps/s counts them.
+    """
     dest = Path(dest)
     if (dest / "manifest.json").exists():
         manifest = Manifest.read(dest)
@@ -103,13 +121,49 @@ def generate(cfg: GenerateConfig, dest: str | Path, *, progress: bool = True) ->
     done = writer.completed()
     remaining = [i for i in range(cfg.episodes) if i not in done]
     if remaining:
-        _collect(cfg, writer, done, progress=progress)
+        _collect(cfg, writer, done, progress=progress, stats={} if stats is None else stats)
     return writer.finalise(task=cfg.task, obs=cfg.obs, generator=cfg.content())
 
 
-def _collect(cfg: GenerateConfig, writer: ShardWriter, done: set[int], *, progress: bool) -> None:
+def _make_collector(cfg: GenerateConfig, factories: list, policy):
+    """A collector over ``factories``: its batches are flat streams of one or more workers."""
     from torchrl.collectors import Collector, MultiSyncCollector
 
+    if cfg.backend == "ray":
+        from torchrl.collectors.distributed import RayCollector
+
+        options = dict(cfg.ray)
+        # RayCollector stops at once with total_frames=-1 (TorchRL 0.14), so give it a bound
+        # no run reaches: every episode at its step cap, plus a batch per worker.
+        bound = cfg.episodes * cfg.max_steps + cfg.workers * cfg.frames_per_batch
+        return RayCollector(
+            factories, policy, frames_per_batch=cfg.frames_per_batch, total_frames=bound,
+            sync=False, ray_init_config=options.pop("init", None),
+            remote_configs=options.pop("remote", None), **options,
+        )  # fmt: skip
+    if cfg.workers == 1:
+        return Collector(
+            factories[0], policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1
+        )
+    return MultiSyncCollector(
+        factories, policy, frames_per_batch=cfg.frames_per_batch * cfg.workers,
+        total_frames=-1, cat_results="stack",
+    )  # fmt: skip
+
+
+def _worker_streams(data, workers: int):
+    """Splits a collector batch into ``(worker, stream)`` pairs of consecutive steps.
+
+    Worker ``w`` runs episodes ``w, w + workers, ...``, so a stream's first episode index
+    says whose it is, whichever backend stacked or interleaved the batches.
+    """
+    for stream in data.reshape(-1, data.shape[-1]).unbind(0):
+        yield int(stream.get("behaviour_episode").reshape(-1)[0]) % workers, stream
+
+
+def _collect(
+    cfg: GenerateConfig, writer: ShardWriter, done: set[int], *, progress: bool, stats: dict
+) -> None:
     # Each worker resumes at the first episode of its own sequence not yet on disk.
     firsts = []
     for w in range(cfg.workers):
@@ -118,30 +172,23 @@ def _collect(cfg: GenerateConfig, writer: ShardWriter, done: set[int], *, progre
             k += cfg.workers
         firsts.append(k)
     factories = [functools.partial(_worker_env, cfg, w, firsts[w]) for w in range(cfg.workers)]
-    policy = BehaviourPolicy()
-    batch = cfg.frames_per_batch * cfg.workers
     keys = (*observation_keys(cfg.obs), "action", "expert_action", *BEHAVIOUR_KEYS[1:], "next")
     pending: list[list] = [[] for _ in range(cfg.workers)]  # partial episodes, per worker
     solved = written = 0  # over the episodes this run writes
     todo = cfg.episodes - len(done)
     bar = tqdm(total=todo, desc=f"generating {cfg.task}", unit="episode", disable=not progress)
-    if cfg.workers == 1:
-        collector = Collector(factories[0], policy, frames_per_batch=batch, total_frames=-1)
-    else:
-        collector = MultiSyncCollector(
-            factories, policy, frames_per_batch=batch, total_frames=-1, cat_results="stack"
-        )
-    steps, start = 0, time.perf_counter()
+    collector = _make_collector(cfg, factories, BehaviourPolicy())
+    steps, start = 0, None
     try:
         for data in collector:
-            data = data.reshape(1, -1) if cfg.workers == 1 else data  # (workers, T)
-            steps += data.numel()
-            for w in range(cfg.workers):
-                for record in _complete_episodes(data[w].select(*keys), pending[w]):
-                    index = int(record[0])
+            if start is None:  # the clock starts once the workers are up
+                start = time.perf_counter()
+            else:
+                steps += data.numel()
+            for w, stream in _worker_streams(data, cfg.workers):
+                for index, rollout in _complete_episodes(stream.select(*keys), pending[w]):
                     if index >= cfg.episodes or index in done:
                         continue
-                    rollout = record[1]
                     writer.add(
                         index,
                         episode_record(rollout, observation_keys(cfg.obs), BEHAVIOUR_KEYS[1:]),
@@ -151,12 +198,14 @@ def _collect(cfg: GenerateConfig, writer: ShardWriter, done: set[int], *, progre
                     written += 1
                     bar.update()
                     bar.set_postfix(
-                        steps_per_s=f"{steps / (time.perf_counter() - start):.0f}",
+                        steps_per_s=f"{steps / max(time.perf_counter() - start, 1e-9):.0f}",
                         success=f"{solved / written:.0%}",
                     )
             if len(done) >= cfg.episodes:
                 break
     finally:
+        if start is not None:
+            stats.update(steps=steps, seconds=time.perf_counter() - start)
         collector.shutdown()
         bar.close()
     writer.flush()

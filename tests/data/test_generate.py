@@ -8,13 +8,15 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from srl.data import TrajectoryDataset
 
 ARGS = ["task=lift", "obs=features", "scale=tiny", "scale.episodes=16", "generate.shard_steps=600"]
 
 
-def run(root, *, wait=True):
-    cmd = [sys.executable, "-m", "srl.cli.generate", *ARGS, f"data.root={root}"]
+def run(root, *, wait=True, extra=()):
+    cmd = [sys.executable, "-m", "srl.cli.generate", *ARGS, *extra, f"data.root={root}"]
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
@@ -55,3 +57,27 @@ def test_sigkill_then_resume_gives_the_same_dataset(tmp_path):
     assert not partial.exists()
     # A finished dataset is reused, not regenerated.
     assert "16 episodes" in run(killed)
+
+
+@pytest.mark.slow
+def test_ray_backend_writes_the_same_dataset(tmp_path):
+    """``generate=ray`` (TorchRL's RayCollector on a local Ray) gives the local backend's data."""
+    pytest.importorskip("ray")
+    args = ["scale.episodes=6", "scale.workers=2"]
+    local, ray = tmp_path / "local", tmp_path / "ray"
+    run(local, extra=args)
+    run(ray, extra=[*args, "generate=ray", "+generate.ray.init.num_cpus=2"])
+    a = TrajectoryDataset(local / "lift-features-tiny-seed0").manifest
+    b = TrajectoryDataset(ray / "lift-features-tiny-seed0", verify_hash=True).manifest
+    assert (b.episodes, b.steps, b.content_hash) == (a.episodes, a.steps, a.content_hash)
+
+
+def test_unknown_backend_fails_before_any_work(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "srl.cli.generate", *ARGS, "generate.backend=slurm",
+         f"data.root={tmp_path}"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode != 0
+    assert "generate.backend='slurm' is not allowed; choose one of: local, ray" in proc.stderr
+    assert not any(tmp_path.iterdir())

@@ -1,0 +1,10 @@
+# How `srl-generate` runs its workers (never what they log): `scale.workers` spawned
+# processes on this machine, through TorchRL's MultiSyncCollector.
+defaults:
+  - schema
+  - _self_
+
+backend: local
+frames_per_batch: 200   # steps per worker per collector batch
+shard_steps: 20000      # steps per shard on disk
+ray: {}
