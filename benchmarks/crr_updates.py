@@ -1,0 +1,246 @@
+"""CRR training updates/s end to end, srl against d3rlpy's CRR in the same run; GFLOP/s.
+
+One update = sample a batch from the dataset, CRR actor + critic losses, backward, Adam
+step, target update. srl: ``TrajectoryDataset.sample()`` -> ``CRRLoss`` -> Adam ->
+``SoftUpdate``. d3rlpy 2.8: ``MDPDataset.sample_transition_batch`` -> ``CRR.update``
+(its own sampling). Same MLP widths (256-256; critic with LayerNorm), 4 action samples,
+mean advantage, exp weights, soft targets. Features: the real lift dataset (obs 55-D).
+Pixels: a synthetic two-camera 64x64 dataset; srl runs its shared ``PixelEncoder`` once
+on s and once on s' per update, d3rlpy a separate conv encoder in actor, critic and both
+targets (its observation: both cameras stacked as 6 channels, no proprio; conv widths as
+ours, feature size 256). FLOPs per update are counted with ``torch.utils.flop_counter``
+for each library, and GFLOP/s is reported against a ``torch.mm`` peak measured here.
+Blocks alternate srl, d3rlpy, d3rlpy, srl (ABBA) so that load drifts cancel.
+
+    python benchmarks/crr_updates.py [--seconds 8] [--threads 1]
+
+CPU only on this machine (no GPU). Writes ``benchmarks/results/crr_updates.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from common import write_result
+from tensordict import TensorDict
+from torch.utils.flop_counter import FlopCounterMode
+from torchrl.objectives import SoftUpdate
+
+from srl.data import ShardWriter, TrajectoryDataset
+from srl.nets import make_actor, make_critic, make_encoder
+from srl.objectives import CRRConfig, CRRLoss
+
+FEATURES = Path("runs/relabelled/lift-features-cpu-seed0-gt")
+FEATURES_FALLBACK = Path("data/lift-features-cpu-seed0")
+HIDDEN = (256, 256)
+
+
+def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
+    rng = torch.Generator().manual_seed(0)
+    writer = ShardWriter(dest, shard_steps=400)
+    for index in range(episodes):
+        pix = lambda: torch.randint(0, 256, (length, 64, 64, 3), dtype=torch.uint8, generator=rng)
+        done = torch.zeros(length, 1, dtype=torch.bool)
+        done[-1] = True
+        rows = TensorDict(
+            {
+                "pixels_front": pix(), "pixels_hand": pix(),
+                "proprio": torch.randn(length, 33, generator=rng),
+                "action": torch.rand(length, 9, generator=rng) * 2 - 1,
+                "expert_action": torch.zeros(length, 9), "step_count": torch.arange(length),
+                "gt_success": torch.zeros(length, 1, dtype=torch.bool),
+                "next": {"done": done, "terminated": torch.zeros_like(done), "truncated": done.clone(),
+                         "reward": torch.rand(length, 1, generator=rng)},
+            },
+            batch_size=[length],
+        )  # fmt: skip
+        final = TensorDict(
+            {"pixels_front": pix()[:1], "pixels_hand": pix()[:1], "proprio": torch.randn(1, 33)},
+            [1],
+        )
+        info = TensorDict(
+            {"length": torch.tensor([length]), "gt_solved": torch.zeros(1, dtype=torch.bool)}, [1]
+        )
+        writer.add(index, {"steps": rows, "final": final, "episodes": info})
+    writer.finalise(task="lift", obs="pixels", generator={"benchmark": True})
+    return dest
+
+
+def srl_update(path: Path, obs: str, batch: int):
+    ds = TrajectoryDataset(path, batch_size=batch, check_values=False)
+    if obs == "features":
+        encoder = make_encoder("features", features_dim=22, embed_dim=None)
+    else:
+        encoder = make_encoder("pixels")
+    dim = encoder.module.out_dim
+    actor = make_actor(dim, -torch.ones(9), torch.ones(9), hidden_dims=HIDDEN)
+    critic = make_critic(dim, 9, hidden_dims=HIDDEN)
+    loss = CRRLoss(actor, critic, encoder_network=encoder, config=CRRConfig())
+    loss.make_value_estimator(gamma=0.99)
+    updater = SoftUpdate(loss, tau=0.005)
+    optim = torch.optim.Adam(loss.parameters(), lr=3e-4)
+
+    def step() -> None:
+        out = loss(ds.sample())
+        optim.zero_grad()
+        (out["loss_actor"] + out["loss_qvalue"]).backward()
+        optim.step()
+        updater.step()
+
+    return step
+
+
+def d3rlpy_update(path: Path, obs: str, batch: int):
+    import d3rlpy
+
+    ds = TrajectoryDataset(path, check_values=False)
+    rows = ds.storage[:]
+    if obs == "features":
+        x = torch.cat([rows["features"], rows["proprio"]], -1).numpy()
+        encoder = d3rlpy.models.VectorEncoderFactory(hidden_units=list(HIDDEN))
+        critic_encoder = d3rlpy.models.VectorEncoderFactory(
+            hidden_units=list(HIDDEN), use_layer_norm=True
+        )
+    else:
+        x = torch.cat([rows["pixels_front"], rows["pixels_hand"]], -1).permute(0, 3, 1, 2).numpy()
+        filters = [[32, 3, 2], [32, 3, 1], [32, 3, 1], [32, 3, 1]]
+        encoder = d3rlpy.models.PixelEncoderFactory(filters=filters, feature_size=256)
+        critic_encoder = encoder
+    dataset = d3rlpy.dataset.MDPDataset(
+        observations=x,
+        actions=rows["action"].numpy(),
+        rewards=rows["next", "reward"].numpy(),
+        terminals=rows["next", "terminated"].reshape(-1).numpy().astype(np.float32),
+        timeouts=rows["next", "truncated"].reshape(-1).numpy().astype(np.float32),
+    )
+    crr = d3rlpy.algos.CRRConfig(
+        batch_size=batch, actor_encoder_factory=encoder, critic_encoder_factory=critic_encoder,
+        weight_type="exp", advantage_type="mean", n_action_samples=4,
+        target_update_type="soft", tau=0.005,
+    ).create(device=False)  # fmt: skip
+    crr.build_with_dataset(dataset)
+
+    def step() -> None:
+        crr.update(dataset.sample_transition_batch(batch))
+
+    return step
+
+
+class _GlobalOnly:
+    """Stands in for ``FlopCounterMode``'s module tracker, which cannot walk
+    TensorDict-parameterised modules; every FLOP is then counted once, under "Global"."""
+
+    parents = ("Global",)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *args):
+        return None
+
+
+def flops_of(step) -> float:
+    """FLOPs of one update (matmuls and convs, forward and backward), counted at dispatch.
+
+    (The profiler's ``with_flops`` would count a vmapped linear three times: addmm, mm, bmm.)
+    """
+    step()
+    counter = FlopCounterMode(display=False)
+    counter.mod_tracker = _GlobalOnly()
+    with counter:
+        step()
+    return float(counter.get_total_flops())
+
+
+def rate(step, seconds: float, min_iters: int = 3) -> float:
+    step()  # warm-up
+    n, start = 0, time.perf_counter()
+    while n < min_iters or time.perf_counter() - start < seconds:
+        step()
+        n += 1
+    return n / (time.perf_counter() - start)
+
+
+def mm_peak(seconds: float = 2.0, n: int = 1024) -> float:
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    return rate(lambda: torch.mm(a, b), seconds) * 2 * n**3 / 1e9
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=8.0, help="per timed block")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", default="benchmarks/results/crr_updates.json")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    logging.getLogger("d3rlpy").setLevel(logging.ERROR)
+    warnings.filterwarnings("ignore")
+    features = FEATURES if FEATURES.exists() else FEATURES_FALLBACK
+    try:
+        import d3rlpy  # noqa: F401
+
+        have_d3rlpy = True
+    except ImportError:
+        have_d3rlpy = False
+    tmp = Path(tempfile.mkdtemp(prefix="crr_bench_"))
+    pixels = pixel_dataset(tmp / "pixels")
+    cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256)]
+    peak_before = mm_peak()
+    results = []
+    for obs, batch in cases:
+        path = features if obs == "features" else pixels
+        srl = srl_update(path, obs, batch)
+        d3 = d3rlpy_update(path, obs, batch) if have_d3rlpy else None
+        srl_flops, d3_flops = flops_of(srl), flops_of(d3) if d3 else None
+        seconds = args.seconds / (2 if obs == "pixels" and batch == 256 else 1)
+        srl_rates, d3_rates = [rate(srl, seconds / 2)], []
+        if d3:
+            d3_rates = [rate(d3, seconds / 2), rate(d3, seconds / 2)]
+        srl_rates.append(rate(srl, seconds / 2))
+        srl_ups, d3_ups = float(np.mean(srl_rates)), float(np.mean(d3_rates)) if d3 else None
+        row = {
+            "obs": obs, "batch": batch, "srl_updates_per_s": srl_ups,
+            "srl_gflop_per_update": srl_flops / 1e9, "srl_gflop_per_s": srl_ups * srl_flops / 1e9,
+            "d3rlpy_updates_per_s": d3_ups,
+            "d3rlpy_gflop_per_update": d3_flops / 1e9 if d3 else None,
+            "d3rlpy_gflop_per_s": d3_ups * d3_flops / 1e9 if d3 else None,
+            "speedup": srl_ups / d3_ups if d3 else None,
+        }  # fmt: skip
+        results.append(row)
+        print(
+            f"{obs:8s} batch {batch:5d}: srl {srl_ups:7.2f} upd/s ({row['srl_gflop_per_s']:.1f} "
+            f"GFLOP/s)"
+            + (
+                f"; d3rlpy {d3_ups:7.2f} upd/s ({row['d3rlpy_gflop_per_s']:.1f} GFLOP/s); "
+                f"speedup {row['speedup']:.2f}x"
+                if d3
+                else "; d3rlpy not installed"
+            ),
+            flush=True,
+        )
+    peak = (peak_before + mm_peak()) / 2
+    for row in results:
+        row["srl_fraction_of_mm_peak"] = row["srl_gflop_per_s"] / peak
+        if row["d3rlpy_gflop_per_s"] is not None:
+            row["d3rlpy_fraction_of_mm_peak"] = row["d3rlpy_gflop_per_s"] / peak
+    print(f"torch.mm peak (1024x1024 fp32, {args.threads} thread(s)): {peak:.1f} GFLOP/s")
+    write_result(
+        {
+            "benchmark": "crr_updates", "device": "cpu", "threads": args.threads,
+            "mm_peak_gflop_per_s": peak, "cases": results,
+            "note": "CPU only (no GPU on this machine); the 2 cores are shared with other jobs",
+        },
+        args.out,
+    )  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
