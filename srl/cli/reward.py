@@ -48,7 +48,7 @@ def run_reward(cfg: DictConfig, out_dir: Path) -> dict:
     annotations.save(out / "annotations.json")
     method = make_reward_method(
         reward, obs=groups["obs"].reward, steps=scale.reward_steps, batch_size=scale.reward_batch,
-        seed=cfg.seed, progress=reward.progress, out_dir=out,
+        seed=cfg.seed, progress=reward.progress, out_dir=out, device=cfg.device,
     )  # fmt: skip
     model = method.fit(annotations)
     transform = RewardRelabel(model, threshold=reward.threshold)

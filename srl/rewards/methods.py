@@ -70,6 +70,7 @@ class RewardMethod:
         progress: show tqdm bars.
         out_dir: where checkpoints go (``<out_dir>/checkpoints/<model>.pt``), if given.
         preload_bytes: :class:`~srl.rewards.training.RowCache`'s RAM limit.
+        device: where models train (``"cuda"`` for pixels at scale); models come back there.
 
     Attributes:
         reports: one :class:`FitReport` per trained head, filled by :meth:`fit`.
@@ -89,8 +90,9 @@ class RewardMethod:
         progress: bool = True,
         out_dir: str | Path | None = None,
         preload_bytes: int = 2 * 1024**3,
+        device: str = "cpu",
     ) -> None:
-        self.config, self.obs, self.seed = config, obs, seed
+        self.config, self.obs, self.seed, self.device = config, obs, seed, device
         self.steps = config.steps or steps
         self.batch_size = config.batch_size or batch_size
         self.progress, self.preload_bytes = progress, preload_bytes
@@ -130,8 +132,9 @@ class RewardMethod:
         if self._cache is None or self._cache.dataset is not annotations.dataset:
             rows = annotations.rows(annotations.reward)
             self._cache = RowCache(
-                annotations.dataset, rows, input_keys(self.obs), preload_bytes=self.preload_bytes
-            )
+                annotations.dataset, rows, input_keys(self.obs), preload_bytes=self.preload_bytes,
+                device=self.device,
+            )  # fmt: skip
         return self._cache
 
     def new_model(self, annotations: Annotations, index: int = 0) -> NetReward:
@@ -145,7 +148,8 @@ class RewardMethod:
             image_size = specs["pixels_front"].shape[0] if "pixels_front" in specs else 64
         else:
             image_size = 64
-        return NetReward(self.obs, features_dim=features_dim, image_size=image_size, **kwargs)
+        model = NetReward(self.obs, features_dim=features_dim, image_size=image_size, **kwargs)
+        return model.to(self.device)
 
     def settings(self, tag: str, index: int = 0) -> TrainSettings:
         cfg = self.config

@@ -79,6 +79,7 @@ class RowCache:
         rows: every row that will be asked for.
         keys: observation keys, read under ``"next"``.
         preload_bytes: the RAM limit for preloading (0: never).
+        device: where the inputs are handed out (preloaded tensors live there).
     """
 
     def __init__(
@@ -89,8 +90,9 @@ class RowCache:
         *,
         preload_bytes: int = 2 * 1024**3,
         chunk: int = 8192,
+        device: str | torch.device = "cpu",
     ) -> None:
-        self.dataset, self.keys = dataset, keys
+        self.dataset, self.keys, self.device = dataset, keys, torch.device(device)
         rows = torch.unique(torch.as_tensor(rows, dtype=torch.long))
         specs = dataset.manifest.keys["steps"]
         missing = [k for k in keys if k not in specs]
@@ -108,11 +110,14 @@ class RowCache:
             self.pos = torch.full((len(dataset),), -1, dtype=torch.long)
             self.pos[rows] = torch.arange(len(rows))
             parts = [self._gather(rows[i : i + chunk]) for i in range(0, len(rows), chunk)]
-            self.tensors = [torch.cat([p[j] for p in parts]) for j in range(len(keys))]
+            self.tensors = [
+                torch.cat([p[j] for p in parts]).to(self.device) for j in range(len(keys))
+            ]
+            self.pos = self.pos.to(self.device)
 
     def _gather(self, rows: Tensor) -> list[Tensor]:
-        td = self.dataset.storage.get(rows)
-        return [td.get(("next", k)) for k in self.keys]
+        td = self.dataset.storage.get(rows.cpu())
+        return [td.get(("next", k)).to(self.device, non_blocking=True) for k in self.keys]
 
     def get(self, rows: Tensor) -> list[Tensor]:
         """The inputs of ``rows``, one tensor per key, leading dim ``len(rows)``."""
@@ -120,13 +125,13 @@ class RowCache:
 
     def positions(self, rows: Tensor) -> Tensor:
         """Where ``rows`` are held: indices for :meth:`take` (the rows themselves if not preloaded)."""
-        return self.pos[rows] if self.preloaded else rows
+        return self.pos[rows.to(self.device)] if self.preloaded else rows
 
     def take(self, positions: Tensor) -> list[Tensor]:
         """The inputs at ``positions`` (from :meth:`positions`)."""
         if not self.preloaded:
             return self._gather(positions)
-        return [t.index_select(0, positions) for t in self.tensors]
+        return [t.index_select(0, positions.to(self.device)) for t in self.tensors]
 
     def normalization(self, rows: Tensor, limit: int = 50000) -> dict:
         """Mean and std of the float inputs over (a sample of) ``rows``."""
@@ -137,7 +142,7 @@ class RowCache:
         stats = {}
         for key, value in zip(self.keys, self.get(rows)):
             if value.is_floating_point():
-                stats[key] = (value.mean(0), value.std(0))
+                stats[key] = (value.mean(0).cpu(), value.std(0).cpu())
         return stats
 
 
@@ -197,7 +202,7 @@ def score_rows(model: NetReward, cache: RowCache, rows: Tensor, chunk: int = 409
     was_training = model.training
     model.eval()
     out = [
-        torch.sigmoid(model.logits(*cache.get(rows[i : i + chunk]))).reshape(-1)
+        torch.sigmoid(model.logits(*cache.get(rows[i : i + chunk]))).reshape(-1).cpu()
         for i in range(0, len(rows), chunk)
     ]
     model.train(was_training)
@@ -249,8 +254,11 @@ def train_reward(
     slot_len = lengths[slot_pool]
     slot_offset = (torch.cumsum(lengths, 0) - lengths)[slot_pool]
     slot_weight = torch.tensor([p.weight / n for p, n in zip(pools, sizes)])[slot_pool]
-    all_positions = cache.positions(torch.cat([p.rows for p in pools]))
-    all_targets = torch.cat([p.targets for p in pools])
+    device = cache.device
+    slot_len, slot_offset = slot_len.to(device), slot_offset.to(device)
+    slot_weight = slot_weight.to(device)
+    all_positions = cache.positions(torch.cat([p.rows for p in pools]).to(device))
+    all_targets = torch.cat([p.targets for p in pools]).to(device)
     optimizer = torch.optim.Adam(
         model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay
     )
@@ -301,7 +309,7 @@ def train_reward(
     )  # fmt: skip
     stopped_early, loss_value = False, math.nan
     while step < settings.steps:
-        draw = torch.rand(len(slot_pool), generator=generator) * slot_len
+        draw = torch.rand(len(slot_pool), generator=generator).to(device) * slot_len
         pick = slot_offset + torch.minimum(draw.long(), slot_len - 1)  # (B,) into the pools
         targets = all_targets[pick]
         logits = model.logits(*cache.take(all_positions[pick])).reshape(-1)

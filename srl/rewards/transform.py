@@ -70,15 +70,20 @@ class RewardRelabel(Transform):
     def rewards(self, td: TensorDictBase) -> Tensor:
         """R (or its threshold) of the transitions ``td``: ``(*td.batch_size, 1)`` float32."""
         self.model.eval()
+        param = next(self.model.parameters(), None)
+        if param is not None and td.device != param.device:
+            td = td.to(param.device)
         r = self.model(td)
         if self.threshold is not None:
             r = (r >= self.threshold).float()
         return r.float()
 
     def _write(self, nxt: TensorDictBase, reward: Tensor) -> TensorDictBase:
-        if self.original_key is not None and self.reward_key in nxt.keys():
-            nxt.set(self.original_key, nxt.get(self.reward_key))
-        nxt.set(self.reward_key, reward.to(nxt.device) if nxt.device is not None else reward)
+        old = nxt.get(self.reward_key, None)
+        if self.original_key is not None and old is not None:
+            nxt.set(self.original_key, old)
+        device = nxt.device or (old.device if old is not None else None)
+        nxt.set(self.reward_key, reward if device is None else reward.to(device))
         return nxt
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
