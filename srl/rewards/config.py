@@ -45,6 +45,7 @@ class RewardConfig:
             wording); ``end``: its last ``t0`` rows are.
         iterations: tgr_i: refinement iterations i (eq. 6-7); 0 is TGR on halves.
         learned: gt: train a classifier on the true labels of D instead of reading them.
+        flat_weight: sup_and_flat: the weight of eq. 9's flat term E_{D_U}[-log(1 - R)].
         balance: sample positives and negatives equally where a loss term mixes them.
         lr, weight_decay: Adam's.
         steps: gradient steps per model (``None``: the scale's ``reward_steps``).
@@ -72,6 +73,7 @@ class RewardConfig:
     t0_mode: str = "step"
     iterations: int = 2
     learned: bool = False
+    flat_weight: float = 1.0
     balance: bool = True
     lr: float = 3e-4
     weight_decay: float = 0.0
@@ -98,6 +100,8 @@ class RewardConfig:
             raise ValueError("reward.candidates must name at least one regulariser.")
         if not 0.0 < self.eta < 1.0:
             raise ValueError(f"reward.eta must lie in (0, 1), got {self.eta}.")
+        if not self.flat_weight > 0.0:
+            raise ValueError(f"reward.flat_weight must be > 0, got {self.flat_weight}.")
         if not self.nnpu_beta >= 0.0:
             raise ValueError(f"reward.nnpu_beta must be >= 0, got {self.nnpu_beta}.")
         _choice("t0_mode", self.t0_mode, T0_MODES)

@@ -362,7 +362,8 @@ class SupAndFlatMethod(SupDemoMethod):
 
     def pools(self, annotations):
         u = annotations.rows(annotations.unlabelled)
-        return [*super().pools(annotations), Pool("unlabelled", u, flat_labels(len(u), 0))]
+        flat = Pool("unlabelled", u, flat_labels(len(u), 0), weight=self.config.flat_weight)
+        return [*super().pools(annotations), flat]
 
 
 class GroundTruthMethod(RewardMethod):

@@ -136,3 +136,12 @@ def test_every_method_has_a_class():
     from srl.rewards import METHODS
 
     assert sorted(METHOD_CLASSES) == sorted(METHODS)
+
+
+def test_sup_and_flat_weighs_its_flat_term(toy_timestep):
+    p = pools("sup_and_flat", toy_timestep, flat_weight=0.25)
+    assert (p["unlabelled"].weight, p["demos_pos"].weight, p["demos_neg"].weight) == (
+        0.25,
+        1.0,
+        1.0,
+    )
