@@ -5,11 +5,14 @@ makes one for the CRR-GT experiments (it reads the hidden key, so it lives in sc
 not in the library; the trainer only ever sees the relabelled reward).
 
     python scripts/relabel_gt.py data/lift-features-cpu-seed0 runs/relabelled/lift-features-cpu-seed0-gt
+    python scripts/relabel_gt.py data/exp/lift-features-cpu-seed0 runs/relabelled/exp-lift-gt \
+        --solved-episodes runs/relabelled/exp-lift-solved.json
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 from pathlib import Path
 
@@ -24,6 +27,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("source")
     p.add_argument("dest")
+    p.add_argument(
+        "--solved-episodes",
+        help="also write the ids of the gt_solved episodes "
+        "(JSON), for BC on successes via srl-train train.episodes=...",
+    )
     args = p.parse_args()
     src, dest = Path(args.source), Path(args.dest)
     TrajectoryDataset(src, check_values=False)  # validates the source first
@@ -53,7 +61,11 @@ def main() -> None:
     manifest.content_hash = content_hash(parts)
     manifest.generator = {**manifest.generator, "relabelled": "gt (next-state gt_success)"}
     manifest.write(dest)
-    ds = TrajectoryDataset(dest, verify_hash=True)
+    ds = TrajectoryDataset(dest, verify_hash=True, with_ground_truth=True)
+    if args.solved_episodes:
+        solved = ds.episodes.get("gt_solved").reshape(-1).nonzero().squeeze(-1).tolist()
+        Path(args.solved_episodes).write_text(json.dumps(solved))
+        print(f"{args.solved_episodes}: {len(solved)} solved episodes")
     print(f"{dest}: reward mean {float(reward.mean()):.4f} over {len(ds)} steps")
 
 

@@ -135,6 +135,7 @@ class ActorCriticLoss(LossModule):
     ) -> None:
         super().__init__()
         self._in_keys = None
+        self._last_qvalue: Tensor | None = None
         self.reduction = "mean"
         self.target_ensemble = target_ensemble
         self.encoder_update = encoder_update
@@ -163,11 +164,18 @@ class ActorCriticLoss(LossModule):
         self._make_vmap()
 
     def _make_vmap(self) -> None:
-        vmapped = _vmap_func(self.qvalue_network, (None, 0), randomness=self.vmap_randomness)
         if self.qvalue_network_params.ndim == 0:
-            self._vmap_qvalue = lambda td, params: vmapped(td, params.unsqueeze(0))
+            # One critic: a plain functional call (vmap over a single member costs a
+            # batched matmul per layer for nothing); the output gets the K = 1 dim.
+            self._vmap_qvalue = self._single_qvalue
         else:
-            self._vmap_qvalue = vmapped
+            self._vmap_qvalue = _vmap_func(
+                self.qvalue_network, (None, 0), randomness=self.vmap_randomness
+            )
+
+    def _single_qvalue(self, tensordict: TensorDictBase, params: TensorDictParams):
+        with params.to_module(self.qvalue_network, preserve_module_state=False):
+            return self.qvalue_network(tensordict).unsqueeze(0)  # (*B) -> (1, *B)
 
     def train(self, mode: bool = True) -> ActorCriticLoss:
         """Sets the mode of the loss and of its functional modules (encoder augmentation)."""
@@ -370,6 +378,7 @@ class ActorCriticLoss(LossModule):
             "qvalue_mean": self._reduce_loss(pred.detach().mean(0), tensordict=tensordict),
             "target_value_mean": self._reduce_loss(target_value, tensordict=tensordict),
         }
+        self._last_qvalue = pred.detach()  # (K, *B): Q(s, a) for the actor loss to reuse
         return loss, metadata
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
@@ -386,8 +395,13 @@ class ActorCriticLoss(LossModule):
         """Both losses on one batch, the encoder run once."""
         self._check_reward(tensordict)
         embedded = self._embed(tensordict)
-        loss_actor, metadata = self._actor_loss(embedded)
+        # The critic loss first: its Q(s, a), detached, is the actor's Q(s, a) too (same
+        # parameters, same batch), which saves one critic pass per update.
         loss_qvalue, metadata_qvalue = self._qvalue_loss(embedded)
+        try:
+            loss_actor, metadata = self._actor_loss(embedded)
+        finally:
+            self._last_qvalue = None
         return TensorDict(
             {"loss_actor": loss_actor, "loss_qvalue": loss_qvalue, **metadata, **metadata_qvalue},
             batch_size=[],

@@ -255,9 +255,15 @@ class CRRLoss(ActorCriticLoss):
     def _advantage(self, tensordict: TensorDictBase, dist: Distribution) -> Tensor:
         """``A = Q(s, a) - b(Q(s, a_j))`` with the online critic's ensemble mean; no grad."""
         params = self.qvalue_network_params
-        q_data = self._q(tensordict, tensordict.get(self.tensor_keys.action), params).mean(0)
         samples = dist.sample(torch.Size([self.config.num_action_samples]))  # (m, *B, A)
-        q_samples = self._q(tensordict, samples, params).mean(0)  # (K, m, *B) -> (m, *B)
+        if self._last_qvalue is not None:  # Q(s, a) from the critic loss of this batch
+            q_data = self._last_qvalue.mean(0)  # (K, *B) -> (*B)
+            q_samples = self._q(tensordict, samples, params).mean(0)  # (K, m, *B) -> (m, *B)
+        else:
+            # the logged action and the m samples in one critic pass: (1 + m, *B, A)
+            actions = torch.cat([tensordict.get(self.tensor_keys.action)[None], samples])
+            q_all = self._q(tensordict, actions, params).mean(0)  # (K, 1+m, *B) -> (1+m, *B)
+            q_data, q_samples = q_all[0], q_all[1:]
         return q_data - self._baseline_fn(q_samples)  # (*B)
 
     def _actor_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:

@@ -604,3 +604,14 @@ def test_cwp_rejects_bad_options():
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.mark.parametrize("advantage", ["mean", "max"])
+def test_actor_loss_alone_equals_the_one_in_forward(advantage):
+    # forward reuses the critic loss's Q(s, a); actor_loss computes it in one pass with the
+    # samples: both must give the hand-computed value
+    loss = toy_loss(weight="exp", advantage=advantage)
+    alone, metadata = loss.actor_loss(toy_batch())
+    together = loss(toy_batch())
+    assert alone.item() == pytest.approx(together["loss_actor"].item(), rel=1e-6)
+    assert metadata["advantage_mean"].item() == pytest.approx(sum(hand_advantage(advantage)) / 2)

@@ -1,0 +1,48 @@
+"""Plots evaluation curves (success rate vs updates) of srl-train run directories.
+
+    python scripts/crr_probe_plot.py --out docs/_static/training/lift_gt.png \
+        runs/srl-train/lift-gt-crr_binary_hard-s0 runs/srl-train/lift-gt-bc_success-s0
+
+Each run directory's ``eval.jsonl`` gives one line, labelled by the directory name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="+")
+    p.add_argument("--out", required=True)
+    p.add_argument("--title", default="lift, features, ground-truth reward (cpu dataset)")
+    args = p.parse_args()
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=120)
+    for run in args.runs:
+        path = Path(run) / "eval.jsonl"
+        if not path.exists():
+            continue
+        rows = [json.loads(line) for line in path.read_text().splitlines() if line]
+        ax.plot([r["step"] for r in rows], [r["success_rate"] for r in rows], "o-",
+                label=Path(run).name)  # fmt: skip
+    ax.set_xlabel("gradient updates")
+    ax.set_ylabel("success rate (20 episodes, seed 1000)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(args.title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
