@@ -152,3 +152,39 @@ def test_train_config_names_bad_keys():
 def test_agent_config_errors_name_the_key(tmp_path, relabelled_dir, override, match):
     with pytest.raises(ValueError, match=match):
         build(make_cfg(relabelled_dir, *override.split()), tmp_path)
+
+
+class Stop(Exception):
+    pass
+
+
+def interrupted_at(trainer, step: int):
+    def stop() -> None:
+        if trainer._optim_count == step:
+            raise Stop
+
+    trainer.register_op("post_steps", stop)  # after the checkpoint hook
+
+
+@pytest.mark.parametrize("restore_rng", [True, False])
+def test_in_process_resume_matches_only_with_the_whole_state(tmp_path, relabelled_dir, restore_rng):
+    overrides = ("train.steps=12", "train.checkpoint_every=6", "train.eval_every=0")
+    straight, _ = build(make_cfg(relabelled_dir, *overrides), tmp_path / "a")
+    straight.train()
+
+    first, _ = build(make_cfg(relabelled_dir, *overrides), tmp_path / "b")
+    interrupted_at(first, 8)
+    with pytest.raises(Stop):
+        first.train()
+    torch.manual_seed(123)  # whatever the process did in between
+    resumed, agent = build(make_cfg(relabelled_dir, *overrides, "resume=true"), tmp_path / "b")
+    if not restore_rng:
+        torch.manual_seed(123)  # the control: everything restored but the RNG stream
+    resumed.train()
+    same = all(
+        torch.equal(a, b)
+        for a, b in zip(
+            straight.loss_module.state_dict().values(), agent.loss.state_dict().values()
+        )
+    )
+    assert same == restore_rng
