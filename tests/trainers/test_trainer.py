@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
 from torchrl.objectives import HardUpdate
 
 import srl.config  # noqa: F401  (registers the schemas)
@@ -188,3 +189,25 @@ def test_in_process_resume_matches_only_with_the_whole_state(tmp_path, relabelle
         )
     )
     assert same == restore_rng
+
+
+@pytest.mark.parametrize("name", ["crr", "bc", "d4pg"])
+def test_make_agent_builds_pixel_agents_that_act_and_learn(name):
+    from srl.config import AgentConfig
+    from srl.trainers import make_agent
+
+    agent = make_agent(
+        AgentConfig(name=name, hidden_dims=[8], critic="categorical"), obs="pixels",
+        action_low=-torch.ones(9), action_high=torch.ones(9), gamma=0.99, proprio_dim=33,
+    )  # fmt: skip
+    pix = lambda: torch.randint(0, 256, (4, 64, 64, 3), dtype=torch.uint8)
+    obs = lambda: {"pixels_front": pix(), "pixels_hand": pix(), "proprio": torch.randn(4, 33)}
+    batch = TensorDict(
+        {**obs(), "action": torch.rand(4, 9) * 2 - 1, "next": {**obs(),
+         "reward": torch.rand(4, 1), "done": torch.zeros(4, 1, dtype=torch.bool),
+         "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4],
+    )  # fmt: skip
+    out = agent.loss(batch)
+    sum(v for k, v in out.items() if k.startswith("loss")).backward()
+    assert agent.policy(batch[:1].exclude("action", "next"))["action"].shape == (1, 9)
+    assert (agent.updater is None) == (name == "bc")
