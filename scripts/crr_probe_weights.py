@@ -1,0 +1,64 @@
+"""Diagnosis: does a trained CRR critic tell the successful episodes' actions from the rest?
+
+Loads an ``srl-train`` run's ``final.pt``, samples transitions, and reports the CRR
+advantage and weight ``f`` separately on steps of solved and of failed episodes (read
+from the hidden ``gt_solved``: an experiment script, not library code).
+
+    python scripts/crr_probe_weights.py runs/srl-train/lift-gt-crr_binary_hard-s0 \
+        --dataset runs/relabelled/lift-features-cpu-seed0-gt
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from srl.cli.train import CONF_DIR, build
+from srl.data import TrajectoryDataset
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("run")
+    p.add_argument("--dataset", required=True)
+    p.add_argument("--rows", type=int, default=4096)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    run = Path(args.run)
+    overrides = [o for o in OmegaConf.load(run / ".hydra" / "overrides.yaml") if "hydra." not in o]
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        cfg = compose("config", overrides=[*overrides, "train.logger=none", "resume=false"])
+    trainer, agent = build(cfg, Path("/tmp/crr_probe_weights"))
+    agent.loss.load_state_dict(torch.load(run / "final.pt"))
+    ds = TrajectoryDataset(args.dataset, with_ground_truth=True, check_values=False)
+    solved = ds.episodes.get("gt_solved").reshape(-1).bool()
+    rows = torch.randint(len(ds), (args.rows,), generator=torch.Generator().manual_seed(0))
+    batch = ds.storage.get(rows)
+    in_solved = solved[batch.get("episode").reshape(-1)]
+    loss = agent.loss.eval()
+    with torch.no_grad():
+        embedded = loss._embed(batch)
+        dist = loss._dist(embedded, loss.actor_network_params)
+        advantage = loss._advantage(embedded, dist)
+        weight = loss._weight_fn(
+            advantage, beta=loss.config.beta, max_weight=loss.config.max_weight
+        )
+        q = loss._q(embedded, batch.get("action"), loss.qvalue_network_params).mean(0)
+    out = {}
+    for name, mask in (("solved", in_solved), ("failed", ~in_solved)):
+        out[name] = {
+            "rows": int(mask.sum()), "q_mean": float(q[mask].mean()),
+            "advantage_mean": float(advantage[mask].mean()),
+            "weight_mean": float(weight[mask].mean()),
+            "weight_share": float(weight[mask].sum() / weight.sum()),
+        }  # fmt: skip
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
