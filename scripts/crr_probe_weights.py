@@ -27,6 +27,7 @@ def main() -> None:
     p.add_argument("run")
     p.add_argument("--dataset", required=True)
     p.add_argument("--rows", type=int, default=4096)
+    p.add_argument("--betas", default="1,0.1,0.03,0.01", help="also: exp weights at these β")
     args = p.parse_args()
     torch.set_num_threads(1)
     run = Path(args.run)
@@ -57,6 +58,11 @@ def main() -> None:
             "weight_mean": float(weight[mask].mean()),
             "weight_share": float(weight[mask].sum() / weight.sum()),
         }  # fmt: skip
+    for beta in (float(b) for b in args.betas.split(",")):
+        w = (advantage / beta).clamp(max=torch.log(torch.tensor(20.0))).exp()
+        out[f"exp_beta={beta}_solved_share"] = float(w[in_solved].sum() / w.sum())
+    out["binary_solved_share"] = float((advantage > 0)[in_solved].sum() / (advantage > 0).sum())
+    out["solved_share_of_rows"] = float(in_solved.float().mean())
     print(json.dumps(out, indent=1))
 
 
