@@ -267,7 +267,7 @@ def annotate(
             f"no successful episode drawn into D_E: D holds {n_reward} of the dataset's {n} "
             f"episodes, {int(solved[rest].sum())} successful outside V, each drawn with "
             f"probability {p_eff:.4g} ({supervision} level, p={p:.4g}, budget {budget}x), "
-            f"{expected:.2f} expected. Use a larger dataset (scale=cpu), a larger budget "
+            f"{expected:.2f} expected. Use a larger dataset (scale=cpu or paper), a larger budget "
             f"(supervision.budget=2|4|8), episode-level supervision, or a higher "
             f"supervision.probability."
         )
