@@ -25,7 +25,7 @@ from srl.data import TrajectoryDataset
 from srl.envs import make_env
 from srl.evaluation import evaluate
 from srl.nets import make_actor, make_critic, make_encoder
-from srl.objectives import CriticWeightedPolicy, CRRConfig, CRRLoss
+from srl.objectives import ActorPolicy, BCLoss, CriticWeightedPolicy, CRRConfig, CRRLoss
 
 
 def parse_args():
@@ -44,6 +44,7 @@ def parse_args():
     p.add_argument("--hidden", type=int, default=256)
     p.add_argument("--target", default="soft", choices=["soft", "hard"])
     p.add_argument("--tau", type=float, default=0.005)
+    p.add_argument("--hard-interval", type=int, default=100)
     p.add_argument("--eval-every", type=int, default=10_000)
     p.add_argument("--eval-episodes", type=int, default=20)
     p.add_argument("--eval-seed", type=int, default=1000)
@@ -82,27 +83,45 @@ def main():
     kwargs = {"num_atoms": 51, "v_min": 0.0, "v_max": args.v_max} if args.critic != "scalar" else {}
     critic = make_critic(dim, low.numel(), head=args.critic, hidden_dims=h, **kwargs)
     weight = "bc" if args.method != "crr" else args.weight
-    loss = CRRLoss(
-        actor,
-        critic,
-        encoder_network=encoder,
-        config=CRRConfig(weight=weight, advantage=args.advantage, beta=args.beta),
-    )
-    loss.make_value_estimator(gamma=args.gamma)
-    updater = (
-        SoftUpdate(loss, tau=args.tau)
-        if args.target == "soft"
-        else HardUpdate(loss, value_network_update_interval=100)
-    )
+    if args.method == "crr":
+        config = CRRConfig(weight=weight, advantage=args.advantage, beta=args.beta)
+        loss = CRRLoss(actor, critic, encoder_network=encoder, config=config)
+        loss.make_value_estimator(gamma=args.gamma)
+        if args.target == "soft":
+            updater = SoftUpdate(loss, tau=args.tau)
+        else:
+            updater = HardUpdate(loss, value_network_update_interval=args.hard_interval)
+    else:
+        loss, updater = BCLoss(actor, encoder_network=encoder), None
     opt = torch.optim.Adam(loss.parameters(), lr=args.lr)
 
-    def policy(td):
-        with loss.encoder_network_params.to_module(loss.encoder_network):
-            td = loss.encoder_network(td)
-        with loss.actor_network_params.to_module(loss.actor_network):
-            return loss.actor_network(td)
+    data_proprio = stats["proprio"].shape[-1]
 
-    cwp = CriticWeightedPolicy(loss, num_samples=8, selection="argmax")
+    def adapt(td):
+        # The env gained finger velocities (proprio 33 -> 36, inserted at 21:24) after
+        # this dataset was written: show the policy the layout it was trained on.
+        proprio = td["proprio"]
+        if proprio.shape[-1] == data_proprio + 3:
+            td = td.clone(False)
+            td["proprio"] = torch.cat([proprio[..., :21], proprio[..., 24:]], -1)
+        return td
+
+    actor_policy = ActorPolicy(loss)
+
+    def policy(td):
+        td["action"] = actor_policy(adapt(td))["action"]
+        return td
+
+    cwp_inner = (
+        CriticWeightedPolicy(loss, num_samples=8, selection="argmax")
+        if args.method == "crr"
+        else None
+    )
+
+    def cwp(td):
+        td["action"] = cwp_inner(adapt(td))["action"]
+        return td
+
     history, t0 = [], time.time()
     train_time = 0.0
     for step in range(1, args.steps + 1):
@@ -110,9 +129,10 @@ def main():
         batch["next", "reward"] = batch["gt_success"].float()
         out = loss(batch)
         opt.zero_grad()
-        (out["loss_actor"] + (0 if args.method != "crr" else out["loss_qvalue"])).backward()
+        sum(v for k, v in out.items() if k.startswith("loss")).backward()
         opt.step()
-        updater.step()
+        if updater is not None:
+            updater.step()
         if step % 2000 == 0:
             print(
                 f"step {step}: "
@@ -123,7 +143,8 @@ def main():
         if step % args.eval_every == 0 or step == args.steps:
             train_time += time.time() - t0
             entry = {"step": step}
-            for name, pol in (("actor", policy), *((("cwp", cwp),) if args.cwp else ())):
+            use_cwp = args.cwp and args.method == "crr"
+            for name, pol in (("actor", policy), *((("cwp", cwp),) if use_cwp else ())):
                 env = make_env(task, obs="features", seed=args.eval_seed)
                 r = evaluate(pol, env, args.eval_episodes)
                 entry[name] = r.success_rate

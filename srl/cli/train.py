@@ -1,7 +1,7 @@
 """``srl-train``: offline RL (CRR, BC or D4PG) on a relabelled dataset, evaluated in the env.
 
     srl-train task=lift obs=features agent=crr train.dataset=runs/relabelled/lift-gt
-    srl-train task=lift obs=features agent=bc train.episodes=runs/annotate/d_e.json
+    srl-train task=lift obs=features agent=bc train.episodes=<srl-reward run>/annotations.json
     srl-train ... resume=true          # continue from the run directory's last checkpoint
 
 The reward comes from the dataset (``("next", "reward")``, written by a relabelling
@@ -52,6 +52,19 @@ def feature_normalization(dataset: TrajectoryDataset, seed: int):
     return x.mean(0), x.std(0)
 
 
+def episode_ids(path: str) -> list[int]:
+    """Episode ids from a JSON list, or from srl-reward's ``annotations.json`` (its
+    ``demos``: D_E, what BC trains on)."""
+    loaded = json.loads(Path(path).read_text())
+    if isinstance(loaded, dict):
+        if "demos" not in loaded:
+            raise DatasetNotReadyError(f"{path}: a dict without 'demos' (D_E); give a JSON list.")
+        loaded = loaded["demos"]
+    if not loaded:
+        raise DatasetNotReadyError(f"{path}: no episode ids.")
+    return [int(i) for i in loaded]
+
+
 def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     """Validates ``cfg``, opens the data, builds the agent and the trainer (no training)."""
     schemas = validate(cfg)
@@ -75,8 +88,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     plain = TrajectoryDataset(train_cfg.dataset, check_values=False)
     check_dataset(plain, action_dim=low.numel(), observation_shapes=observation_shapes)
     if train_cfg.episodes is not None:
-        ids = json.loads(Path(train_cfg.episodes).read_text())
-        sampler = plain.subset_sampler(ids)  # global RNG: checkpointed with the trainer
+        sampler = plain.subset_sampler(episode_ids(train_cfg.episodes))  # global RNG: checkpointed
     dataset = TrajectoryDataset(
         train_cfg.dataset, batch_size=train_cfg.batch, sampler=sampler, check_values=True
     )

@@ -211,3 +211,15 @@ def test_make_agent_builds_pixel_agents_that_act_and_learn(name):
     sum(v for k, v in out.items() if k.startswith("loss")).backward()
     assert agent.policy(batch[:1].exclude("action", "next"))["action"].shape == (1, 9)
     assert (agent.updater is None) == (name == "bc")
+
+
+def test_episode_lists_come_from_json_lists_or_annotations(tmp_path):
+    from srl.cli.train import episode_ids
+
+    (tmp_path / "ids.json").write_text("[3, 1]")
+    (tmp_path / "annotations.json").write_text('{"demos": [2, 5], "validation": [0]}')
+    (tmp_path / "other.json").write_text('{"validation": [0]}')
+    assert episode_ids(str(tmp_path / "ids.json")) == [3, 1]
+    assert episode_ids(str(tmp_path / "annotations.json")) == [2, 5]
+    with pytest.raises(DatasetNotReadyError, match="without 'demos'"):
+        episode_ids(str(tmp_path / "other.json"))
