@@ -70,3 +70,21 @@ def test_wrong_obs_for_the_dataset_names_the_keys(toy_dir, tmp_path):
         cfg = compose("config", overrides=overrides(toy_dir, "tgr", "episode") + ["obs=pixels"])
     with pytest.raises(ValueError, match=r"reads \['pixels_front', 'pixels_hand', 'proprio'\]"):
         run_reward(cfg, tmp_path)
+
+
+def test_a_pixel_reward_from_the_cli(tmp_path):
+    from tests.rewards.conftest import EPISODES
+    from tests.rewards.toy import write_toy_dataset
+
+    pix = write_toy_dataset(tmp_path / "data" / "pix", EPISODES, pixels=True)
+    args = overrides(pix, "tgr", "episode") + [
+        "obs=pixels", "reward.pixel_channels=4", "reward.hidden_dims=[8]", "reward.relabel=false",
+    ]  # fmt: skip
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("config", overrides=args)
+    metrics = run_reward(cfg, tmp_path / "run")
+    assert metrics["obs"] == "pixels" and 0.0 <= metrics["quality"]["auc_pr"] <= 1.0
+    model = RewardRelabel.load(
+        tmp_path / "run" / "reward=tgr,supervision=episode,budget=1" / "reward_model.pt"
+    ).model
+    assert model.obs == "pixels" and ("next", "pixels_hand") in model.in_keys
