@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from torch import Tensor
 from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
-from srl.config import AgentConfig
 from srl.nets import make_actor, make_critic, make_encoder
 from srl.objectives import (
     ActorPolicy,
@@ -20,6 +20,9 @@ from srl.objectives import (
     D4PGConfig,
     D4PGLoss,
 )
+
+if TYPE_CHECKING:  # the schema lives with the configs; the trainer only reads its fields
+    from srl.config import AgentConfig
 
 
 @dataclass
