@@ -17,6 +17,7 @@ from srl.rewards.models import (
     load_reward_model,
 )
 from srl.rewards.nets import RewardHead
+from srl.rewards.sweep import best_run, sweep_qualities
 from srl.rewards.training import Pool, RowCache, TrainResult, TrainSettings, train_reward
 from srl.rewards.transform import RewardRelabel
 
@@ -42,7 +43,9 @@ __all__ = [
     "TrainSettings",
     "flat_labels",
     "load_reward_model",
+    "best_run",
     "make_reward_method",
+    "sweep_qualities",
     "tgr_labels",
     "train_reward",
 ]
