@@ -307,8 +307,10 @@ def train_reward(
         total=settings.steps, initial=step, desc=settings.desc, unit="step",
         disable=not settings.progress, leave=False,
     )  # fmt: skip
-    stopped_early, loss_value = False, math.nan
-    while step < settings.steps:
+    # A resumed run that had already stopped early stays stopped.
+    stopped_early = bool(settings.patience and since_best >= settings.patience)
+    loss_value = math.nan
+    while not stopped_early and step < settings.steps:
         draw = torch.rand(len(slot_pool), generator=generator).to(device) * slot_len
         pick = slot_offset + torch.minimum(draw.long(), slot_len - 1)  # (B,) into the pools
         targets = all_targets[pick]

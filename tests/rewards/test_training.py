@@ -95,7 +95,11 @@ def test_early_stopping_and_resume(toy, tmp_path):
     # lr = 0: nothing improves after the first evaluation, so it stops after 2 more.
     assert result.stopped_early and result.steps_done == 30 and result.best_step == 10
     resumed = train_reward(model, pools, cache=cache, settings=settings, validation=validation)
-    assert resumed.history[:3] == result.history  # picked up where the checkpoint was
+    # Resumed from the checkpoint: it had stopped early, so it stays stopped.
+    assert resumed.history == result.history and resumed.steps_done == 30 and resumed.stopped_early
+    more = TrainSettings(**{**settings.__dict__, "patience": 0, "steps": 50})
+    continued = train_reward(model, pools, cache=cache, settings=more, validation=validation)
+    assert continued.history[:3] == result.history and continued.steps_done == 50
 
 
 def test_tgr_i_halves_never_leak(toy, monkeypatch):
