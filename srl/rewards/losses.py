@@ -35,12 +35,18 @@ def weighted_bce(weights: Mapping[str, float]) -> LossFn:
     return loss
 
 
+def _check_eta(eta: float) -> None:
+    if not 0.0 < eta < 1.0:
+        raise ValueError(f"the PU class prior eta must lie in (0, 1), got {eta}.")
+
+
 def pu_loss(eta: float) -> LossFn:
     """Unbiased PU risk (du Plessis et al. 2015) with D_E positive, D_U unlabelled:
 
     ``eta E_E[-log R] + E_U[-log(1 - R)] - eta E_E[-log(1 - R)]``, class prior ``eta``.
     Pools ``positive`` and ``unlabelled``.
     """
+    _check_eta(eta)
 
     def loss(batch: Batch) -> tuple[Tensor, dict]:
         pos, unl = batch["positive"][0], batch["unlabelled"][0]
@@ -58,6 +64,7 @@ def nnpu_loss(eta: float, beta: float = 0.0) -> LossFn:
     when the negative risk falls below ``-beta`` the step descends ``-negative risk``
     instead, which pushes it back up (Kiryo et al.'s Algorithm 1 with gamma = 1).
     """
+    _check_eta(eta)
 
     def loss(batch: Batch) -> tuple[Tensor, dict]:
         pos, unl = batch["positive"][0], batch["unlabelled"][0]

@@ -67,6 +67,13 @@ def test_losses_by_hand():
     assert logs["trail_accuracy"] == 1.0 and float(total) == pytest.approx(2 * log2 - sep, rel=1e-5)
 
 
+@pytest.mark.parametrize("eta", [0.0, 1.0, -0.2, 1.5])
+def test_pu_losses_refuse_a_prior_outside_0_1(eta):
+    for make in (pu_loss, nnpu_loss):
+        with pytest.raises(ValueError, match=r"eta must lie in \(0, 1\)"):
+            make(eta)
+
+
 def test_learns_the_toy_reward_and_selects_on_v(toy_timestep, tmp_path):
     cfg = RewardConfig(method="sup_and_flat", eval_every=20, patience=0)
     method = make_reward_method(cfg, progress=False, steps=200, batch_size=48, out_dir=tmp_path)
