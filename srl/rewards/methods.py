@@ -336,6 +336,11 @@ class TgrIMethod(TgrMethod):
                 rows = annotations.rows(torch.cat([demos, unlabelled]))
                 targets = score_rows(models[other], cache, rows)  # eq. 6: R^other_(i-1)
                 pools = self.balanced(f"D{half}", rows, targets)
+                if self.config.balance and len(pools) < 2:
+                    log.warning(
+                        "tgr_i: R^%s_%d scores every row of D^%s on one side of 0.5; "
+                        "R^%s_%d trains on one unbalanced pool", other, i - 1, half, half, i,
+                    )  # fmt: skip
                 new[half], _ = self.train_head(
                     annotations, pools, None, tag=f"tgr_i-{half}{i}", index=2 * i + index,
                     labeller=f"tgr_i-{other}{i - 1}",
