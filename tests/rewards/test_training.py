@@ -110,10 +110,11 @@ def test_early_stopping_and_resume(toy, tmp_path):
 
 
 def test_tgr_i_halves_never_leak(toy, monkeypatch):
-    trained, scored = {}, []
+    trained, scored, alive = {}, [], []  # alive: no id() is reused by a freed model
     real_train, real_score = methods.train_reward, methods.score_rows
 
     def spy_train(model, pools, **kw):
+        alive.append(model)
         trained[id(model)] = set(torch.cat([p.rows for p in pools]).tolist())
         return real_train(model, pools, **kw)
 
