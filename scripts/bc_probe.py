@@ -48,6 +48,13 @@ def parse_args():
     p.add_argument("--batch", type=int, default=256)
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--hidden", type=int, default=256)
+    p.add_argument("--depth", type=int, default=2, help="hidden layers")
+    p.add_argument("--layer-norm", action="store_true", help="LayerNorm after each hidden layer")
+    p.add_argument("--cosine", action="store_true", help="cosine learning-rate decay to 0")
+    p.add_argument("--ensemble", type=int, default=1, help="members, trained side by side on "
+                   "the same batches from their own initialisations; the policy acts with their mean")
+    p.add_argument("--input-noise", type=float, default=0.0, help="Gaussian noise added to the "
+                   "standardised inputs during training (smooths the policy between states)")
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--eval-seed", type=int, default=1000)
     p.add_argument("--select-every", type=int, default=0)
@@ -55,6 +62,41 @@ def parse_args():
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None)
     return p.parse_args()
+
+
+class Ensemble(nn.Module):
+    """``k`` MLPs (``depth`` hidden ReLU layers, optional LayerNorm, tanh output) in batched
+    matmuls. ``members(x)`` gives each one's action (k, batch, actions); ``forward`` their mean.
+    Each member starts from its own initialisation (PyTorch's ``nn.Linear`` default).
+    """
+
+    def __init__(self, dim: int, actions: int, args) -> None:
+        super().__init__()
+        widths = [dim] + [args.hidden] * args.depth + [actions]
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for fan_in, fan_out in zip(widths[:-1], widths[1:]):
+            layers = [nn.Linear(fan_in, fan_out) for _ in range(args.ensemble)]
+            self.weights.append(nn.Parameter(torch.stack([layer.weight.T for layer in layers])))
+            self.biases.append(nn.Parameter(torch.stack([layer.bias[None] for layer in layers])))
+        self.layer_norm = args.layer_norm
+
+    def members(self, x: torch.Tensor) -> torch.Tensor:
+        k = self.weights[0].shape[0]
+        h = x.reshape(1, -1, x.shape[-1]).expand(k, -1, -1)  # (k, batch, dim)
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(b, h, w)
+            if i < len(self.weights) - 1:
+                if self.layer_norm:
+                    h = nn.functional.layer_norm(h, h.shape[-1:])
+                h = torch.relu(h)
+        return torch.tanh(h).reshape(h.shape[0], *x.shape[:-1], h.shape[-1])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.members(x).mean(0)
+
+
+def make_net(dim: int, actions: int, args) -> Ensemble:
+    return Ensemble(dim, actions, args)
 
 
 @torch.no_grad()
@@ -105,11 +147,9 @@ def main():
         args.dataset, batch_size=args.batch, with_ground_truth=True, check_values=False,
         sampler=sampler,
     )
-    dim = x_all.shape[-1]
-    h = args.hidden
-    net = nn.Sequential(nn.Linear(dim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU(),
-                        nn.Linear(h, low.numel()), nn.Tanh())
+    net = make_net(x_all.shape[-1], low.numel(), args)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, args.steps) if args.cosine else None
 
     select_env = make_env(task, obs="features", seed=2000) if args.select_every else None
     best, history, t0 = (-1.0, None, 0), [], time.time()
@@ -117,10 +157,14 @@ def main():
         batch = train.sample()
         x = (torch.cat([batch[k].float() for k in OBS], -1) - mean) / std
         y = ((batch[args.labels] - low) / (high - low) * 2 - 1).clamp(-1, 1)
-        loss = ((net(x) - y) ** 2).mean()
+        if args.input_noise:
+            x = x + args.input_noise * torch.randn_like(x)
+        loss = ((net.members(x) - y) ** 2).mean()  # each member fits the labels
         opt.zero_grad()
         loss.backward()
         opt.step()
+        if sched is not None:
+            sched.step()
         if step % 5000 == 0:
             print(f"step {step}: loss {loss.item():.4f} ({time.time() - t0:.0f} s)")
         if args.select_every and step % args.select_every == 0:
