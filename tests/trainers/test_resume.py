@@ -7,7 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 import torch
 
 WORKER = Path(__file__).with_name("resume_worker.py")
@@ -28,7 +27,6 @@ def srl_train(run_dir: Path, dataset: Path, *extra: str, kill_at: int = 0) -> in
     ).returncode
 
 
-@pytest.mark.slow
 def test_sigkill_then_resume_gives_the_uninterrupted_weights(tmp_path, relabelled_dir):
     straight, killed = tmp_path / "straight", tmp_path / "killed"
     assert srl_train(straight, relabelled_dir) == 0
