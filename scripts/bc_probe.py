@@ -35,6 +35,37 @@ from srl.data.dataset import EpisodeSubsetSampler
 from srl.envs import make_env
 
 OBS = ("proprio", "features")
+PROP = 16  # features per prop: position, quaternion, linear/angular velocity, minus grip
+GOAL = 6  # features per goal point: position, minus grip
+
+
+def quat_to_mat(q: torch.Tensor) -> torch.Tensor:
+    """(..., 4) unit quaternions (w, x, y, z) -> (..., 3, 3) rotation matrices."""
+    w, x, y, z = q.unbind(-1)
+    rows = [
+        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+    ]  # fmt: skip
+    return torch.stack(rows, -1).reshape(*q.shape[:-1], 3, 3)
+
+
+def inputs(td, props: int, hand_frame: bool) -> torch.Tensor:
+    """The probe's input: proprio and features, optionally with hand-frame terms."""
+    proprio, features = td["proprio"].float(), td["features"].float()
+    parts = [proprio, features]
+    if hand_frame:
+        hand_t = proprio[..., -9:].reshape(*proprio.shape[:-1], 3, 3).transpose(-1, -2)
+        vectors = []
+        for i in range(props):
+            base = PROP * i
+            prop = quat_to_mat(features[..., base + 3 : base + 7])
+            parts.append((hand_t @ prop).flatten(-2))
+            vectors.append(features[..., base + 13 : base + 16])
+        for start in range(PROP * props + 3, features.shape[-1], GOAL):
+            vectors.append(features[..., start : start + 3])
+        parts += [(hand_t @ v[..., None])[..., 0] for v in vectors]
+    return torch.cat(parts, -1)
 
 
 def parse_args():
@@ -42,8 +73,12 @@ def parse_args():
     p.add_argument("dataset")
     p.add_argument("--labels", default="action", choices=["action", "expert_action"])
     p.add_argument("--episodes", default="solved", choices=["solved", "all"])
-    p.add_argument("--drop-codes", default="", help="diagnosis: skip steps with these "
-                   "behaviour codes, e.g. 1,2,3,5 (slow, detour, pause, random)")
+    p.add_argument(
+        "--drop-codes",
+        default="",
+        help="diagnosis: skip steps with these "
+        "behaviour codes, e.g. 1,2,3,5 (slow, detour, pause, random)",
+    )
     p.add_argument("--steps", type=int, default=30_000)
     p.add_argument("--batch", type=int, default=256)
     p.add_argument("--lr", type=float, default=3e-4)
@@ -51,10 +86,28 @@ def parse_args():
     p.add_argument("--depth", type=int, default=2, help="hidden layers")
     p.add_argument("--layer-norm", action="store_true", help="LayerNorm after each hidden layer")
     p.add_argument("--cosine", action="store_true", help="cosine learning-rate decay to 0")
-    p.add_argument("--ensemble", type=int, default=1, help="members, trained side by side on "
-                   "the same batches from their own initialisations; the policy acts with their mean")
-    p.add_argument("--input-noise", type=float, default=0.0, help="Gaussian noise added to the "
-                   "standardised inputs during training (smooths the policy between states)")
+    p.add_argument(
+        "--ensemble",
+        type=int,
+        default=1,
+        help="members, trained side by side on "
+        "the same batches from their own initialisations; the policy acts with their mean",
+    )
+    p.add_argument(
+        "--hand-frame",
+        action="store_true",
+        help="also feed each prop's rotation "
+        "and every object/goal vector expressed in the hand's frame (computed from "
+        "proprio and features: no new information, but what the expert's rotation "
+        "and position errors are made of)",
+    )
+    p.add_argument(
+        "--input-noise",
+        type=float,
+        default=0.0,
+        help="Gaussian noise added to the "
+        "standardised inputs during training (smooths the policy between states)",
+    )
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--eval-seed", type=int, default=1000)
     p.add_argument("--select-every", type=int, default=0)
@@ -99,13 +152,18 @@ def make_net(dim: int, actions: int, args) -> Ensemble:
     return Ensemble(dim, actions, args)
 
 
+def env_input_dim(env) -> int:
+    return sum(env.observation_spec[k].shape[-1] for k in OBS)
+
+
 @torch.no_grad()
 def evaluate(net, norm, env, episodes: int) -> tuple[float, list[int]]:
     """Success rate of the deterministic policy, and each episode's length."""
     mean, std, low, high = norm
+    props, hand_frame = len(env._prop_qpos), mean.numel() > env_input_dim(env)
 
     def act(td):
-        x = (torch.cat([td[k] for k in OBS], -1) - mean) / std
+        x = (inputs(td, props, hand_frame) - mean) / std
         td["action"] = low + (net(x) + 1) / 2 * (high - low)
         return td
 
@@ -136,7 +194,8 @@ def main():
 
     # Standardisation from the training rows; action scaling from the env's bounds.
     data = ds._storage.get(rows)
-    x_all = torch.cat([data[k].float() for k in OBS], -1)
+    props = len(make_env(task, obs="features", seed=0)._prop_qpos)
+    x_all = inputs(data, props, args.hand_frame)
     mean, std = x_all.mean(0), x_all.std(0).clamp_min(1e-3)
     env = make_env(task, obs="features", seed=args.eval_seed)
     low, high = env.action_spec.space.low, env.action_spec.space.high
@@ -144,7 +203,10 @@ def main():
 
     # Batches come from the successful episodes only, through the dataset's sampler.
     train = TrajectoryDataset(
-        args.dataset, batch_size=args.batch, with_ground_truth=True, check_values=False,
+        args.dataset,
+        batch_size=args.batch,
+        with_ground_truth=True,
+        check_values=False,
         sampler=sampler,
     )
     net = make_net(x_all.shape[-1], low.numel(), args)
@@ -155,7 +217,7 @@ def main():
     best, history, t0 = (-1.0, None, 0), [], time.time()
     for step in range(1, args.steps + 1):
         batch = train.sample()
-        x = (torch.cat([batch[k].float() for k in OBS], -1) - mean) / std
+        x = (inputs(batch, props, args.hand_frame) - mean) / std
         y = ((batch[args.labels] - low) / (high - low) * 2 - 1).clamp(-1, 1)
         if args.input_noise:
             x = x + args.input_noise * torch.randn_like(x)
@@ -180,14 +242,24 @@ def main():
     t1 = time.time()
     rate, lengths = evaluate(net, norm, env, args.eval_episodes)
     result = {
-        "task": task, "dataset": str(ds.root), "labels": args.labels, "drop_codes": args.drop_codes,
-        "episodes_used": len(ids), "steps_used": len(rows), "dataset_episodes": n,
-        "train_steps": args.steps, "batch": args.batch, "final_loss": loss.item(),
+        "task": task,
+        "dataset": str(ds.root),
+        "labels": args.labels,
+        "drop_codes": args.drop_codes,
+        "episodes_used": len(ids),
+        "steps_used": len(rows),
+        "dataset_episodes": n,
+        "train_steps": args.steps,
+        "batch": args.batch,
+        "final_loss": loss.item(),
         "checkpoint_step": best[2] if best[1] is not None else args.steps,
-        "select_history": history, "train_time_s": round(train_time, 1),
-        "eval_seed": args.eval_seed, "eval_episodes": args.eval_episodes,
+        "select_history": history,
+        "train_time_s": round(train_time, 1),
+        "eval_seed": args.eval_seed,
+        "eval_episodes": args.eval_episodes,
         "success_rate": rate,
-        "solved": round(rate * args.eval_episodes), "eval_time_s": round(time.time() - t1, 1),
+        "solved": round(rate * args.eval_episodes),
+        "eval_time_s": round(time.time() - t1, 1),
     }
     print(json.dumps(result, indent=2))
     tag = "-drop" + args.drop_codes.replace(",", "") if args.drop_codes else ""
