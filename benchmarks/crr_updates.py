@@ -52,7 +52,7 @@ def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
         rows = TensorDict(
             {
                 "pixels_front": pix(), "pixels_hand": pix(),
-                "proprio": torch.randn(length, 33, generator=rng),
+                "proprio": torch.randn(length, 36, generator=rng),
                 "action": torch.rand(length, 9, generator=rng) * 2 - 1,
                 "expert_action": torch.zeros(length, 9), "step_count": torch.arange(length),
                 "gt_success": torch.zeros(length, 1, dtype=torch.bool),
@@ -62,7 +62,7 @@ def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
             batch_size=[length],
         )  # fmt: skip
         final = TensorDict(
-            {"pixels_front": pix()[:1], "pixels_hand": pix()[:1], "proprio": torch.randn(1, 33)},
+            {"pixels_front": pix()[:1], "pixels_hand": pix()[:1], "proprio": torch.randn(1, 36)},
             [1],
         )
         info = TensorDict(

@@ -35,7 +35,7 @@ def synthetic_episode(rng: torch.Generator, length: int) -> dict:
     rows = TensorDict(
         {
             "pixels_front": pix(length), "pixels_hand": pix(length),
-            "proprio": torch.randn(length, 33, generator=rng),
+            "proprio": torch.randn(length, 36, generator=rng),
             "action": torch.rand(length, 9, generator=rng), "expert_action": torch.rand(length, 9, generator=rng),
             "step_count": torch.arange(length), "gt_success": torch.zeros(length, 1, dtype=torch.bool),
             "next": {"reward": torch.zeros(length, 1), "done": torch.zeros(length, 1, dtype=torch.bool),
@@ -47,7 +47,7 @@ def synthetic_episode(rng: torch.Generator, length: int) -> dict:
     rows.get(("next", "done"))[-1] = True
     rows.get(("next", "truncated"))[-1] = True
     final = TensorDict(
-        {"pixels_front": pix(1), "pixels_hand": pix(1), "proprio": torch.randn(1, 33)}, [1]
+        {"pixels_front": pix(1), "pixels_hand": pix(1), "proprio": torch.randn(1, 36)}, [1]
     )
     info = TensorDict(
         {"length": torch.tensor([length]), "gt_solved": torch.zeros(1, dtype=torch.bool)}, [1]
@@ -62,7 +62,7 @@ def raw_sampler(root: Path, n: int):
     arrays = {
         "pixels_front": open_("pixels_front.memmap", (64, 64, 3), np.uint8),
         "pixels_hand": open_("pixels_hand.memmap", (64, 64, 3), np.uint8),
-        "proprio": open_("proprio.memmap", (33,), np.float32),
+        "proprio": open_("proprio.memmap", (36,), np.float32),
     }
     others = {
         "action": open_("action.memmap", (9,), np.float32),
@@ -117,7 +117,7 @@ def main() -> None:
         assert batch.get(("next", "pixels_front")).shape == (args.batch_size, 64, 64, 3)
         ds_rate, raw_rate = args.batches / t_ds, args.batches / t_raw
         disk = sum(p.stat().st_size for p in (dest).rglob("*") if p.is_file())
-        step_bytes = 2 * 64 * 64 * 3 + 33 * 4 + 9 * 4  # two cameras, proprio, action
+        step_bytes = 2 * 64 * 64 * 3 + 36 * 4 + 9 * 4  # two cameras, proprio, action
         per_step = disk / manifest.steps
         result = {
             "benchmark": "dataset_sampling",

@@ -31,7 +31,7 @@ LENGTH = 300
 def synthetic_episode(g: torch.Generator, obs: str) -> dict:
     n = LENGTH
     state = {
-        "proprio": torch.randn(n + 1, 33, generator=g),
+        "proprio": torch.randn(n + 1, 36, generator=g),
         "features": torch.randn(n + 1, 22, generator=g),
     }
     if obs == "pixels":

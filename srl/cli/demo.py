@@ -1,7 +1,7 @@
 """``srl-demo``: the scripted expert on the composed task, with a PNG strip of both cameras.
 
-    srl-demo                          # box, pixels, 10 episodes
-    srl-demo task=insertion scale=tiny demo.noise=0.2
+srl-demo                          # box, pixels, 10 episodes
+srl-demo task=insertion scale=tiny demo.noise=0.2
 """
 
 from __future__ import annotations

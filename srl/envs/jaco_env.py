@@ -7,12 +7,13 @@ from the simulator, so the TorchRL layer adds little to the cost of a step.
 Observation keys (all at the root of the tensordict, and under ``"next"``):
 
 * ``pixels_front``, ``pixels_hand``: ``uint8`` images, **HWC** ``(size, size, 3)``;
-* ``proprio``: ``float32`` ``(33,)``: sin and cos of the 6 arm joint angles (12), arm joint
-  velocities (6), finger joint positions (3), pinch-site position (3) and rotation
-  matrix (9);
+* ``proprio``: ``float32`` ``(36,)``: sin and cos of the 6 arm joint angles (12), arm joint
+  velocities (6), finger joint positions (3) and velocities (3), pinch-site position (3)
+  and rotation matrix (9);
 * ``features`` (``obs="features"`` or ``"both"``): ``float32``, per prop its position,
-  quaternion, linear and angular velocity and position minus pinch site (16), then per
-  goal point its position and position minus pinch site (6);
+  quaternion, linear and angular velocity and position minus the grip point (16), then
+  per goal point its position and position minus the grip point (6). The grip point is
+  the hand's centre line at the pinch site's height: the fingers close around it;
 * ``success``: whether this state is a success (the reward is ``float(success)``);
   ``solved``: whether the episode has been solved (success held for ``success_hold``
   steps); see :mod:`srl.envs.success`;
@@ -38,7 +39,7 @@ from srl.envs.tasks import get_task
 
 ObsType = Literal["pixels", "features", "both"]
 OBS_TYPES = ("pixels", "features", "both")
-PROPRIO_DIM = 33
+PROPRIO_DIM = 36
 _PROP_FEATURES, _TARGET_FEATURES = 16, 6
 PIXEL_KEYS = {"pixels_front": cameras.FRONT, "pixels_hand": cameras.HAND}
 
@@ -199,7 +200,9 @@ class JacoEnv(EnvBase):
         self._arm_qpos = physics.bind(task.arm.joints).qposadr.astype(int)
         self._arm_dof = physics.bind(task.arm.joints).dofadr.astype(int)
         self._hand_qpos = physics.bind(task.hand.joints).qposadr.astype(int)
+        self._hand_dof = physics.bind(task.hand.joints).dofadr.astype(int)
         self._tcp = physics.model.name2id(task.hand.tool_center_point.full_identifier, "site")
+        self._grip = physics.model.name2id(task.hand.grip_site.full_identifier, "site")
         self._prop_qpos, self._prop_dof = [], []
         for prop in self.spec_.props(task):
             joint = mjcf.get_frame_freejoint(prop.mjcf_model)
@@ -219,6 +222,7 @@ class JacoEnv(EnvBase):
                 np.cos(q),
                 data.qvel[self._arm_dof],
                 data.qpos[self._hand_qpos],
+                data.qvel[self._hand_dof],
                 data.site_xpos[self._tcp],
                 data.site_xmat[self._tcp],
             ]
@@ -226,13 +230,16 @@ class JacoEnv(EnvBase):
 
     def _features(self) -> np.ndarray:
         data = self._env.physics.data
-        tcp = data.site_xpos[self._tcp]
+        # The grip point: on the hand's centre line (grip site), at the pinch site's height.
+        # The fingers close around it, so the experts put grasp points there.
+        grip = data.site_xpos[self._grip].copy()
+        grip[2] = data.site_xpos[self._tcp][2]
         parts = []
         for qadr, dadr in zip(self._prop_qpos, self._prop_dof, strict=True):
             pos = data.qpos[qadr : qadr + 3]
-            parts += [data.qpos[qadr : qadr + 7], data.qvel[dadr : dadr + 6], pos - tcp]
+            parts += [data.qpos[qadr : qadr + 7], data.qvel[dadr : dadr + 6], pos - grip]
         for point in self._targets():
-            parts += [point, point - tcp]
+            parts += [point, point - grip]
         return np.concatenate(parts)
 
     def _observe(self, timestep, success: bool) -> dict:

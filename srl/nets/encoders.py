@@ -21,7 +21,7 @@ PROPRIO_KEY = "proprio"
 FEATURES_KEY = "features"
 EMBEDDING_KEY = "embedding"
 #: JacoEnv's ``proprio`` size (see :mod:`srl.envs.jaco_env`).
-PROPRIO_DIM = 33
+PROPRIO_DIM = 36
 
 EncoderObs = Literal["pixels", "features"]
 ENCODER_OBS = ("pixels", "features")
@@ -91,7 +91,7 @@ class PixelEncoder(nn.Module):
     Examples:
         >>> enc = PixelEncoder()
         >>> front = torch.zeros(5, 64, 64, 3, dtype=torch.uint8)
-        >>> enc(front, front.clone(), torch.zeros(5, 33)).shape
+        >>> enc(front, front.clone(), torch.zeros(5, 36)).shape
         torch.Size([5, 114])
     """
 
@@ -188,10 +188,10 @@ class FeatureEncoder(nn.Module):
 
     Examples:
         >>> enc = FeatureEncoder(7, embed_dim=None)
-        >>> enc(torch.ones(2, 7), torch.zeros(2, 33)).shape
-        torch.Size([2, 40])
-        >>> enc.set_normalization(torch.ones(40), 2 * torch.ones(40))
-        >>> enc(torch.ones(2, 7), torch.ones(2, 33)).abs().max().item()
+        >>> enc(torch.ones(2, 7), torch.zeros(2, 36)).shape
+        torch.Size([2, 43])
+        >>> enc.set_normalization(torch.ones(43), 2 * torch.ones(43))
+        >>> enc(torch.ones(2, 7), torch.ones(2, 36)).abs().max().item()
         0.0
     """
 
@@ -269,7 +269,7 @@ def make_encoder(
     Examples:
         >>> from tensordict import TensorDict
         >>> enc = make_encoder("features", features_dim=7, embed_dim=16)
-        >>> td = TensorDict(features=torch.zeros(3, 7), proprio=torch.zeros(3, 33), batch_size=[3])
+        >>> td = TensorDict(features=torch.zeros(3, 7), proprio=torch.zeros(3, 36), batch_size=[3])
         >>> enc(td)["embedding"].shape
         torch.Size([3, 16])
     """

@@ -34,7 +34,7 @@ class BCLoss(_TorchRLBCLoss):
         >>> from srl.nets import make_actor, make_encoder
         >>> encoder = make_encoder("features", features_dim=5, embed_dim=8)
         >>> loss = BCLoss(make_actor(8, -torch.ones(9), torch.ones(9)), encoder_network=encoder)
-        >>> batch = TensorDict(features=torch.randn(4, 5), proprio=torch.randn(4, 33),
+        >>> batch = TensorDict(features=torch.randn(4, 5), proprio=torch.randn(4, 36),
         ...                    action=torch.zeros(4, 9), batch_size=[4])
         >>> loss(batch)["loss_bc"].shape
         torch.Size([])

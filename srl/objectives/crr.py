@@ -207,7 +207,7 @@ class CRRLoss(ActorCriticLoss):
         >>> loss = CRRLoss(actor, critic, encoder_network=encoder, config=config)
         >>> _ = loss.make_value_estimator(gamma=0.99)
         >>> updater = SoftUpdate(loss, tau=0.005)
-        >>> obs = lambda: {"features": torch.randn(4, 5), "proprio": torch.randn(4, 33)}
+        >>> obs = lambda: {"features": torch.randn(4, 5), "proprio": torch.randn(4, 36)}
         >>> batch = TensorDict({**obs(), "action": torch.rand(4, 9) * 2 - 1, "next": {
         ...     **obs(), "reward": torch.rand(4, 1),
         ...     "done": torch.zeros(4, 1, dtype=torch.bool),

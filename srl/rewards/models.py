@@ -151,7 +151,7 @@ class NetReward(RewardModel):
         >>> from tensordict import TensorDict
         >>> model = NetReward("features", features_dim=4)
         >>> td = TensorDict({"next": {"features": torch.zeros(3, 4),
-        ...                           "proprio": torch.zeros(3, 33)}}, batch_size=[3])
+        ...                           "proprio": torch.zeros(3, 36)}}, batch_size=[3])
         >>> model(td).shape
         torch.Size([3, 1])
     """

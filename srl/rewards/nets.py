@@ -12,10 +12,9 @@ import torch
 from torch import Tensor, nn
 
 from srl.nets import FEATURES_KEY, PIXEL_KEYS, PROPRIO_KEY, FeatureEncoder, PixelEncoder, make_mlp
+from srl.nets.encoders import PROPRIO_DIM
 
 __all__ = ["RewardHead", "input_keys"]
-
-PROPRIO_DIM = 33
 
 
 def input_keys(obs: str) -> tuple[str, ...]:
@@ -44,7 +43,7 @@ class RewardHead(nn.Module):
 
     Examples:
         >>> head = RewardHead("features", features_dim=4)
-        >>> head(torch.zeros(5, 4), torch.zeros(5, 33)).shape
+        >>> head(torch.zeros(5, 4), torch.zeros(5, 36)).shape
         torch.Size([5, 1])
     """
 

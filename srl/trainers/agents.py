@@ -11,6 +11,7 @@ from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
 from srl.nets import make_actor, make_critic, make_encoder
+from srl.nets.encoders import PROPRIO_DIM
 from srl.objectives import (
     ActorPolicy,
     BCLoss,
@@ -48,7 +49,7 @@ def make_agent(
     action_high: Tensor,
     gamma: float,
     features_dim: int | None = None,
-    proprio_dim: int = 33,
+    proprio_dim: int = PROPRIO_DIM,
     normalization: tuple[Tensor, Tensor] | None = None,
 ) -> Agent:
     """Builds the encoder, actor and critic of ``cfg`` and the loss that trains them.

@@ -118,7 +118,7 @@ def _displacements(push: Push, steps: int = 15):
         _, td = _rollout(mix, steps)
         features, proprio = td["next", "features"], td["next", "proprio"]
         prop = (features[-1, :3] - features[0, :3]).norm()
-        tcp = (proprio[-1, 21:24] - proprio[0, 21:24]).norm()
+        tcp = (proprio[-1, 24:27] - proprio[0, 24:27]).norm()
         out.append((float(prop), float(tcp), td["behaviour_push"].squeeze(-1)))
     return out
 

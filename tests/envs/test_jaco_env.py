@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
@@ -195,3 +196,23 @@ def test_multiprocess_collector_runs_the_expert_in_its_workers():
     assert sum(b.numel() for b in batches) == 200
     batch = batches[-1]
     assert torch.equal(batch["action"], batch["expert_action"])
+
+
+def test_proprio_and_features_read_the_simulator():
+    """proprio has the finger velocities; features' relative vectors start at the grip point."""
+    env = make_env("lift", obs="features", seed=0)
+    td = env.rollout(5, break_when_any_done=False)[-1]["next"]
+    physics, task = env.composer_env.physics, env.composer_env.task
+    fingers = physics.bind(task.hand.joints)
+    proprio = td["proprio"].double().numpy()
+    assert np.allclose(proprio[18:21], fingers.qpos, atol=1e-5)
+    assert np.allclose(proprio[21:24], fingers.qvel, atol=1e-4)
+    tcp = physics.bind(task.hand.tool_center_point).xpos
+    grip = physics.bind(task.hand.grip_site).xpos.copy()
+    grip[2] = tcp[2]  # on the hand's centre line, at the pinch height
+    assert np.allclose(proprio[24:27], tcp, atol=1e-5)
+    features = td["features"].double().numpy()
+    assert np.allclose(features[13:16], features[:3] - grip, atol=1e-5)
+    assert np.allclose(features[19:22], features[16:19] - grip, atol=1e-5)
+    # The grip point is ~1.5 cm from the pinch site: the vectors would differ by that.
+    assert np.linalg.norm((grip - tcp)[:2]) > 0.01

@@ -57,7 +57,7 @@ def test_mlp_layout_and_shape():
 def test_pixel_encoder_output_shape(batch):
     enc = PixelEncoder()
     assert enc.out_dim == 50 + 64
-    out = enc(images(*batch), images(*batch), torch.zeros(*batch, 33))
+    out = enc(images(*batch), images(*batch), torch.zeros(*batch, 36))
     assert out.shape == (*batch, 114)
 
 
@@ -66,7 +66,7 @@ def test_pixel_encoder_scales_uint8_hwc_to_float_chw():
     seen = []
     enc.trunk.register_forward_pre_hook(lambda m, args: seen.append(args[0]))
     front, hand = images(2), images(2)
-    enc(front, hand, torch.zeros(2, 33))
+    enc(front, hand, torch.zeros(2, 36))
     (x,) = seen
     assert x.dtype == torch.float32 and x.shape == (4, 3, 64, 64)  # 2 states x 2 cameras
     expected = torch.stack([front, hand], dim=1).reshape(4, 64, 64, 3).permute(0, 3, 1, 2) / 255.0
@@ -75,7 +75,7 @@ def test_pixel_encoder_scales_uint8_hwc_to_float_chw():
 
 def test_cameras_share_the_trunk_but_not_their_slots():
     enc = small_pixel_encoder().eval()
-    front, hand, proprio = images(1), images(1), torch.zeros(1, 33)
+    front, hand, proprio = images(1), images(1), torch.zeros(1, 36)
     assert not torch.allclose(enc(front, hand, proprio), enc(hand, front, proprio))
     assert sum(isinstance(m, nn.Conv2d) for m in enc.modules()) == 4
 
@@ -90,15 +90,15 @@ def test_cameras_share_the_trunk_but_not_their_slots():
 )
 def test_pixel_encoder_rejects_bad_images(front, match):
     with pytest.raises(ValueError, match=match):
-        small_pixel_encoder()(front, images(2), torch.zeros(2, 33))
+        small_pixel_encoder()(front, images(2), torch.zeros(2, 36))
 
 
 def test_pixel_encoder_rejects_bad_proprio_and_camera_count():
     enc = small_pixel_encoder()
-    with pytest.raises(ValueError, match=r"proprio of shape \(\.\.\., 33\)"):
+    with pytest.raises(ValueError, match=r"proprio of shape \(\.\.\., 36\)"):
         enc(images(2), images(2), torch.zeros(2, 30))
     with pytest.raises(ValueError, match="expects 2 images"):
-        enc(images(2), torch.zeros(2, 33))
+        enc(images(2), torch.zeros(2, 36))
 
 
 def test_random_shift_crops_a_padded_copy():
@@ -124,7 +124,7 @@ def test_random_shift_crops_a_padded_copy():
 def test_augmentation_only_in_training_mode():
     torch.manual_seed(0)
     enc = small_pixel_encoder()
-    front, hand, proprio = images(4), images(4), torch.zeros(4, 33)
+    front, hand, proprio = images(4), images(4), torch.zeros(4, 36)
     enc.eval()
     first, second = enc(front, hand, proprio), enc(front, hand, proprio)
     assert torch.equal(first, second)
@@ -136,9 +136,9 @@ def test_augmentation_only_in_training_mode():
 
 
 def test_feature_encoder_identity_and_mlp():
-    features, proprio = torch.randn(3, 7), torch.randn(3, 33)
+    features, proprio = torch.randn(3, 7), torch.randn(3, 36)
     identity = FeatureEncoder(7, embed_dim=None)
-    assert identity.out_dim == 40
+    assert identity.out_dim == 43
     assert torch.equal(identity(features, proprio), torch.cat([features, proprio], -1))
     mlp = FeatureEncoder(7, embed_dim=12)
     assert mlp.out_dim == 12 and mlp(features, proprio).shape == (3, 12)
@@ -152,7 +152,7 @@ def test_make_encoder_keys_and_errors():
     assert pixels.out_keys == ["embedding"]
     features = make_encoder("features", features_dim=7, out_key="z")
     td = features(
-        TensorDict(features=torch.zeros(2, 7), proprio=torch.zeros(2, 33), batch_size=[2])
+        TensorDict(features=torch.zeros(2, 7), proprio=torch.zeros(2, 36), batch_size=[2])
     )
     assert td["z"].shape == (2, features.module.out_dim)
     with pytest.raises(ValueError, match="needs features_dim"):
@@ -237,7 +237,7 @@ def test_actor_and_critic_share_one_encoder_output():
     enc = make_encoder("features", features_dim=7, embed_dim=16)
     actor = make_actor(16, LOW, HIGH)
     critic = make_critic(16, 9)
-    td = enc(TensorDict(features=torch.zeros(3, 7), proprio=torch.zeros(3, 33), batch_size=[3]))
+    td = enc(TensorDict(features=torch.zeros(3, 7), proprio=torch.zeros(3, 36), batch_size=[3]))
     td = critic(actor(td))
     assert td["state_action_value"].shape == (3, 1)
 
@@ -248,3 +248,10 @@ def test_actor_and_critic_share_one_encoder_output():
 def test_docstring_examples_run(module):
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_proprio_size_agrees_with_the_env():
+    from srl.envs.jaco_env import PROPRIO_DIM as ENV_PROPRIO_DIM
+    from srl.nets.encoders import PROPRIO_DIM
+
+    assert PROPRIO_DIM == ENV_PROPRIO_DIM

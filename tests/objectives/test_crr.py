@@ -303,7 +303,7 @@ def test_categorical_ensemble_target(target_ensemble):
 
 
 def feature_batch(batch_size: int = 6, action_dim: int = 9) -> TensorDict:
-    obs = lambda: {"features": torch.randn(batch_size, 5), "proprio": torch.randn(batch_size, 33)}
+    obs = lambda: {"features": torch.randn(batch_size, 5), "proprio": torch.randn(batch_size, 36)}
     return TensorDict(
         {
             **obs(),
@@ -478,7 +478,7 @@ def test_pixel_encoder_runs_once_per_observation():
     loss = CRRLoss(actor, make_critic(16, 9, hidden_dims=(8,)), encoder_network=encoder)
     SoftUpdate(loss, tau=0.1)
     pix = lambda: torch.randint(0, 256, (3, 64, 64, 3), dtype=torch.uint8)
-    obs = lambda: {"pixels_front": pix(), "pixels_hand": pix(), "proprio": torch.randn(3, 33)}
+    obs = lambda: {"pixels_front": pix(), "pixels_hand": pix(), "proprio": torch.randn(3, 36)}
     batch = TensorDict(
         {
             **obs(),

@@ -119,7 +119,7 @@ def feature_d4pg(head="categorical", **config):
 
 
 def feature_batch(n=6, action_dim=9):
-    obs = lambda: {"features": torch.randn(n, 5), "proprio": torch.randn(n, 33)}
+    obs = lambda: {"features": torch.randn(n, 5), "proprio": torch.randn(n, 36)}
     return TensorDict(
         {
             **obs(),

@@ -13,17 +13,17 @@ from tests.rewards.toy import write_toy_dataset
 
 def pixel_batch(n=3):
     img = lambda: torch.randint(0, 256, (n, 64, 64, 3), dtype=torch.uint8)
-    return {"pixels_front": img(), "pixels_hand": img(), "proprio": torch.randn(n, 33)}
+    return {"pixels_front": img(), "pixels_hand": img(), "proprio": torch.randn(n, 36)}
 
 
 def test_features_head_standardises_its_inputs():
     head = RewardHead("features", features_dim=2, hidden_dims=[8])
-    x, p = torch.tensor([[3.0, -1.0]]), torch.zeros(1, 33)
+    x, p = torch.tensor([[3.0, -1.0]]), torch.zeros(1, 36)
     before, at_zero = head(x, p), head(torch.zeros(1, 2), p)
     head.set_normalization({"features": (torch.tensor([3.0, -1.0]), torch.ones(2))})
     assert not torch.allclose(before, head(x, p))
     assert torch.allclose(head(x, p), at_zero)  # x - mean = 0
-    assert head(torch.zeros(5, 7, 2), torch.zeros(5, 7, 33)).shape == (5, 7, 1)
+    assert head(torch.zeros(5, 7, 2), torch.zeros(5, 7, 36)).shape == (5, 7, 1)
 
 
 def test_pixel_model_reads_both_cameras_and_proprio():

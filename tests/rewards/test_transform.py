@@ -40,7 +40,7 @@ def transitions(n=12, features_dim=FEATURES_DIM):
     g = torch.Generator().manual_seed(1)
     obs = lambda: {
         "features": torch.randn(n, features_dim, generator=g),
-        "proprio": torch.randn(n, 33, generator=g),
+        "proprio": torch.randn(n, 36, generator=g),
     }
     return TensorDict(
         {**obs(), "next": {**obs(), "reward": torch.full((n, 1), 7.0)}}, batch_size=[n]

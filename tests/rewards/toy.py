@@ -32,7 +32,7 @@ def toy_episode(length: int, success_from: int | None, seed: int, pixels: bool =
     )
     features = torch.randn(length + 1, FEATURES_DIM, generator=g) * 0.1
     features[:, 0] = success.float()
-    obs = {"features": features, "proprio": torch.randn(length + 1, 33, generator=g)}
+    obs = {"features": features, "proprio": torch.randn(length + 1, 36, generator=g)}
     if pixels:
         for key in ("pixels_front", "pixels_hand"):
             img = torch.randint(0, 50, (length + 1, 64, 64, 3), dtype=torch.uint8, generator=g)

@@ -198,10 +198,10 @@ def test_make_agent_builds_pixel_agents_that_act_and_learn(name):
 
     agent = make_agent(
         AgentConfig(name=name, hidden_dims=[8], critic="categorical"), obs="pixels",
-        action_low=-torch.ones(9), action_high=torch.ones(9), gamma=0.99, proprio_dim=33,
+        action_low=-torch.ones(9), action_high=torch.ones(9), gamma=0.99, proprio_dim=36,
     )  # fmt: skip
     pix = lambda: torch.randint(0, 256, (4, 64, 64, 3), dtype=torch.uint8)
-    obs = lambda: {"pixels_front": pix(), "pixels_hand": pix(), "proprio": torch.randn(4, 33)}
+    obs = lambda: {"pixels_front": pix(), "pixels_hand": pix(), "proprio": torch.randn(4, 36)}
     batch = TensorDict(
         {**obs(), "action": torch.rand(4, 9) * 2 - 1, "next": {**obs(),
          "reward": torch.rand(4, 1), "done": torch.zeros(4, 1, dtype=torch.bool),

@@ -95,7 +95,7 @@ class PickPlaceExpert(Expert):
         elif phase == "close":
             dq, _, _ = ctl.arm_action(self.hold, self.hold_rot)
             fingers = FINGERS_CLOSE
-            stalled = self.t_phase > 8 and np.all(np.abs(self.finger_qvel()) < 0.05)
+            stalled = self.t_phase > 2 and np.all(np.abs(self.finger_qvel()) < 0.05)
             if stalled or self.t_phase > 40:
                 self.grasp_z0 = centre[2]
                 self.set_phase("lift")
