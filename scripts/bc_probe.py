@@ -152,15 +152,11 @@ def make_net(dim: int, actions: int, args) -> Ensemble:
     return Ensemble(dim, actions, args)
 
 
-def env_input_dim(env) -> int:
-    return sum(env.observation_spec[k].shape[-1] for k in OBS)
-
-
 @torch.no_grad()
-def evaluate(net, norm, env, episodes: int) -> tuple[float, list[int]]:
+def evaluate(net, norm, env, episodes: int, hand_frame: bool) -> tuple[float, list[int]]:
     """Success rate of the deterministic policy, and each episode's length."""
     mean, std, low, high = norm
-    props, hand_frame = len(env._prop_qpos), mean.numel() > env_input_dim(env)
+    props = len(env._prop_qpos)
 
     def act(td):
         x = (inputs(td, props, hand_frame) - mean) / std
@@ -194,10 +190,10 @@ def main():
 
     # Standardisation from the training rows; action scaling from the env's bounds.
     data = ds._storage.get(rows)
-    props = len(make_env(task, obs="features", seed=0)._prop_qpos)
+    env = make_env(task, obs="features", seed=args.eval_seed)
+    props = len(env._prop_qpos)
     x_all = inputs(data, props, args.hand_frame)
     mean, std = x_all.mean(0), x_all.std(0).clamp_min(1e-3)
-    env = make_env(task, obs="features", seed=args.eval_seed)
     low, high = env.action_spec.space.low, env.action_spec.space.high
     norm = (mean, std, low, high)
 
@@ -230,7 +226,7 @@ def main():
         if step % 5000 == 0:
             print(f"step {step}: loss {loss.item():.4f} ({time.time() - t0:.0f} s)")
         if args.select_every and step % args.select_every == 0:
-            rate, _ = evaluate(net, norm, select_env, args.select_episodes)
+            rate, _ = evaluate(net, norm, select_env, args.select_episodes, args.hand_frame)
             history.append({"step": step, "select_success": rate, "loss": loss.item()})
             print(f"  select: {rate:.2f} on {args.select_episodes} episodes (seed 2000)")
             if rate >= best[0]:
@@ -240,7 +236,7 @@ def main():
         net.load_state_dict(best[1])
 
     t1 = time.time()
-    rate, lengths = evaluate(net, norm, env, args.eval_episodes)
+    rate, lengths = evaluate(net, norm, env, args.eval_episodes, args.hand_frame)
     result = {
         "task": task,
         "dataset": str(ds.root),

@@ -14,6 +14,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from srl.data.annotate import SupervisionConfig
+from srl.data.generate import BACKENDS
 from srl.envs.jaco_env import OBS_TYPES
 from srl.envs.tasks import TASKS
 from srl.rewards.config import RewardConfig
@@ -108,7 +109,7 @@ class GenerateRunConfig:
     ray: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        _check_choice("generate.backend", self.backend, ("local", "ray"))
+        _check_choice("generate.backend", self.backend, BACKENDS)
         _check_positive("generate.frames_per_batch", self.frames_per_batch)
         _check_positive("generate.shard_steps", self.shard_steps)
 
