@@ -1,0 +1,188 @@
+"""``build_report``: every ``result.json`` under a multirun directory into a table and figures.
+
+Writes ``report.md`` (table, figures, notes), ``report.csv`` and ``figures/*.png``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+
+from srl.report.figures import (
+    METRIC_LABELS,
+    curve_figures,
+    iteration_figure,
+    metric_return_figure,
+)
+from srl.report.results import QUALITY_METRICS, ResultError, RunResult, find_results, load_result
+from srl.report.table import OPTIONAL_KEYS, group_runs, markdown_table, write_csv
+
+__all__ = ["build_report", "load_runs"]
+
+log = logging.getLogger(__name__)
+
+
+def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult], list[str]]:
+    """Loads every ``result.json`` under ``root``; returns the runs and the skipped files' errors.
+
+    Raises:
+        ResultError: no result.json under ``root``; any invalid file unless
+            ``skip_invalid`` (the message lists every invalid file and its key); or
+            ``skip_invalid`` with no valid file left.
+    """
+    runs, errors = [], []
+    for path in find_results(root):
+        try:
+            runs.append(load_result(path))
+        except ResultError as error:
+            errors.append(str(error))
+    if errors and not skip_invalid:
+        raise ResultError(
+            f"{len(errors)} invalid result.json file(s) under {root}:\n  "
+            + "\n  ".join(errors)
+            + "\n(pass --skip-invalid to report the valid ones and list these as skipped)"
+        )
+    if not runs:
+        raise ResultError(f"{root}: none of its {len(errors)} result.json files is valid:\n  "
+                          + "\n  ".join(errors))
+    for error in errors:
+        log.warning("skipped %s", error)
+    return runs, errors
+
+
+def _relative(path: Path, start: Path) -> str:
+    return path.relative_to(start).as_posix()
+
+
+def build_report(
+    root: Path,
+    out_dir: Path | None = None,
+    *,
+    metric: str = "auc_pr",
+    skip_invalid: bool = False,
+) -> dict:
+    """Aggregates the runs under ``root`` into ``report.md``, ``report.csv`` and PNG figures.
+
+    Rows group runs by (task, obs_policy, supervision, budget, agent, method) (and
+    obs_reward and scale, shown when they vary), GT and BC first; each score is the mean
+    over seeds with a two-sided 95% Student-t interval (none for one seed).
+
+    Args:
+        root: a Hydra multirun (or single run) directory; ``result.json`` files are
+            found recursively.
+        out_dir: where to write; defaults to ``root``.
+        metric: the reward-model metric of the table column and the scatter figure, one
+            of ``srl.report.results.QUALITY_METRICS``.
+        skip_invalid: report the valid runs and list invalid files as skipped, instead of
+            failing on the first invalid file set.
+
+    Returns:
+        ``{"report_md", "report_csv", "figures", "rows", "n_runs", "skipped", "notes"}``:
+        paths, the table's rows (:class:`srl.report.table.Row`), and what was left out.
+
+    Raises:
+        ValueError: an unknown ``metric``.
+        ResultError: no result.json, or invalid ones (see :func:`load_runs`).
+    """
+    if metric not in QUALITY_METRICS:
+        raise ValueError(f"metric must be one of {list(QUALITY_METRICS)}, got {metric!r}.")
+    root = Path(root)
+    out_dir = Path(out_dir) if out_dir is not None else root
+    runs, skipped = load_runs(root, skip_invalid=skip_invalid)
+    rows = group_runs(runs)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+
+    notes: list[str] = []
+    sections: list[tuple[str, list[Path]]] = []
+    curves = curve_figures(runs, fig_dir, value="return")
+    curves += curve_figures(runs, fig_dir, value="success_rate")
+    if curves:
+        sections.append(("Training curves (cf. paper Figs. 3-4)", curves))
+    else:
+        notes.append("No training curves: no run has any evaluation.")
+    scatter = metric_return_figure(runs, fig_dir, metric=metric)
+    if scatter is not None:
+        sections.append((f"Reward {METRIC_LABELS[metric]} against final return (cf. Fig. 5)", [scatter]))
+    else:
+        notes.append(
+            f"No {metric}-vs-return figure: no run has reward_quality "
+            "(GT and BC have none; learned methods do)."
+        )
+    iterations = iteration_figure(runs, fig_dir, metric=metric)
+    if iterations is not None:
+        sections.append(("TGR-i over refinement iterations (cf. Fig. 6)", [iterations]))
+    else:
+        notes.append("No TGR-i iteration figure: no run has reward_iterations.")
+    for row in rows:
+        if row.repeated_seeds:
+            notes.append(
+                f"{row.key['task']}/{row.key['method']} ({row.key['supervision']}, budget "
+                f"{row.key['budget']}, {row.key['agent']}): {len(row.runs)} runs share seeds "
+                f"{row.repeated_seeds} (e.g. a hyperparameter sweep); its interval treats "
+                "them as independent runs."
+            )
+
+    out_csv = out_dir / "report.csv"
+    write_csv(rows, out_csv)
+    out_md = out_dir / "report.md"
+    out_md.write_text(
+        _markdown(root, runs, rows, sections, notes, skipped, metric=metric, out_dir=out_dir)
+    )
+    log.info("report: %d runs, %d rows -> %s", len(runs), len(rows), out_md)
+    return {
+        "report_md": out_md,
+        "report_csv": out_csv,
+        "figures": [p for _, paths in sections for p in paths],
+        "rows": rows,
+        "n_runs": len(runs),
+        "skipped": skipped,
+        "notes": notes,
+    }
+
+
+def _markdown(
+    root: Path,
+    runs: Sequence[RunResult],
+    rows,
+    sections: Sequence[tuple[str, Sequence[Path]]],
+    notes: Sequence[str],
+    skipped: Sequence[str],
+    *,
+    metric: str,
+    out_dir: Path,
+) -> str:
+    common = [
+        f"{key} `{getattr(runs[0], key)}`"
+        for key in OPTIONAL_KEYS
+        if len({getattr(r, key) for r in runs}) == 1
+    ]
+    lines = [
+        "# srl report",
+        "",
+        f"{len(runs)} runs from `{root}`, in {len(rows)} rows"
+        + (f"; common to all: {', '.join(common)}" if common else "")
+        + ".",
+        "",
+        "## Final scores",
+        "",
+        "Each cell is the mean over the row's runs (seeds) ± the half-width of a two-sided "
+        "95% Student-t interval; a row with one seed shows its value and `(n=1)`. "
+        "Success rate and return are the policy's final evaluation; "
+        f"`{metric}` is the reward model's score on the validation set V (`-` for GT and BC, "
+        "which learn no reward). GT and BC are the references. `report.csv` has every "
+        "metric with its interval bounds.",
+        "",
+        markdown_table(rows, metric=metric),
+    ]
+    for title, paths in sections:
+        lines += [f"## {title}", ""]
+        for path in paths:
+            lines += [f"![{path.stem}]({_relative(path, out_dir)})", ""]
+    if notes or skipped:
+        lines += ["## Notes", ""]
+        lines += [f"- {note}" for note in notes]
+        lines += [f"- Skipped (invalid): {error}" for error in skipped]
+        lines.append("")
+    return "\n".join(lines)

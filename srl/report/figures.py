@@ -1,0 +1,329 @@
+"""The paper's figures from a set of runs, as PNGs: one subplot per task in each.
+
+Curves per method with GT and BC as dashed references (Figs. 3-4), reward metric against
+final return with Pearson r (Fig. 5), and TGR-i's validation score over iterations (Fig. 6).
+Drawn on matplotlib's object API (``Figure``), so no pyplot state or GUI backend is touched.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib import ticker
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from srl.metrics import pearson
+from srl.report.results import METHODS, REFERENCE_METHODS, RunResult
+from srl.report.stats import mean_ci
+
+__all__ = [
+    "METHOD_COLORS",
+    "METHOD_LABELS",
+    "curve_figures",
+    "iteration_figure",
+    "metric_return_figure",
+]
+
+METHOD_LABELS: dict[str, str] = {
+    "gt": "GT",
+    "bc": "BC",
+    "sqil": "SQIL",
+    "oril": "ORIL",
+    "tgr": "TGR",
+    "tgr_i": "TGR-i",
+    "sup_demo": "sup-demo",
+    "sup_and_flat": "sup-and-flat",
+}
+# One colour per method in every figure; the references are black and grey as in the paper.
+METHOD_COLORS: dict[str, str] = {
+    "gt": "#000000",
+    "bc": "#7f7f7f",
+    "sqil": "#ff7f0e",
+    "oril": "#2ca02c",
+    "tgr": "#9467bd",
+    "tgr_i": "#d62728",
+    "sup_demo": "#8c564b",
+    "sup_and_flat": "#1f77b4",
+}
+# The agent a method is trained with unless an experiment swaps it (D4PG, Fig. S1).
+DEFAULT_AGENT: dict[str, str] = {m: ("bc" if m == "bc" else "crr") for m in METHODS}
+METRIC_LABELS: dict[str, str] = {
+    "auc_pr": "AUC-PR",
+    "precision": "precision",
+    "recall": "recall",
+    "f_score": "F-score",
+    "roc_auc": "ROC-AUC",
+}
+CURVE_VALUES: dict[str, str] = {"return": "return", "success_rate": "success rate"}
+SUBPLOT_SIZE = (4.4, 3.3)  # inches per task panel
+DPI = 130
+# Set-up fields that split curve figures into separate files when they vary across runs.
+PANEL_KEYS: tuple[str, ...] = ("supervision", "budget", "obs_policy", "obs_reward", "scale")
+
+
+def _label(method: str, agent: str) -> str:
+    name = METHOD_LABELS.get(method, method)
+    return name if agent == DEFAULT_AGENT.get(method) else f"{name} ({agent})"
+
+
+def _grid(n_panels: int, extra_height: float = 0.0) -> tuple[Figure, list[Axes]]:
+    ncols = 2 if n_panels == 4 else min(n_panels, 3)
+    nrows = math.ceil(n_panels / ncols)
+    fig = Figure(
+        figsize=(SUBPLOT_SIZE[0] * ncols, SUBPLOT_SIZE[1] * nrows + extra_height),
+        layout="constrained",
+    )
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel().tolist()
+    for ax in axes[n_panels:]:
+        ax.set_visible(False)
+    return fig, axes[:n_panels]
+
+
+def _mean_band(
+    series: Sequence[Sequence[tuple[float, float]]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and 95% t-interval across runs at every x any run has: (x, mean, low, high).
+
+    Where only one run has a point, low and high are NaN (no band is drawn there).
+    """
+    by_x: dict[float, list[float]] = defaultdict(list)
+    for points in series:
+        for x, y in points:
+            by_x[x].append(y)
+    xs = sorted(by_x)
+    mean, low, high = [], [], []
+    for x in xs:
+        ci = mean_ci(by_x[x])
+        mean.append(ci.mean)
+        low.append(math.nan if ci.low is None else ci.low)
+        high.append(math.nan if ci.high is None else ci.high)
+    return np.array(xs, float), np.array(mean), np.array(low), np.array(high)
+
+
+def _draw_mean(ax: Axes, series, *, color: str, label: str, linestyle: str, lw: float) -> None:
+    x, mean, low, high = _mean_band(series)
+    ax.plot(x, mean, color=color, linestyle=linestyle, linewidth=lw, label=label,
+            marker="o" if len(x) == 1 else None)
+    if np.isfinite(low).any():
+        alpha = 0.12 if linestyle == "--" else 0.22
+        ax.fill_between(x, low, high, color=color, alpha=alpha, linewidth=0)
+
+
+def _shared_legend(fig: Figure, axes: Sequence[Axes]) -> None:
+    handles: dict[str, object] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    if handles:
+        fig.legend(
+            list(handles.values()),
+            list(handles),
+            loc="outside lower center",
+            ncol=min(len(handles), 8),
+            frameon=False,
+        )
+
+
+def _panel_sets(runs: Sequence[RunResult]) -> tuple[dict[tuple, list[RunResult]], list[str]]:
+    """Runs by curve figure: panel keys that vary across runs split figures apart."""
+    learned = [r for r in runs if r.method not in REFERENCE_METHODS] or list(runs)
+    varying = [k for k in PANEL_KEYS if len({getattr(r, k) for r in learned}) > 1]
+    keys = ("supervision", "budget") + tuple(k for k in varying if k not in ("supervision", "budget"))
+    sets: dict[tuple, list[RunResult]] = defaultdict(list)
+    for run in learned:
+        sets[tuple(getattr(run, k) for k in keys)].append(run)
+    return dict(sorted(sets.items(), key=lambda kv: tuple(map(str, kv[0])))), list(keys)
+
+
+def _references(runs: Sequence[RunResult], panel: dict[str, object], task: str) -> list[RunResult]:
+    """GT and BC runs for one panel: its exact set-up if run, else the same task and obs.
+
+    GT does not depend on the supervision or budget, so a pipeline that trains it once
+    still gets its reference drawn in every panel.
+    """
+    refs = [r for r in runs if r.method in REFERENCE_METHODS and r.task == task]
+    chosen = []
+    for method in REFERENCE_METHODS:
+        mine = [r for r in refs if r.method == method]
+        exact = [r for r in mine if all(getattr(r, k) == v for k, v in panel.items())]
+        loose = [
+            r for r in mine
+            if all(getattr(r, k) == v for k, v in panel.items() if k in ("obs_policy", "scale"))
+        ]
+        chosen += exact or loose
+    return chosen
+
+
+def _panel_title(panel: dict[str, object]) -> str:
+    parts = [f"{panel['supervision']}-level labels", f"budget {panel['budget']}x"]
+    parts += [f"{k} {panel[k]}" for k in panel if k not in ("supervision", "budget")]
+    return ", ".join(parts)
+
+
+def _panel_slug(panel: dict[str, object]) -> str:
+    parts = [str(panel["supervision"]), f"b{panel['budget']}"]
+    parts += [f"{k}-{panel[k]}" for k in panel if k not in ("supervision", "budget")]
+    return "_".join(parts)
+
+
+def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "return") -> list[Path]:
+    """Training curves of ``value`` ("return" or "success_rate"), one PNG per set-up.
+
+    One subplot per task; per (method, agent), the mean over seeds at each evaluation
+    step with a shaded 95% t-interval; GT and BC dashed. Returns the written paths.
+    """
+    if value not in CURVE_VALUES:
+        raise ValueError(f"value must be one of {list(CURVE_VALUES)}, got {value!r}.")
+    runs = [r for r in runs if r.evaluations]
+    if not runs:
+        return []
+    sets, keys = _panel_sets(runs)
+    written = []
+    for values, learned in sets.items():
+        panel = dict(zip(keys, values))
+        tasks = sorted({r.task for r in learned})
+        fig, axes = _grid(len(tasks), extra_height=0.6)
+        for ax, task in zip(axes, tasks):
+            mine = [r for r in learned if r.task == task and r.method not in REFERENCE_METHODS]
+            groups: dict[tuple[str, str], list[RunResult]] = defaultdict(list)
+            for run in mine + _references(runs, panel, task):
+                groups[(run.method, run.agent)].append(run)
+            for (method, agent), members in sorted(
+                groups.items(), key=lambda kv: (METHODS.index(kv[0][0]), kv[0][1])
+            ):
+                reference = method in REFERENCE_METHODS
+                nondefault = agent != DEFAULT_AGENT.get(method)
+                _draw_mean(
+                    ax,
+                    [[(e["step"], e[value]) for e in r.evaluations] for r in members],
+                    color=METHOD_COLORS.get(method, "#17becf"),
+                    label=_label(method, agent),
+                    linestyle="--" if reference else (":" if nondefault else "-"),
+                    lw=1.6 if reference else 2.0,
+                )
+            seeds = sorted({len(g) for g in groups.values()})
+            n_text = f"n={seeds[0]}" if len(seeds) == 1 else f"n={seeds[0]}-{seeds[-1]}"
+            ax.set_title(f"{task} ({n_text} seeds)")
+            ax.set_xlabel("training step")
+            ax.set_ylabel(CURVE_VALUES[value])
+            ax.xaxis.set_major_formatter(ticker.EngFormatter(sep=""))
+            if value == "success_rate":
+                ax.set_ylim(-0.03, 1.03)
+            ax.grid(alpha=0.3)
+        fig.suptitle(
+            f"Policy {CURVE_VALUES[value]} during training ({_panel_title(panel)}); "
+            "mean over seeds, shaded 95% CI, references dashed"
+        )
+        _shared_legend(fig, axes)
+        path = out_dir / f"curves_{value}_{_panel_slug(panel)}.png"
+        fig.savefig(path, dpi=DPI)
+        written.append(path)
+    return written
+
+
+def metric_return_figure(
+    runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr"
+) -> Path | None:
+    """Reward-model ``metric`` on V against final policy return, one point per run (Fig. 5).
+
+    One subplot per task, points coloured by method, a least-squares line and Pearson r
+    over all of the task's points. None when no run has reward-quality scores.
+    """
+    scored = [r for r in runs if r.reward_quality is not None and metric in r.reward_quality]
+    if not scored:
+        return None
+    tasks = sorted({r.task for r in scored})
+    fig, axes = _grid(len(tasks), extra_height=0.6)
+    for ax, task in zip(axes, tasks):
+        mine = [r for r in scored if r.task == task]
+        for method in sorted({r.method for r in mine}, key=METHODS.index):
+            pts = [r for r in mine if r.method == method]
+            ax.scatter(
+                [r.reward_quality[metric] for r in pts],
+                [r.final["return"] for r in pts],
+                color=METHOD_COLORS.get(method, "#17becf"),
+                label=METHOD_LABELS.get(method, method),
+                s=36,
+                alpha=0.85,
+                edgecolors="white",
+                linewidths=0.5,
+                zorder=3,
+            )
+        x = np.array([r.reward_quality[metric] for r in mine])
+        y = np.array([r.final["return"] for r in mine])
+        try:
+            r_value = pearson(x, y)
+        except ValueError:
+            r_value = None
+        if r_value is None:
+            ax.set_title(f"{task}: r undefined (n={len(mine)})")
+        else:
+            slope, intercept = np.polyfit(x, y, 1)
+            xs = np.linspace(x.min(), x.max(), 2)
+            ax.plot(xs, slope * xs + intercept, color="#444444", linewidth=1.2,
+                    linestyle="-.", label="least-squares fit", zorder=2)
+            ax.set_title(f"{task}: Pearson r = {r_value:.2f} (n={len(mine)} runs)")
+        ax.set_xlabel(f"reward model {METRIC_LABELS.get(metric, metric)} on V")
+        ax.set_ylabel("final policy return")
+        ax.grid(alpha=0.3)
+    fig.suptitle(
+        f"Reward-model {METRIC_LABELS.get(metric, metric)} against final return "
+        "(one point per run)"
+    )
+    _shared_legend(fig, axes)
+    path = out_dir / f"metric_vs_return_{metric}.png"
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def iteration_figure(runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr") -> Path | None:
+    """TGR-i's validation ``metric`` over refinement iterations (cf. Fig. 6).
+
+    One subplot per task; per set-up (budget, supervision, obs), the mean over seeds with
+    a shaded 95% t-interval and each seed as a thin line. Falls back to AUC-PR (always
+    present) when an iteration lacks ``metric``. None when no run has iterations.
+    """
+    iterated = [r for r in runs if r.reward_iterations]
+    if not iterated:
+        return None
+    if not all(metric in it for r in iterated for it in r.reward_iterations):
+        metric = "auc_pr"
+    keys = [k for k in PANEL_KEYS if len({getattr(r, k) for r in iterated}) > 1]
+    tasks = sorted({r.task for r in iterated})
+    fig, axes = _grid(len(tasks), extra_height=0.6)
+    palette = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf"]
+    setups = sorted({tuple(getattr(r, k) for k in keys) for r in iterated}, key=lambda t: tuple(map(str, t)))
+    for ax, task in zip(axes, tasks):
+        for i, setup in enumerate(setups):
+            members = [
+                r for r in iterated
+                if r.task == task and tuple(getattr(r, k) for k in keys) == setup
+            ]
+            if not members:
+                continue
+            color = palette[i % len(palette)]
+            series = [[(it["iteration"], it[metric]) for it in r.reward_iterations] for r in members]
+            for points in series:
+                ax.plot(*zip(*points), color=color, linewidth=0.7, alpha=0.35)
+            label = ", ".join(f"{k} {v}" for k, v in zip(keys, setup)) or f"{METHOD_LABELS['tgr_i']}"
+            _draw_mean(ax, series, color=color, label=f"{label} (mean, n={len(members)})",
+                       linestyle="-", lw=2.0)
+        ax.set_title(task)
+        ax.set_xlabel("refinement iteration")
+        ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} on V")
+        ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
+        ax.grid(alpha=0.3)
+    fig.suptitle(
+        f"TGR-i reward model {METRIC_LABELS.get(metric, metric)} over refinement iterations; "
+        "thin lines: seeds, shaded: 95% CI"
+    )
+    _shared_legend(fig, axes)
+    path = out_dir / f"tgr_i_iterations_{metric}.png"
+    fig.savefig(path, dpi=DPI)
+    return path

@@ -1,0 +1,206 @@
+"""The ``result.json`` a pipeline job writes per method, validated, and discovery under a root.
+
+Schema 1 is the contract between ``srl-pipeline`` (writer) and ``srl-report`` (reader).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "AGENTS",
+    "METHODS",
+    "QUALITY_METRICS",
+    "SCHEMA_VERSION",
+    "SUPERVISIONS",
+    "ResultError",
+    "RunResult",
+    "find_results",
+    "load_result",
+    "parse_result",
+]
+
+SCHEMA_VERSION = 1
+# Paper order (Table 1): references first, then episode-level, then timestep-level methods.
+METHODS: tuple[str, ...] = ("gt", "bc", "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
+REFERENCE_METHODS: tuple[str, ...] = ("gt", "bc")
+AGENTS: tuple[str, ...] = ("crr", "bc", "d4pg")
+SUPERVISIONS: tuple[str, ...] = ("episode", "timestep")
+QUALITY_METRICS: tuple[str, ...] = ("auc_pr", "precision", "recall", "f_score", "roc_auc")
+
+
+class ResultError(ValueError):
+    """A ``result.json`` that is unreadable or breaks the schema; the message names file and key."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One method's run of one pipeline job, as read from its ``result.json``."""
+
+    path: Path
+    task: str
+    obs_reward: str
+    obs_policy: str
+    method: str
+    agent: str
+    supervision: str
+    budget: int
+    seed: int
+    scale: str
+    reward_quality: dict[str, float] | None
+    reward_iterations: list[dict[str, float]] | None
+    evaluations: list[dict[str, float]]
+    final: dict[str, float]
+    train_dir: str
+    reward_dir: str | None
+
+
+class _Checker:
+    """Type checks that raise a :class:`ResultError` naming the file and the key path."""
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, key: str, problem: str) -> ResultError:
+        return ResultError(f"{self.path}: key {key!r} {problem}")
+
+    def get(self, obj: Mapping[str, Any], key: str, where: str) -> Any:
+        if key not in obj:
+            raise self.fail(where + key, "is missing")
+        return obj[key]
+
+    def string(self, obj: Mapping[str, Any], key: str, where: str = "", choices=None) -> str:
+        value = self.get(obj, key, where)
+        if not isinstance(value, str) or not value:
+            raise self.fail(where + key, f"must be a non-empty string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise self.fail(where + key, f"must be one of {list(choices)}, got {value!r}")
+        return value
+
+    def integer(self, obj: Mapping[str, Any], key: str, where: str = "") -> int:
+        value = self.get(obj, key, where)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(where + key, f"must be an integer, got {value!r}")
+        return value
+
+    def number(self, obj: Mapping[str, Any], key: str, where: str = "") -> float:
+        value = self.get(obj, key, where)
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise self.fail(where + key, f"must be a finite number, got {value!r}")
+        return float(value)
+
+    def mapping(self, value: Any, key: str) -> Mapping[str, Any]:
+        if not isinstance(value, Mapping):
+            raise self.fail(key, f"must be an object, got {type(value).__name__}")
+        return value
+
+    def items(self, value: Any, key: str) -> list[Any]:
+        if not isinstance(value, list):
+            raise self.fail(key, f"must be a list, got {type(value).__name__}")
+        return value
+
+
+def parse_result(data: Any, path: Path) -> RunResult:
+    """Validates a decoded ``result.json`` (schema version, required keys, types).
+
+    Raises:
+        ResultError: naming ``path`` and the first offending key.
+    """
+    c = _Checker(path)
+    data = c.mapping(data, "<top level>")
+    version = c.get(data, "schema", "")
+    if version != SCHEMA_VERSION:
+        raise c.fail("schema", f"must be {SCHEMA_VERSION} (the version srl-report reads), got {version!r}")
+
+    quality = c.get(data, "reward_quality", "")
+    if quality is not None:
+        c.mapping(quality, "reward_quality")
+        quality = {m: c.number(quality, m, "reward_quality.") for m in QUALITY_METRICS}
+
+    iterations = c.get(data, "reward_iterations", "")
+    if iterations is not None:
+        parsed = []
+        for i, entry in enumerate(c.items(iterations, "reward_iterations")):
+            where = f"reward_iterations[{i}]."
+            entry = c.mapping(entry, where[:-1])
+            row: dict[str, float] = {"iteration": c.integer(entry, "iteration", where)}
+            row["auc_pr"] = c.number(entry, "auc_pr", where)
+            for m in QUALITY_METRICS:
+                if m in entry and m != "auc_pr":
+                    row[m] = c.number(entry, m, where)
+            parsed.append(row)
+        iterations = parsed
+
+    evaluations = []
+    for i, entry in enumerate(c.items(c.get(data, "evaluations", ""), "evaluations")):
+        where = f"evaluations[{i}]."
+        entry = c.mapping(entry, where[:-1])
+        evaluations.append(
+            {
+                "step": c.integer(entry, "step", where),
+                "success_rate": c.number(entry, "success_rate", where),
+                "return": c.number(entry, "return", where),
+            }
+        )
+    final = c.mapping(c.get(data, "final", ""), "final")
+    final = {k: c.number(final, k, "final.") for k in ("success_rate", "return")}
+
+    reward_dir = c.get(data, "reward_dir", "")
+    if reward_dir is not None and not isinstance(reward_dir, str):
+        raise c.fail("reward_dir", f"must be a string or null, got {reward_dir!r}")
+
+    return RunResult(
+        path=path,
+        task=c.string(data, "task"),
+        obs_reward=c.string(data, "obs_reward"),
+        obs_policy=c.string(data, "obs_policy"),
+        method=c.string(data, "method", choices=METHODS),
+        agent=c.string(data, "agent", choices=AGENTS),
+        supervision=c.string(data, "supervision", choices=SUPERVISIONS),
+        budget=c.integer(data, "budget"),
+        seed=c.integer(data, "seed"),
+        scale=c.string(data, "scale"),
+        reward_quality=quality,
+        reward_iterations=iterations,
+        evaluations=evaluations,
+        final=final,
+        train_dir=c.string(data, "train_dir"),
+        reward_dir=reward_dir,
+    )
+
+
+def load_result(path: Path) -> RunResult:
+    """Reads and validates one ``result.json``."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as error:
+        raise ResultError(f"{path}: cannot be read ({error})") from error
+    except json.JSONDecodeError as error:
+        raise ResultError(f"{path}: is not valid JSON ({error})") from error
+    return parse_result(data, path)
+
+
+def find_results(root: Path) -> list[Path]:
+    """Every ``result.json`` under ``root`` (recursively), in a stable order.
+
+    Raises:
+        FileNotFoundError: ``root`` is not a directory.
+        ResultError: no ``result.json`` under it.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root} is not a directory.")
+    paths = sorted(p for p in root.rglob("result.json") if p.is_file())
+    if not paths:
+        raise ResultError(
+            f"{root}: no result.json found under it. srl-report reads the "
+            "<job dir>/<method>/result.json files that srl-pipeline writes; is this the "
+            "multirun (or run) directory, and did its jobs finish?"
+        )
+    return paths

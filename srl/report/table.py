@@ -1,0 +1,161 @@
+"""Runs grouped over seeds into table rows, written as markdown and CSV.
+
+A row is one (task, obs_policy, supervision, budget, agent, method) cell of the paper's
+figures, with the final success rate, return and reward metrics averaged over its seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from srl.report.results import METHODS, QUALITY_METRICS, RunResult
+from srl.report.stats import Interval, mean_ci
+
+__all__ = ["GROUP_KEYS", "Row", "group_runs", "markdown_table", "write_csv"]
+
+# The spec's grouping; obs_reward and scale join it so that different set-ups never share
+# a mean, and the markdown shows them only where they vary.
+GROUP_KEYS: tuple[str, ...] = (
+    "task",
+    "obs_policy",
+    "supervision",
+    "budget",
+    "agent",
+    "method",
+    "obs_reward",
+    "scale",
+)
+SHOWN_KEYS: tuple[str, ...] = ("task", "obs_policy", "supervision", "budget", "agent", "method")
+OPTIONAL_KEYS: tuple[str, ...] = ("obs_reward", "scale")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One table row: a group of runs that differ only by seed."""
+
+    key: dict[str, object]
+    runs: tuple[RunResult, ...]
+    success: Interval
+    ret: Interval
+    quality: dict[str, Interval] = field(default_factory=dict)
+
+    @property
+    def seeds(self) -> list[int]:
+        return sorted(r.seed for r in self.runs)
+
+    @property
+    def repeated_seeds(self) -> list[int]:
+        seeds = self.seeds
+        return sorted({s for s in seeds if seeds.count(s) > 1})
+
+
+def _order(row_key: dict[str, object]) -> tuple:
+    method = str(row_key["method"])
+    rank = METHODS.index(method) if method in METHODS else len(METHODS)
+    return (
+        row_key["task"],
+        row_key["obs_policy"],
+        row_key["supervision"],
+        row_key["budget"],
+        row_key["obs_reward"],
+        row_key["scale"],
+        rank,
+        row_key["agent"],
+    )
+
+
+def group_runs(runs: Sequence[RunResult]) -> list[Row]:
+    """Groups runs by :data:`GROUP_KEYS`; within each set-up, GT and BC come first."""
+    groups: dict[tuple, list[RunResult]] = defaultdict(list)
+    for run in runs:
+        groups[tuple(getattr(run, k) for k in GROUP_KEYS)].append(run)
+    rows = []
+    for values, members in groups.items():
+        members.sort(key=lambda r: (r.seed, str(r.path)))
+        quality = {}
+        for metric in QUALITY_METRICS:
+            scored = [r.reward_quality[metric] for r in members if r.reward_quality is not None]
+            if scored:
+                quality[metric] = mean_ci(scored)
+        rows.append(
+            Row(
+                key=dict(zip(GROUP_KEYS, values)),
+                runs=tuple(members),
+                success=mean_ci([r.final["success_rate"] for r in members]),
+                ret=mean_ci([r.final["return"] for r in members]),
+                quality=quality,
+            )
+        )
+    rows.sort(key=lambda row: _order(row.key))
+    return rows
+
+
+def format_interval(ci: Interval | None, digits: int = 3) -> str:
+    """``mean ± half-width``, or ``value (n=1)`` for a single seed; ``-`` when absent."""
+    if ci is None:
+        return "-"
+    if ci.half_width is None:
+        return f"{ci.mean:.{digits}f} (n=1)"
+    return f"{ci.mean:.{digits}f} ± {ci.half_width:.{digits}f}"
+
+
+def _varying(rows: Sequence[Row], key: str) -> bool:
+    return len({row.key[key] for row in rows}) > 1
+
+
+def markdown_table(rows: Sequence[Row], *, metric: str = "auc_pr") -> str:
+    """The report's table: set-up columns, n, then mean ± 95% CI of each score."""
+    keys = list(SHOWN_KEYS) + [k for k in OPTIONAL_KEYS if _varying(rows, k)]
+    header = keys + ["n", "success rate", "return", metric]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
+    for row in rows:
+        method = str(row.key["method"])
+        shown_method = f"**{method}** (ref.)" if method in ("gt", "bc") else method
+        cells = [shown_method if k == "method" else str(row.key[k]) for k in keys]
+        cells += [
+            str(len(row.runs)),
+            format_interval(row.success),
+            format_interval(row.ret, digits=2),
+            format_interval(row.quality.get(metric)),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _ci_fields(prefix: str, ci: Interval | None) -> dict[str, object]:
+    if ci is None:
+        return {f"{prefix}_mean": "", f"{prefix}_ci_low": "", f"{prefix}_ci_high": ""}
+    return {
+        f"{prefix}_mean": ci.mean,
+        f"{prefix}_ci_low": "" if ci.low is None else ci.low,
+        f"{prefix}_ci_high": "" if ci.high is None else ci.high,
+    }
+
+
+def csv_rows(rows: Sequence[Row]) -> list[dict[str, object]]:
+    """Flat records of every row: all keys, seeds, and every interval's mean, low, high."""
+    records = []
+    for row in rows:
+        record: dict[str, object] = dict(row.key)
+        record["n"] = len(row.runs)
+        record["seeds"] = " ".join(str(s) for s in row.seeds)
+        record.update(_ci_fields("success_rate", row.success))
+        record.update(_ci_fields("return", row.ret))
+        for metric in QUALITY_METRICS:
+            record.update(_ci_fields(metric, row.quality.get(metric)))
+        records.append(record)
+    return records
+
+
+def write_csv(rows: Sequence[Row], path: Path) -> None:
+    """``report.csv``: one line per row, empty cells where a value does not exist."""
+    records = csv_rows(rows)
+    fields = list(records[0]) if records else list(GROUP_KEYS)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(records)
