@@ -17,17 +17,30 @@ from srl.report.results import QUALITY_METRICS
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="srl-report", description=__doc__.split("\n")[0])
-    parser.add_argument("root", type=Path, metavar="MULTIRUN_DIR",
-                        help="directory searched recursively for result.json")
+    parser.add_argument(
+        "root",
+        type=Path,
+        metavar="MULTIRUN_DIR",
+        help="directory searched recursively for result.json",
+    )
     parser.add_argument("--out", type=Path, help="output directory (default: MULTIRUN_DIR)")
-    parser.add_argument("--metric", default="auc_pr", choices=QUALITY_METRICS,
-                        help="reward-model metric for the table and the scatter (default: auc_pr)")
-    parser.add_argument("--skip-invalid", action="store_true",
-                        help="report the valid runs and list invalid result.json files as skipped")
+    parser.add_argument(
+        "--metric",
+        default="auc_pr",
+        choices=QUALITY_METRICS,
+        help="reward-model metric for the table and the scatter (default: auc_pr)",
+    )
+    parser.add_argument(
+        "--skip-invalid",
+        action="store_true",
+        help="report the valid runs and list invalid result.json files as skipped",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="srl-report: %(levelname)s: %(message)s")
     try:
-        report = build_report(args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid)
+        report = build_report(
+            args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid
+        )
     except (ResultError, FileNotFoundError) as error:
         print(f"srl-report: {error}", file=sys.stderr)
         return 2

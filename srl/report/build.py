@@ -44,8 +44,10 @@ def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult
             + "\n(pass --skip-invalid to report the valid ones and list these as skipped)"
         )
     if not runs:
-        raise ResultError(f"{root}: none of its {len(errors)} result.json files is valid:\n  "
-                          + "\n  ".join(errors))
+        raise ResultError(
+            f"{root}: none of its {len(errors)} result.json files is valid:\n  "
+            + "\n  ".join(errors)
+        )
     for error in errors:
         log.warning("skipped %s", error)
     return runs, errors
@@ -104,7 +106,9 @@ def build_report(
         notes.append("No training curves: no run has any evaluation.")
     scatter = metric_return_figure(runs, fig_dir, metric=metric)
     if scatter is not None:
-        sections.append((f"Reward {METRIC_LABELS[metric]} against final return (cf. Fig. 5)", [scatter]))
+        sections.append(
+            (f"Reward {METRIC_LABELS[metric]} against final return (cf. Fig. 5)", [scatter])
+        )
     else:
         notes.append(
             f"No {metric}-vs-return figure: no run has reward_quality "

@@ -16,7 +16,6 @@ import numpy as np
 from matplotlib import ticker
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 
 from srl.metrics import pearson
 from srl.report.results import METHODS, REFERENCE_METHODS, RunResult
@@ -108,8 +107,15 @@ def _mean_band(
 
 def _draw_mean(ax: Axes, series, *, color: str, label: str, linestyle: str, lw: float) -> None:
     x, mean, low, high = _mean_band(series)
-    ax.plot(x, mean, color=color, linestyle=linestyle, linewidth=lw, label=label,
-            marker="o" if len(x) == 1 else None)
+    ax.plot(
+        x,
+        mean,
+        color=color,
+        linestyle=linestyle,
+        linewidth=lw,
+        label=label,
+        marker="o" if len(x) == 1 else None,
+    )
     if np.isfinite(low).any():
         alpha = 0.12 if linestyle == "--" else 0.22
         ax.fill_between(x, low, high, color=color, alpha=alpha, linewidth=0)
@@ -134,7 +140,9 @@ def _panel_sets(runs: Sequence[RunResult]) -> tuple[dict[tuple, list[RunResult]]
     """Runs by curve figure: panel keys that vary across runs split figures apart."""
     learned = [r for r in runs if r.method not in REFERENCE_METHODS] or list(runs)
     varying = [k for k in PANEL_KEYS if len({getattr(r, k) for r in learned}) > 1]
-    keys = ("supervision", "budget") + tuple(k for k in varying if k not in ("supervision", "budget"))
+    keys = ("supervision", "budget") + tuple(
+        k for k in varying if k not in ("supervision", "budget")
+    )
     sets: dict[tuple, list[RunResult]] = defaultdict(list)
     for run in learned:
         sets[tuple(getattr(run, k) for k in keys)].append(run)
@@ -153,7 +161,8 @@ def _references(runs: Sequence[RunResult], panel: dict[str, object], task: str) 
         mine = [r for r in refs if r.method == method]
         exact = [r for r in mine if all(getattr(r, k) == v for k, v in panel.items())]
         loose = [
-            r for r in mine
+            r
+            for r in mine
             if all(getattr(r, k) == v for k, v in panel.items() if k in ("obs_policy", "scale"))
         ]
         chosen += exact or loose
@@ -266,15 +275,21 @@ def metric_return_figure(
         else:
             slope, intercept = np.polyfit(x, y, 1)
             xs = np.linspace(x.min(), x.max(), 2)
-            ax.plot(xs, slope * xs + intercept, color="#444444", linewidth=1.2,
-                    linestyle="-.", label="least-squares fit", zorder=2)
+            ax.plot(
+                xs,
+                slope * xs + intercept,
+                color="#444444",
+                linewidth=1.2,
+                linestyle="-.",
+                label="least-squares fit",
+                zorder=2,
+            )
             ax.set_title(f"{task}: Pearson r = {r_value:.2f} (n={len(mine)} runs)")
         ax.set_xlabel(f"reward model {METRIC_LABELS.get(metric, metric)} on V")
         ax.set_ylabel("final policy return")
         ax.grid(alpha=0.3)
     fig.suptitle(
-        f"Reward-model {METRIC_LABELS.get(metric, metric)} against final return "
-        "(one point per run)"
+        f"Reward-model {METRIC_LABELS.get(metric, metric)} against final return (one point per run)"
     )
     _shared_legend(fig, axes)
     path = out_dir / f"metric_vs_return_{metric}.png"
@@ -282,7 +297,9 @@ def metric_return_figure(
     return path
 
 
-def iteration_figure(runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr") -> Path | None:
+def iteration_figure(
+    runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr"
+) -> Path | None:
     """TGR-i's validation ``metric`` over refinement iterations (cf. Fig. 6).
 
     One subplot per task; per set-up (budget, supervision, obs), the mean over seeds with
@@ -298,22 +315,35 @@ def iteration_figure(runs: Sequence[RunResult], out_dir: Path, *, metric: str = 
     tasks = sorted({r.task for r in iterated})
     fig, axes = _grid(len(tasks), extra_height=0.6)
     palette = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf"]
-    setups = sorted({tuple(getattr(r, k) for k in keys) for r in iterated}, key=lambda t: tuple(map(str, t)))
+    setups = sorted(
+        {tuple(getattr(r, k) for k in keys) for r in iterated}, key=lambda t: tuple(map(str, t))
+    )
     for ax, task in zip(axes, tasks):
         for i, setup in enumerate(setups):
             members = [
-                r for r in iterated
+                r
+                for r in iterated
                 if r.task == task and tuple(getattr(r, k) for k in keys) == setup
             ]
             if not members:
                 continue
             color = palette[i % len(palette)]
-            series = [[(it["iteration"], it[metric]) for it in r.reward_iterations] for r in members]
+            series = [
+                [(it["iteration"], it[metric]) for it in r.reward_iterations] for r in members
+            ]
             for points in series:
                 ax.plot(*zip(*points), color=color, linewidth=0.7, alpha=0.35)
-            label = ", ".join(f"{k} {v}" for k, v in zip(keys, setup)) or f"{METHOD_LABELS['tgr_i']}"
-            _draw_mean(ax, series, color=color, label=f"{label} (mean, n={len(members)})",
-                       linestyle="-", lw=2.0)
+            label = (
+                ", ".join(f"{k} {v}" for k, v in zip(keys, setup)) or f"{METHOD_LABELS['tgr_i']}"
+            )
+            _draw_mean(
+                ax,
+                series,
+                color=color,
+                label=f"{label} (mean, n={len(members)})",
+                linestyle="-",
+                lw=2.0,
+            )
         ax.set_title(task)
         ax.set_xlabel("refinement iteration")
         ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} on V")

@@ -90,7 +90,11 @@ class _Checker:
 
     def number(self, obj: Mapping[str, Any], key: str, where: str = "") -> float:
         value = self.get(obj, key, where)
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
             raise self.fail(where + key, f"must be a finite number, got {value!r}")
         return float(value)
 
@@ -115,7 +119,9 @@ def parse_result(data: Any, path: Path) -> RunResult:
     data = c.mapping(data, "<top level>")
     version = c.get(data, "schema", "")
     if version != SCHEMA_VERSION:
-        raise c.fail("schema", f"must be {SCHEMA_VERSION} (the version srl-report reads), got {version!r}")
+        raise c.fail(
+            "schema", f"must be {SCHEMA_VERSION} (the version srl-report reads), got {version!r}"
+        )
 
     quality = c.get(data, "reward_quality", "")
     if quality is not None:

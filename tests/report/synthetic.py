@@ -17,8 +17,14 @@ from pathlib import Path
 
 # Success levels loosely in the paper's order (Figs. 3-4), not measured.
 LEVELS = {
-    "gt": 0.85, "bc": 0.40, "sqil": 0.45, "oril": 0.60, "tgr": 0.65, "tgr_i": 0.78,
-    "sup_demo": 0.50, "sup_and_flat": 0.80,
+    "gt": 0.85,
+    "bc": 0.40,
+    "sqil": 0.45,
+    "oril": 0.60,
+    "tgr": 0.65,
+    "tgr_i": 0.78,
+    "sup_demo": 0.50,
+    "sup_and_flat": 0.80,
 }
 EPISODE_METHODS = ("gt", "bc", "sqil", "oril", "tgr", "tgr_i")
 TIMESTEP_METHODS = ("gt", "bc", "sup_demo", "sup_and_flat")
@@ -41,7 +47,11 @@ def result(
     """One schema-1 result; ``final_*`` pin the final scores, else they follow LEVELS."""
     rng = random.Random(f"{task}-{method}-{seed}-{supervision}-{budget}")
     level = LEVELS[method] * (0.7 if task == "insertion" else 1.0)
-    success = final_success if final_success is not None else min(1.0, max(0.0, level + rng.gauss(0, 0.06)))
+    success = (
+        final_success
+        if final_success is not None
+        else min(1.0, max(0.0, level + rng.gauss(0, 0.06)))
+    )
     ret = final_return if final_return is not None else success * MAX_RETURN + rng.gauss(0, 0.8)
     evaluations = []
     for step in steps:
@@ -53,14 +63,20 @@ def result(
     if quality is None and learned:
         auc = min(0.99, max(0.05, 0.25 + 0.8 * (level - 0.4) + rng.gauss(0, 0.05)))
         quality = {
-            "auc_pr": auc, "precision": min(1.0, auc + 0.05), "recall": min(1.0, auc * 0.9),
-            "f_score": auc * 0.92, "roc_auc": min(1.0, auc + 0.1),
+            "auc_pr": auc,
+            "precision": min(1.0, auc + 0.05),
+            "recall": min(1.0, auc * 0.9),
+            "f_score": auc * 0.92,
+            "roc_auc": min(1.0, auc + 0.1),
         }
     reward_iterations = None
     if method == "tgr_i":
         base = quality["auc_pr"] if quality else 0.5
         reward_iterations = [
-            {"iteration": i, "auc_pr": min(1.0, base - 0.08 * (iterations - 1 - i) + rng.gauss(0, 0.015))}
+            {
+                "iteration": i,
+                "auc_pr": min(1.0, base - 0.08 * (iterations - 1 - i) + rng.gauss(0, 0.015)),
+            }
             for i in range(iterations)
         ]
     job = f"{task}_{supervision}_b{budget}_s{seed}"
@@ -104,8 +120,13 @@ def write_multirun(
         for supervision, methods in (("episode", EPISODE_METHODS), ("timestep", TIMESTEP_METHODS)):
             for seed in seeds:
                 for method in methods:
-                    paths.append(write(root, str(job), result(task=task, method=method, seed=seed,
-                                                              supervision=supervision)))
+                    paths.append(
+                        write(
+                            root,
+                            str(job),
+                            result(task=task, method=method, seed=seed, supervision=supervision),
+                        )
+                    )
                 job += 1
     return paths
 
