@@ -11,6 +11,7 @@ from pathlib import Path
 
 from srl.report.figures import (
     METRIC_LABELS,
+    correlations,
     curve_figures,
     iteration_figure,
     metric_return_figure,
@@ -97,17 +98,22 @@ def build_report(
     fig_dir.mkdir(parents=True, exist_ok=True)
 
     notes: list[str] = []
-    sections: list[tuple[str, list[Path]]] = []
+    sections: list[tuple[str, list[Path], list[str]]] = []
     curves = curve_figures(runs, fig_dir, value="return")
     curves += curve_figures(runs, fig_dir, value="success_rate")
     if curves:
-        sections.append(("Training curves (cf. paper Figs. 3-4)", curves))
+        sections.append(("Training curves (cf. paper Figs. 3-4)", curves, []))
     else:
         notes.append("No training curves: no run has any evaluation.")
     scatter = metric_return_figure(runs, fig_dir, metric=metric)
     if scatter is not None:
+        r_lines = [
+            f"- {task}: r = {'undefined' if r is None else f'{r:.3f}'} over {n} runs"
+            for task, (r, n) in correlations(runs, metric=metric).items()
+        ]
+        title = f"Reward {METRIC_LABELS[metric]} against final return (cf. Fig. 5)"
         sections.append(
-            (f"Reward {METRIC_LABELS[metric]} against final return (cf. Fig. 5)", [scatter])
+            (title, [scatter], [f"Pearson r per task ({metric}, final return):", ""] + r_lines)
         )
     else:
         notes.append(
@@ -116,7 +122,7 @@ def build_report(
         )
     iterations = iteration_figure(runs, fig_dir, metric=metric)
     if iterations is not None:
-        sections.append(("TGR-i over refinement iterations (cf. Fig. 6)", [iterations]))
+        sections.append(("TGR-i over refinement iterations (cf. Fig. 6)", [iterations], []))
     else:
         notes.append("No TGR-i iteration figure: no run has reward_iterations.")
     for row in rows:
@@ -138,7 +144,7 @@ def build_report(
     return {
         "report_md": out_md,
         "report_csv": out_csv,
-        "figures": [p for _, paths in sections for p in paths],
+        "figures": [p for _, paths, _ in sections for p in paths],
         "rows": rows,
         "n_runs": len(runs),
         "skipped": skipped,
@@ -150,7 +156,7 @@ def _markdown(
     root: Path,
     runs: Sequence[RunResult],
     rows,
-    sections: Sequence[tuple[str, Sequence[Path]]],
+    sections: Sequence[tuple[str, Sequence[Path], Sequence[str]]],
     notes: Sequence[str],
     skipped: Sequence[str],
     *,
@@ -180,8 +186,10 @@ def _markdown(
         "",
         markdown_table(rows, metric=metric),
     ]
-    for title, paths in sections:
+    for title, paths, text in sections:
         lines += [f"## {title}", ""]
+        if text:
+            lines += [*text, ""]
         for path in paths:
             lines += [f"![{path.stem}]({_relative(path, out_dir)})", ""]
     if notes or skipped:

@@ -24,8 +24,10 @@ from srl.report.stats import mean_ci
 __all__ = [
     "METHOD_COLORS",
     "METHOD_LABELS",
+    "correlations",
     "curve_figures",
     "iteration_figure",
+    "mean_band",
     "metric_return_figure",
 ]
 
@@ -84,7 +86,7 @@ def _grid(n_panels: int, extra_height: float = 0.0) -> tuple[Figure, list[Axes]]
     return fig, axes[:n_panels]
 
 
-def _mean_band(
+def mean_band(
     series: Sequence[Sequence[tuple[float, float]]],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Mean and 95% t-interval across runs at every x any run has: (x, mean, low, high).
@@ -106,7 +108,7 @@ def _mean_band(
 
 
 def _draw_mean(ax: Axes, series, *, color: str, label: str, linestyle: str, lw: float) -> None:
-    x, mean, low, high = _mean_band(series)
+    x, mean, low, high = mean_band(series)
     ax.plot(
         x,
         mean,
@@ -236,6 +238,31 @@ def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "ret
     return written
 
 
+def _scored(runs: Sequence[RunResult], metric: str) -> list[RunResult]:
+    return [r for r in runs if r.reward_quality is not None and metric in r.reward_quality]
+
+
+def correlations(
+    runs: Sequence[RunResult], *, metric: str = "auc_pr"
+) -> dict[str, tuple[float | None, int]]:
+    """Per task, Pearson r between the reward ``metric`` and final return, and the run count.
+
+    r is None where it is undefined (fewer than two runs, or a constant metric or return).
+    """
+    out: dict[str, tuple[float | None, int]] = {}
+    scored = _scored(runs, metric)
+    for task in sorted({r.task for r in scored}):
+        mine = [r for r in scored if r.task == task]
+        try:
+            r_value = pearson(
+                [r.reward_quality[metric] for r in mine], [r.final["return"] for r in mine]
+            )
+        except ValueError:
+            r_value = None
+        out[task] = (r_value, len(mine))
+    return out
+
+
 def metric_return_figure(
     runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr"
 ) -> Path | None:
@@ -244,10 +271,11 @@ def metric_return_figure(
     One subplot per task, points coloured by method, a least-squares line and Pearson r
     over all of the task's points. None when no run has reward-quality scores.
     """
-    scored = [r for r in runs if r.reward_quality is not None and metric in r.reward_quality]
+    scored = _scored(runs, metric)
     if not scored:
         return None
-    tasks = sorted({r.task for r in scored})
+    r_values = correlations(runs, metric=metric)
+    tasks = sorted(r_values)
     fig, axes = _grid(len(tasks), extra_height=0.6)
     for ax, task in zip(axes, tasks):
         mine = [r for r in scored if r.task == task]
@@ -266,10 +294,7 @@ def metric_return_figure(
             )
         x = np.array([r.reward_quality[metric] for r in mine])
         y = np.array([r.final["return"] for r in mine])
-        try:
-            r_value = pearson(x, y)
-        except ValueError:
-            r_value = None
+        r_value = r_values[task][0]
         if r_value is None:
             ax.set_title(f"{task}: r undefined (n={len(mine)})")
         else:
