@@ -1,0 +1,226 @@
+"""build_report end to end on synthetic multiruns: table values, CSV, PNGs, notes, errors."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from srl.report import ResultError, build_report, load_runs
+from srl.report.figures import correlations, mean_band
+from srl.report.stats import student_t_quantile
+from tests.report.synthetic import result, write
+
+T2 = student_t_quantile(0.975, 2)  # 4.3027: three seeds
+T1 = student_t_quantile(0.975, 1)  # 12.706: two seeds
+
+QUALITY = {
+    0: {"auc_pr": 0.5, "precision": 0.6, "recall": 0.4, "f_score": 0.48, "roc_auc": 0.7},
+    1: {"auc_pr": 0.7, "precision": 0.8, "recall": 0.5, "f_score": 0.62, "roc_auc": 0.8},
+    2: {"auc_pr": 0.9, "precision": 0.9, "recall": 0.6, "f_score": 0.72, "roc_auc": 0.9},
+}
+
+
+def _tree(root):
+    """box/episode: gt x3, bc x2, oril x1, tgr_i x3 with pinned finals; slide: tgr_i x2;
+    box/timestep: sup_and_flat x2. Jobs are Hydra-style numbered dirs."""
+    job = 0
+
+    def put(**kwargs):
+        nonlocal job
+        write(root, str(job), result(**kwargs))
+        job += 1
+
+    for seed, (s, r) in enumerate([(0.8, 16.0), (0.9, 18.0), (1.0, 20.0)]):
+        put(method="gt", seed=seed, final_success=s, final_return=r)
+    for seed, (s, r) in enumerate([(0.3, 6.0), (0.5, 10.0)]):
+        put(method="bc", seed=seed, final_success=s, final_return=r)
+    put(method="oril", seed=0, final_success=0.55, final_return=11.0)
+    for seed, (s, r) in enumerate([(0.6, 12.0), (0.7, 15.0), (0.8, 18.0)]):
+        put(method="tgr_i", seed=seed, final_success=s, final_return=r, quality=QUALITY[seed])
+    for seed in (0, 1):
+        put(task="slide", method="tgr_i", seed=seed, final_success=0.4 + 0.2 * seed)
+    for seed in (0, 1):
+        put(method="sup_and_flat", supervision="timestep", seed=seed)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    root = tmp_path_factory.mktemp("multirun")
+    _tree(root)
+    return root, build_report(root)
+
+
+def _row(report, **key):
+    rows = [r for r in report["rows"] if all(r.key[k] == v for k, v in key.items())]
+    assert len(rows) == 1, key
+    return rows[0]
+
+
+def test_table_means_and_intervals_by_hand(report):
+    _, out = report
+    gt = _row(out, task="box", method="gt", supervision="episode")
+    assert gt.success.mean == pytest.approx(0.9)
+    assert gt.success.half_width == pytest.approx(T2 * 0.1 / math.sqrt(3))
+    assert gt.ret.mean == pytest.approx(18.0)
+    assert gt.ret.half_width == pytest.approx(T2 * 2.0 / math.sqrt(3))
+    bc = _row(out, task="box", method="bc")
+    # two seeds: sd = |a - b| / sqrt(2), half = t_{0.975,1} * sd / sqrt(2) = t * |a - b| / 2
+    assert bc.success.half_width == pytest.approx(T1 * 0.2 / 2)
+    assert bc.ret.mean == pytest.approx(8.0)
+    tgr_i = _row(out, task="box", method="tgr_i")
+    assert tgr_i.quality["auc_pr"].mean == pytest.approx(0.7)
+    assert tgr_i.quality["auc_pr"].half_width == pytest.approx(T2 * 0.2 / math.sqrt(3))
+    assert tgr_i.quality["precision"].mean == pytest.approx((0.6 + 0.8 + 0.9) / 3)
+    assert "auc_pr" not in gt.quality
+    oril = _row(out, task="box", method="oril")
+    assert (oril.success.mean, oril.success.half_width) == (0.55, None)
+
+
+def test_rows_put_gt_and_bc_first_in_each_setup(report):
+    _, out = report
+    order = [(r.key["task"], r.key["supervision"], r.key["method"]) for r in out["rows"]]
+    assert order == [
+        ("box", "episode", "gt"),
+        ("box", "episode", "bc"),
+        ("box", "episode", "oril"),
+        ("box", "episode", "tgr_i"),
+        ("box", "timestep", "sup_and_flat"),
+        ("slide", "episode", "tgr_i"),
+    ]
+    assert [len(r.runs) for r in out["rows"]] == [3, 2, 1, 3, 2, 2]
+
+
+def test_markdown_table(report):
+    root, out = report
+    assert out["report_md"] == root / "report.md"
+    text = out["report_md"].read_text()
+    half = T2 * 0.1 / math.sqrt(3)
+    assert f"| box | pixels | episode | 1 | crr | **gt** (ref.) | 3 | 0.900 ± {half:.3f} | " in text
+    assert "| oril | 1 | 0.550 (n=1) | 11.00 (n=1) | " in text
+    assert "| auc_pr |" in text.splitlines()[text.splitlines().index("## Final scores") + 4]
+    lines = [line for line in text.splitlines() if line.startswith("| box")]
+    assert lines[0].endswith("| - |")  # GT has no reward metric
+    assert "scale `cpu`" in text  # constant keys are stated once, not as columns
+
+
+def test_csv_parses_and_matches_the_rows(report):
+    _, out = report
+    with open(out["report_csv"], newline="") as f:
+        records = list(csv.DictReader(f))
+    assert len(records) == len(out["rows"])
+    gt = records[0]
+    assert (gt["task"], gt["method"], gt["n"], gt["seeds"]) == ("box", "gt", "3", "0 1 2")
+    half = T2 * 0.1 / math.sqrt(3)
+    assert float(gt["success_rate_mean"]) == pytest.approx(0.9)
+    assert float(gt["success_rate_ci_low"]) == pytest.approx(0.9 - half)
+    assert float(gt["success_rate_ci_high"]) == pytest.approx(0.9 + half)
+    assert gt["auc_pr_mean"] == ""
+    oril = next(r for r in records if r["method"] == "oril")
+    assert oril["success_rate_ci_low"] == "" and float(oril["return_mean"]) == 11.0
+    tgr_i = next(r for r in records if r["method"] == "tgr_i" and r["task"] == "box")
+    assert float(tgr_i["f_score_mean"]) == pytest.approx((0.48 + 0.62 + 0.72) / 3)
+
+
+def test_figures_are_written_and_non_trivial(report):
+    root, out = report
+    names = sorted(p.name for p in out["figures"])
+    assert names == [
+        "curves_return_episode_b1.png",
+        "curves_return_timestep_b1.png",
+        "curves_success_rate_episode_b1.png",
+        "curves_success_rate_timestep_b1.png",
+        "metric_vs_return_auc_pr.png",
+        "tgr_i_iterations_auc_pr.png",
+    ]
+    text = out["report_md"].read_text()
+    for path in out["figures"]:
+        assert path.parent == root / "figures"
+        assert path.stat().st_size > 20_000
+        image = imread(path)
+        height, width = image.shape[:2]
+        assert 400 <= height <= 3000 and 500 <= width <= 4000
+        assert np.asarray(image[..., :3]).std() > 0.05  # not a blank canvas
+        assert f"](figures/{path.name})" in text
+
+
+def test_pearson_r_in_the_report(report):
+    root, out = report
+    runs, _ = load_runs(root)
+    r = correlations(runs, metric="auc_pr")
+    assert set(r) == {"box", "slide"}
+    box = [run for run in runs if run.task == "box" and run.reward_quality is not None]
+    assert len(box) == r["box"][1] == 6  # oril, tgr_i x3, sup_and_flat x2; not GT or BC
+    x = [run.reward_quality["auc_pr"] for run in box]
+    y = [run.final["return"] for run in box]
+    assert r["box"][0] == pytest.approx(np.corrcoef(x, y)[0, 1])
+    text = out["report_md"].read_text()
+    assert f"- box: r = {r['box'][0]:.3f} over 6 runs" in text
+
+
+def test_mean_band_by_hand():
+    x, mean, low, high = mean_band([[(0, 1.0), (10, 2.0)], [(0, 3.0), (10, 4.0)], [(10, 6.0)]])
+    assert x.tolist() == [0.0, 10.0]
+    assert mean.tolist() == pytest.approx([2.0, 4.0])
+    assert high[0] - 2.0 == pytest.approx(T1 * math.sqrt(2) / math.sqrt(2))
+    assert high[1] - 4.0 == pytest.approx(T2 * 2.0 / math.sqrt(3))
+    _, _, low1, _ = mean_band([[(0, 1.0)]])
+    assert math.isnan(low1[0])
+
+
+def test_missing_figures_are_noted_not_drawn(tmp_path):
+    for seed in (0, 1):
+        write(tmp_path, f"{seed}", result(method="gt", seed=seed))
+        write(tmp_path, f"{seed}", result(method="bc", seed=seed))
+    out = build_report(tmp_path, tmp_path / "out")
+    assert {p.name for p in out["figures"]} == {
+        "curves_return_episode_b1.png",
+        "curves_success_rate_episode_b1.png",
+    }
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "No auc_pr-vs-return figure" in text
+    assert "No TGR-i iteration figure" in text
+    assert not (tmp_path / "report.md").exists()
+
+
+def test_invalid_files_fail_listing_every_one(tmp_path):
+    good = write(tmp_path, "0", result(method="tgr"))
+    bad1 = write(tmp_path, "1", {**result(method="oril"), "schema": 0})
+    data = result(method="sqil")
+    del data["final"]
+    bad2 = write(tmp_path, "2", data)
+    with pytest.raises(ResultError) as info:
+        build_report(tmp_path)
+    message = str(info.value)
+    assert "2 invalid result.json" in message
+    assert f"{bad1}: key 'schema'" in message and f"{bad2}: key 'final' is missing" in message
+    assert str(good) not in message
+    assert not (tmp_path / "report.md").exists()
+
+    out = build_report(tmp_path, skip_invalid=True)
+    assert out["n_runs"] == 1 and len(out["skipped"]) == 2
+    text = out["report_md"].read_text()
+    assert f"Skipped (invalid): {bad1}: key 'schema'" in text
+
+
+def test_an_empty_multirun_is_an_error_not_an_empty_report(tmp_path):
+    (tmp_path / "0" / ".hydra").mkdir(parents=True)
+    with pytest.raises(ResultError, match="no result.json found"):
+        build_report(tmp_path)
+    assert list(tmp_path.iterdir()) == [tmp_path / "0"]
+
+
+def test_unknown_metric_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="metric must be one of"):
+        build_report(tmp_path, metric="accuracy")
+
+
+def test_shared_seeds_are_flagged(tmp_path):
+    write(tmp_path, "0", result(method="tgr", seed=0))
+    write(tmp_path, "1", result(method="tgr", seed=0, final_success=0.1))
+    out = build_report(tmp_path)
+    assert len(out["rows"]) == 1 and len(out["rows"][0].runs) == 2
+    assert "2 runs share seeds [0]" in out["report_md"].read_text()
