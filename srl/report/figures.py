@@ -77,7 +77,11 @@ def _grid(n_panels: int, extra_height: float = 0.0) -> tuple[Figure, list[Axes]]
     ncols = 2 if n_panels == 4 else min(n_panels, 3)
     nrows = math.ceil(n_panels / ncols)
     fig = Figure(
-        figsize=(SUBPLOT_SIZE[0] * ncols, SUBPLOT_SIZE[1] * nrows + extra_height),
+        # one panel gets extra width so that the two-line title and legend fit
+        figsize=(
+            max(SUBPLOT_SIZE[0] * ncols, 6.4),
+            SUBPLOT_SIZE[1] * nrows + extra_height + (1.0 if ncols == 1 else 0.0),
+        ),
         layout="constrained",
     )
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel().tolist()
@@ -107,8 +111,20 @@ def mean_band(
     return np.array(xs, float), np.array(mean), np.array(low), np.array(high)
 
 
-def _draw_mean(ax: Axes, series, *, color: str, label: str, linestyle: str, lw: float) -> None:
+def _draw_mean(
+    ax: Axes,
+    series,
+    *,
+    color: str,
+    label: str,
+    linestyle: str,
+    lw: float,
+    bounds: tuple[float, float] | None = None,
+) -> None:
     x, mean, low, high = mean_band(series)
+    if bounds is not None:
+        # a t-interval of a bounded score can leave its range; the figure keeps to it
+        low, high = np.clip(low, *bounds), np.clip(high, *bounds)
     ax.plot(
         x,
         mean,
@@ -152,23 +168,36 @@ def _panel_sets(runs: Sequence[RunResult]) -> tuple[dict[tuple, list[RunResult]]
 
 
 def _references(runs: Sequence[RunResult], panel: dict[str, object], task: str) -> list[RunResult]:
-    """GT and BC runs for one panel: its exact set-up if run, else the same task and obs.
+    """GT and BC runs for one panel: those of its exact set-up.
 
-    GT does not depend on the supervision or budget, so a pipeline that trains it once
-    still gets its reference drawn in every panel.
+    GT does not depend on the labels' kind or budget, so where the panel's set-up has no
+    GT run, the task's GT runs of one other set-up (the one with the most runs, same
+    obs_policy and scale) stand in. BC learns from D_E, so it is only drawn exactly.
     """
-    refs = [r for r in runs if r.method in REFERENCE_METHODS and r.task == task]
     chosen = []
     for method in REFERENCE_METHODS:
-        mine = [r for r in refs if r.method == method]
+        mine = [r for r in runs if r.method == method and r.task == task]
         exact = [r for r in mine if all(getattr(r, k) == v for k, v in panel.items())]
-        loose = [
-            r
-            for r in mine
-            if all(getattr(r, k) == v for k, v in panel.items() if k in ("obs_policy", "scale"))
-        ]
-        chosen += exact or loose
+        if exact or method != "gt":
+            chosen += exact
+            continue
+        setups: dict[tuple, list[RunResult]] = defaultdict(list)
+        for r in mine:
+            if r.obs_policy == panel.get("obs_policy", r.obs_policy) and r.scale == panel.get(
+                "scale", r.scale
+            ):
+                setups[(r.supervision, r.budget, r.obs_reward, r.agent)].append(r)
+        by_agent: dict[str, tuple] = {}
+        for setup in sorted(setups, key=lambda k: (-len(setups[k]), tuple(map(str, k)))):
+            by_agent.setdefault(setup[3], setup)
+        for setup in by_agent.values():
+            chosen += setups[setup]
     return chosen
+
+
+def _seed_text(counts: Sequence[int]) -> str:
+    lo, hi = min(counts), max(counts)
+    return f"{hi} seed{'s' if hi != 1 else ''}" if lo == hi else f"{lo}-{hi} seeds"
 
 
 def _panel_title(panel: dict[str, object]) -> str:
@@ -215,12 +244,11 @@ def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "ret
                     [[(e["step"], e[value]) for e in r.evaluations] for r in members],
                     color=METHOD_COLORS.get(method, "#17becf"),
                     label=_label(method, agent),
-                    linestyle="--" if reference else (":" if nondefault else "-"),
+                    linestyle=":" if nondefault else ("--" if reference else "-"),
                     lw=1.6 if reference else 2.0,
+                    bounds=(0.0, 1.0) if value == "success_rate" else None,
                 )
-            seeds = sorted({len(g) for g in groups.values()})
-            n_text = f"n={seeds[0]}" if len(seeds) == 1 else f"n={seeds[0]}-{seeds[-1]}"
-            ax.set_title(f"{task} ({n_text} seeds)")
+            ax.set_title(f"{task} ({_seed_text([len(g) for g in groups.values()])})")
             ax.set_xlabel("training step")
             ax.set_ylabel(CURVE_VALUES[value])
             ax.xaxis.set_major_formatter(ticker.EngFormatter(sep=""))
@@ -228,8 +256,8 @@ def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "ret
                 ax.set_ylim(-0.03, 1.03)
             ax.grid(alpha=0.3)
         fig.suptitle(
-            f"Policy {CURVE_VALUES[value]} during training ({_panel_title(panel)}); "
-            "mean over seeds, shaded 95% CI, references dashed"
+            f"Policy {CURVE_VALUES[value]} during training: {_panel_title(panel)}\n"
+            "mean over seeds, shaded: 95% CI, dashed: GT and BC references"
         )
         _shared_legend(fig, axes)
         path = out_dir / f"curves_{value}_{_panel_slug(panel)}.png"
@@ -314,7 +342,8 @@ def metric_return_figure(
         ax.set_ylabel("final policy return")
         ax.grid(alpha=0.3)
     fig.suptitle(
-        f"Reward-model {METRIC_LABELS.get(metric, metric)} against final return (one point per run)"
+        f"Reward-model {METRIC_LABELS.get(metric, metric)} on V against final policy return\n"
+        "one point per run; dash-dot: least-squares fit over the task's runs"
     )
     _shared_legend(fig, axes)
     path = out_dir / f"metric_vs_return_{metric}.png"
@@ -364,6 +393,7 @@ def iteration_figure(
             _draw_mean(
                 ax,
                 series,
+                bounds=(0.0, 1.0),
                 color=color,
                 label=f"{label} (mean, n={len(members)})",
                 linestyle="-",
@@ -375,8 +405,8 @@ def iteration_figure(
         ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
     fig.suptitle(
-        f"TGR-i reward model {METRIC_LABELS.get(metric, metric)} over refinement iterations; "
-        "thin lines: seeds, shaded: 95% CI"
+        f"TGR-i reward-model {METRIC_LABELS.get(metric, metric)} on V over refinement iterations\n"
+        "thick: mean over seeds, thin: each seed, shaded: 95% CI"
     )
     _shared_legend(fig, axes)
     path = out_dir / f"tgr_i_iterations_{metric}.png"
