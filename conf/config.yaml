@@ -8,7 +8,11 @@ defaults:
   - agent: crr      # crr | bc | d4pg: the offline learner of `srl-train`
   - reward: tgr_i   # tgr_i | tgr | oril | sqil | sup_and_flat | sup_demo | gt (srl-reward)
   - supervision: episode  # episode (D_E, p=1/16) | timestep (D_0, p=1/128, step labels)
+  - pipeline: schema      # srl-pipeline's methods and stages (values below)
   - _self_
+  # Pinned overrides for a paper figure (conf/experiment/): after _self_, so they win.
+  # srl-pipeline composes conf/pipeline.yaml, whose default is experiment=quickstart.
+  - experiment: null
 
 seed: 0
 device: cpu
@@ -17,7 +21,8 @@ gamma: 0.99
 # Where datasets live; a dataset's name says what made it.
 data:
   root: data
-  name: ${task.name}-${obs.env}-${scale.name}-seed${seed}
+  seed: ${seed}   # the generator's seed; pin it (data.seed=0) to share one dataset across seeds
+  name: ${task.name}-${obs.env}-${scale.name}-seed${data.seed}
 
 # `srl-generate`: the behaviour mix (srl.data.behaviour.BehaviourConfig); each pair is
 # (value at the start of the dataset, value at its end).
@@ -55,11 +60,30 @@ demo:
   frames: 8           # frames in the PNG strip, spread over the first episode
   zoom: 3             # nearest-neighbour upscaling of the 64x64 frames in the strip
 
+# `srl-pipeline`: which methods a job runs and which stages (srl.pipeline.PipelineConfig).
+pipeline:
+  methods: null       # null: [bc] with agent=bc, else [reward.method]; no reward chosen: compare
+  compare: [gt, bc, tgr_i, sup_and_flat]   # the built-in default's methods
+  stages: [generate, annotate, reward, relabel, train, evaluate, report]
+  skip: []            # e.g. [generate]: use the dataset at data.root/data.name as it is
+  force: []           # stages to run again even when their done.json matches
+
+# The methods a job runs, joined by "+" (srl.pipeline.job_methods), for run_name.
+run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${oc.select:reward.method,null},${agent.name},${pipeline.compare}}
+# A run's folder names the group choices, the methods, the supervision budget and the seed,
+# then any other override of the command line (the keys named here are left out of it).
+run_name: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},method=${run_methods},agent=${agent.name},supervision=${srl_supervision:${supervision.kind},${run_methods}},budget=${supervision.budget},scale=${scale.name},seed=${seed}${srl_extra:${hydra:job.override_dirname}}
+
 hydra:
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [task, obs, reward, agent, supervision, supervision.budget, scale, seed,
+                       experiment, generate, pipeline.methods, pipeline.stages, pipeline.skip,
+                       pipeline.force, data.root, train.progress, reward.progress, resume]
   run:
-    dir: runs/${hydra:job.name}/task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},scale=${hydra:runtime.choices.scale},seed=${seed}
+    dir: runs/${hydra:job.name}/${run_name}
   sweep:
     dir: multirun/${hydra:job.name}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},scale=${hydra:runtime.choices.scale},seed=${seed}
+    subdir: ${run_name}

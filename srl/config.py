@@ -17,9 +17,10 @@ from srl.data.annotate import SupervisionConfig
 from srl.data.generate import BACKENDS
 from srl.envs.jaco_env import OBS_TYPES
 from srl.envs.tasks import TASKS
+from srl.pipeline.config import PipelineConfig
 from srl.rewards.config import RewardConfig
 
-SCALES = ("tiny", "cpu", "paper")
+SCALES = ("tiny", "quick", "cpu", "paper")
 NET_INPUTS = ("pixels", "features")
 
 
@@ -180,6 +181,7 @@ SCHEMAS = {
     "scale": ScaleConfig,
     "reward": RewardConfig,
     "supervision": SupervisionConfig,
+    "pipeline": PipelineConfig,
 }
 
 

@@ -26,7 +26,7 @@ def generate_config(cfg: DictConfig) -> GenerateConfig:
         for k, v in OmegaConf.to_container(cfg.behaviour).items()
     }
     return GenerateConfig(
-        task=task.name, obs=obs.env, episodes=scale.episodes, seed=cfg.seed,
+        task=task.name, obs=obs.env, episodes=scale.episodes, seed=cfg.data.seed,
         workers=scale.workers, image_size=obs.image_size, max_steps=task.max_steps,
         steps_after_success=task.steps_after_success, success_hold=task.success_hold,
         behaviour=BehaviourConfig(**behaviour), frames_per_batch=run.frames_per_batch,

@@ -1,0 +1,23 @@
+# @package _global_
+# Paper Fig. 3: CRR with rewards learned from episode-level annotations (SQIL, ORIL, TGR,
+# TGR-i), against GT and BC, on the paper's four tasks from pixels, three seeds.
+#   srl-pipeline -m experiment=fig3_episode_level                        # the paper's scale (GPU)
+#   srl-pipeline -m experiment=fig3_episode_level task=lift obs=features scale=cpu   # a CPU look
+# Seeds share one dataset per task (data.seed=0): annotations, nets and batches vary.
+defaults:
+  - override /obs: pixels
+  - override /scale: paper
+  - override /supervision: episode
+  - override /agent: crr
+  - _self_
+
+data:
+  seed: 0
+hydra:
+  sweep:
+    dir: multirun/pipeline/fig3_episode_level
+  sweeper:
+    params:
+      task: box,insertion,slide,stack_banana
+      pipeline.methods: "[gt],[bc],[sqil],[oril],[tgr],[tgr_i]"
+      seed: 0,1,2

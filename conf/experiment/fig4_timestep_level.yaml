@@ -1,0 +1,21 @@
+# @package _global_
+# Paper Fig. 4: CRR with rewards learned from timestep-level annotations (sup-demo,
+# sup-and-flat: D_0, p = 1/128, per-step labels), against GT and BC.
+#   srl-pipeline -m experiment=fig4_timestep_level
+defaults:
+  - override /obs: pixels
+  - override /scale: paper
+  - override /supervision: timestep
+  - override /agent: crr
+  - _self_
+
+data:
+  seed: 0
+hydra:
+  sweep:
+    dir: multirun/pipeline/fig4_timestep_level
+  sweeper:
+    params:
+      task: box,insertion,slide,stack_banana
+      pipeline.methods: "[gt],[bc],[sup_demo],[sup_and_flat]"
+      seed: 0,1,2

@@ -1,0 +1,22 @@
+# @package _global_
+# Supplementary: sup-demo and sup-and-flat with 1x, 2x, 4x and 8x the timestep-level
+# annotation budget (D_0 drawn with p = b/128; budgets nest: 1x's D_0 is inside 2x's).
+#   srl-pipeline -m experiment=supp_budgets
+defaults:
+  - override /obs: pixels
+  - override /scale: paper
+  - override /supervision: timestep
+  - override /agent: crr
+  - _self_
+
+data:
+  seed: 0
+hydra:
+  sweep:
+    dir: multirun/pipeline/supp_budgets
+  sweeper:
+    params:
+      task: box,insertion,slide,stack_banana
+      reward: sup_demo,sup_and_flat
+      supervision.budget: 1,2,4,8
+      seed: 0,1,2

@@ -1,0 +1,15 @@
+# A Ray cluster through hydra-ray-launcher (not installed by srl: `pip install
+# hydra-ray-launcher`; its requirements pin cloudpickle<3 and may not resolve beside a
+# recent Ray). One Ray task per sweep point:
+#   ray start --head   (then `ray start --address=HEAD:6379` on the workers)
+#   srl-pipeline -m hydra/launcher=ray_cluster experiment=fig3_episode_level
+defaults:
+  - ray
+  - _self_
+
+ray:
+  init:
+    address: auto          # join the running cluster (null starts a local one)
+  remote:
+    num_cpus: 8
+    num_gpus: 1

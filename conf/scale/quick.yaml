@@ -1,0 +1,17 @@
+# The built-in default of `srl-pipeline` (`make run`): the whole pipeline, four methods,
+# in under 30 minutes on a 2-core CPU with features (see docs/pipeline.md for the timing).
+defaults:
+  - schema
+  - _self_
+
+name: quick
+demo_episodes: 5
+episodes: 300      # dataset size: about 4 minutes to generate here with 2 workers
+workers: 2
+train_steps: 4000        # srl-train updates per method (CRR, features: 1-3 min here)
+train_batch: 256
+train_eval_every: 1000
+train_eval_episodes: 10
+train_checkpoint_every: 1000
+reward_steps: 1000    # srl-reward: gradient steps per reward model (at most)
+reward_batch: 256

@@ -1,0 +1,119 @@
+"""``pipeline``: which methods a job runs and which of its stages, validated before any compute.
+
+Also the OmegaConf resolvers that name run folders (``srl_methods``, ``srl_supervision``,
+``srl_extra``),
+registered on import so that every srl app's ``hydra.run.dir`` resolves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+from omegaconf import OmegaConf
+
+#: The stages of a job, in order: each reads the outputs of the ones before it.
+STAGES = ("generate", "annotate", "reward", "relabel", "train", "evaluate", "report")
+#: The reward-learning methods, and ``bc`` (behaviour cloning on D_E, no reward).
+METHODS = ("gt", "bc", "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
+#: Methods that learn from D_0's per-step labels: they always run on timestep supervision.
+TIMESTEP_METHODS = ("sup_demo", "sup_and_flat")
+#: What a job runs when no ``reward`` is chosen and ``pipeline.methods`` is null.
+COMPARE = ("gt", "bc", "tgr_i", "sup_and_flat")
+
+__all__ = ["COMPARE", "METHODS", "STAGES", "TIMESTEP_METHODS", "PipelineConfig", "job_methods"]
+
+
+def _check_names(key: str, values, allowed) -> None:
+    for value in values:
+        if value not in allowed:
+            raise ValueError(f"{key}: {value!r} is not allowed; choose from: {', '.join(allowed)}.")
+    if len(set(values)) != len(values):
+        raise ValueError(f"{key} lists a name twice: {list(values)}.")
+
+
+@dataclass
+class PipelineConfig:
+    """``pipeline``: what one ``srl-pipeline`` job runs.
+
+    Attributes:
+        methods: the methods to run, each into ``<job dir>/<method>/``; ``null`` picks
+            them from the groups (see :func:`job_methods`).
+        compare: what ``methods=null`` runs when no ``reward`` group is chosen (the
+            built-in default's comparison).
+        stages: the stages to run (a subset of :data:`STAGES`); the others must have run
+            already, with the same configuration, if a selected stage reads them.
+        skip: stages not to run even when listed in ``stages`` (``generate`` skipped:
+            use whatever dataset ``data.root/data.name`` holds).
+        force: stages to run again even when their ``done.json`` matches.
+    """
+
+    methods: Optional[list[str]] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    compare: list[str] = field(default_factory=lambda: list(COMPARE))
+    stages: list[str] = field(default_factory=lambda: list(STAGES))
+    skip: list[str] = field(default_factory=list)
+    force: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.methods is not None:
+            if not self.methods:
+                raise ValueError("pipeline.methods is empty; name at least one method, or null.")
+            _check_names("pipeline.methods", self.methods, METHODS)
+        if not self.compare:
+            raise ValueError("pipeline.compare is empty; name at least one method.")
+        _check_names("pipeline.compare", self.compare, METHODS)
+        _check_names("pipeline.stages", self.stages, STAGES)
+        _check_names("pipeline.skip", self.skip, STAGES)
+        _check_names("pipeline.force", self.force, STAGES)
+        if not [s for s in self.stages if s not in self.skip]:
+            raise ValueError(
+                f"pipeline.stages={self.stages} minus pipeline.skip={self.skip} leaves no stage."
+            )
+
+    @property
+    def selected(self) -> list[str]:
+        """The stages that run, in pipeline order."""
+        return [s for s in STAGES if s in self.stages and s not in self.skip]
+
+
+def job_methods(methods, reward_method: str | None, agent: str, compare) -> list[str]:
+    """The methods one job runs.
+
+    ``pipeline.methods`` if given; else ``[bc]`` with ``agent=bc``; else the chosen
+    ``reward`` group's method; else (no reward chosen: the built-in default) ``compare``.
+
+    Raises:
+        ValueError: a reward method listed with ``agent=bc`` (BC reads no reward).
+    """
+    if methods is not None:
+        chosen = list(methods)
+        if agent == "bc" and any(m != "bc" for m in chosen):
+            raise ValueError(
+                f"pipeline.methods={chosen} with agent=bc: BC learns no reward; use "
+                "pipeline.methods=[bc], or agent=crr|d4pg for the reward methods "
+                "(bc in the list always trains BC)."
+            )
+        return chosen
+    if agent == "bc":
+        return ["bc"]
+    if reward_method is not None:
+        return [reward_method]
+    return list(compare)
+
+
+def _methods_tag(methods, reward_method, agent, compare) -> str:
+    return "+".join(job_methods(methods, reward_method, agent, compare))
+
+
+def _supervision_tag(kind: str, methods_tag: str) -> str:
+    methods = methods_tag.split("+")
+    return "timestep" if all(m in TIMESTEP_METHODS for m in methods) else kind
+
+
+def _extra(override_dirname: str) -> str:
+    return f",{override_dirname}" if override_dirname else ""
+
+
+OmegaConf.register_new_resolver("srl_methods", _methods_tag, replace=True)
+OmegaConf.register_new_resolver("srl_supervision", _supervision_tag, replace=True)
+OmegaConf.register_new_resolver("srl_extra", _extra, replace=True)

@@ -1,0 +1,235 @@
+"""Runs a job's stages in order, skipping those whose ``done.json`` matches.
+
+:func:`run_pipeline` is what ``srl-pipeline`` calls with the composed config: the
+dataset once for the job, then annotate, reward, relabel, train and evaluate for each
+method into ``<job dir>/<method>/``, then the report over the job folder.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import time
+import traceback
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig
+
+from srl.cli.generate import dataset_path
+from srl.config import validate
+from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
+from srl.pipeline.config import TIMESTEP_METHODS, job_methods
+from srl.pipeline.stages import (
+    METHOD_STAGES,
+    GenerateStage,
+    Job,
+    MethodRun,
+    ReportStage,
+    Stage,
+)
+
+log = logging.getLogger(__name__)
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+_GROUP_KEYS = ("reward", "agent", "supervision")
+
+
+class PipelineError(RuntimeError):
+    """A stage that cannot run (its input is missing or stale), or methods that failed.
+
+    Attributes:
+        result: what :func:`run_pipeline` would have returned (``None`` if nothing ran).
+    """
+
+    def __init__(self, message: str, result: dict | None = None):
+        super().__init__(message)
+        self.result = result
+
+
+def _override_key(override: str) -> str:
+    return override.lstrip("+~").split("=", 1)[0].split("@", 1)[0]
+
+
+def method_overrides(cfg: DictConfig, overrides: list[str], method: str) -> list[str] | None:
+    """The overrides that compose ``method``'s config from the job's (``None``: the job's
+    config is already the method's)."""
+    reward = "sqil" if method == "bc" else method
+    agent = "bc" if method == "bc" else None
+    timestep = method in TIMESTEP_METHODS and cfg.supervision.kind != "timestep"
+    composed = cfg.get("reward")
+    same_reward = composed is not None and composed.method == reward
+    same_agent = agent is None or cfg.agent.name == agent
+    if same_reward and same_agent and not timestep:
+        return None
+    changed = (
+        {"reward"} | ({"agent"} if agent else set()) | ({"supervision"} if timestep else set())
+    )
+    kept = [o for o in overrides if _override_key(o) not in changed]
+    new = [f"reward={reward}"]
+    if agent:
+        new.append(f"agent={agent}")
+    if timestep:  # sup_demo and sup_and_flat learn from D_0's step labels
+        new.append("supervision=timestep")
+    return kept + new
+
+
+def compose_method(cfg, overrides, method, *, config_name: str) -> DictConfig:
+    """``method``'s config: the job's overrides, with its reward (and agent, supervision)."""
+    edited = method_overrides(cfg, overrides, method)
+    if edited is None:
+        return cfg
+    if GlobalHydra.instance().is_initialized():
+        return compose(config_name, overrides=edited)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose(config_name, overrides=edited)
+
+
+def _clear(path: Path, job_dir: Path) -> None:
+    """Empties a stage's folder before it runs again (only ever inside the job folder)."""
+    if path.exists():
+        if job_dir.resolve() not in path.resolve().parents:
+            raise PipelineError(f"refusing to delete {path}: it is outside the job folder.")
+        shutil.rmtree(path)
+
+
+class _Runner:
+    def __init__(self, job: Job, selected: list[str], force: list[str]):
+        self.job, self.selected, self.force = job, selected, force
+        self.skipped: list[str] = []
+        self.ran: list[str] = []
+
+    def stage(self, stage: Stage, run, label: str) -> None:
+        upstream = run.hashes.get(stage.upstream) if stage.upstream else None
+        if stage.upstream and upstream is None:
+            if stage.name in self.selected:
+                raise PipelineError(
+                    f"{label}: stage {stage.name} needs stage {stage.upstream}'s output, which "
+                    f"has not been made with this configuration; run it first "
+                    f"(add {stage.upstream} to pipeline.stages)."
+                )
+            return
+        digest = config_hash(stage.name, stage.config(run), upstream)
+        out = stage.out_dir(run)
+        done = is_done(out, digest)
+        if stage.name not in self.selected:
+            if done:
+                run.hashes[stage.name] = digest
+            return
+        if done and stage.name not in self.force:
+            log.info("%s: %s is done (%s), skipped", label, stage.name, out)
+            self.skipped.append(f"{label}:{stage.name}")
+            run.hashes[stage.name] = digest
+            return
+        started = read_marker(out, "started.json")
+        if stage.name == "train" and started and started.get("hash") == digest and not done:
+            run.resume = (out / "checkpoints" / "last.pt").exists()
+        if not run.resume:
+            _clear(out, self.job.dir)
+        mark_started(out, stage.name, digest)
+        log.info("%s: %s%s -> %s", label, stage.name, " (resumed)" if run.resume else "", out)
+        start = time.perf_counter()
+        extra = stage.run(run)
+        mark_done(out, stage.name, digest, time.perf_counter() - start, **extra)
+        run.resume = False
+        run.hashes[stage.name] = digest
+        self.ran.append(f"{label}:{stage.name}")
+
+    def generate(self) -> None:
+        job, stage = self.job, GenerateStage()
+        if "generate" in self.selected:
+            start = time.perf_counter()
+            extra = stage.run(job)
+            log.info("dataset %s ready (%.0f s)", job.dataset, time.perf_counter() - start)
+            self.ran.append("generate")
+            content_hash = extra["content_hash"]
+        else:
+            content_hash = GenerateStage.existing_hash(job)
+            if content_hash is None and self.selected != ["report"]:
+                raise PipelineError(
+                    f"stage generate is skipped but {job.dataset} holds no finished dataset; "
+                    "run it (add generate to pipeline.stages) or point data.root/data.name at one."
+                )
+        if content_hash is not None:
+            job.hashes["generate"] = config_hash("generate", {"content_hash": content_hash})
+
+
+def run_pipeline(
+    cfg: DictConfig,
+    job_dir: str | Path,
+    *,
+    overrides: list[str] = (),
+    config_name: str = "pipeline",
+) -> dict:
+    """Runs the selected stages of the job ``cfg`` into ``job_dir``.
+
+    Args:
+        cfg: the composed config (validated here, before any compute).
+        job_dir: the job's folder (Hydra's run or sweep-job directory).
+        overrides: the overrides ``cfg`` was composed with; each further method's config
+            is composed from them with its own ``reward`` (``agent=bc`` for ``bc``,
+            ``supervision=timestep`` for sup_demo and sup_and_flat).
+        config_name: the primary config those are composed from.
+
+    Returns:
+        ``{"methods", "results" (method -> result.json path), "failed" (method -> error),
+        "ran", "skipped" (stage labels), "report" (the srl-report dict, or None)}``.
+
+    Raises:
+        PipelineError: a selected stage whose input is missing or stale, or failed methods
+            (after the others ran and were reported).
+    """
+    groups = validate(cfg)
+    settings = groups["pipeline"]
+    reward = groups.get("reward")
+    methods = job_methods(
+        settings.methods, reward.method if reward else None, groups["agent"].name, settings.compare
+    )
+    if reward is None and settings.methods is None and groups["agent"].name != "bc":
+        log.info("no reward chosen: running pipeline.compare = %s", methods)
+    job = Job(cfg=cfg, dir=Path(job_dir), dataset=dataset_path(cfg))
+    job.dir.mkdir(parents=True, exist_ok=True)
+    selected = settings.selected
+    runner = _Runner(job, selected, list(settings.force))
+    # Every method's config composes and validates before the first stage runs.
+    runs = []
+    for method in methods:
+        method_cfg = compose_method(cfg, list(overrides), method, config_name=config_name)
+        validate(method_cfg)
+        runs.append(MethodRun(method, method_cfg, job.dir / method, job))
+    runner.generate()
+    failed: dict[str, str] = {}
+    for run in runs:
+        run.hashes["generate"] = job.hashes.get("generate")
+        if run.hashes["generate"] is None:
+            run.hashes.pop("generate")
+        try:
+            for stage in METHOD_STAGES:
+                runner.stage(stage, run, run.method)
+        except PipelineError:
+            raise
+        except Exception as error:  # one failing method must not lose the others' results
+            log.error("%s failed: %s", run.method, error)
+            run.dir.mkdir(parents=True, exist_ok=True)
+            (run.dir / "error.txt").write_text(traceback.format_exc())
+            failed[run.method] = f"{type(error).__name__}: {error}"
+    results = {r.method: r.dir / "result.json" for r in runs if (r.dir / "result.json").exists()}
+    report = None
+    if "report" in selected and results:
+        stage = ReportStage()
+        start = time.perf_counter()
+        report = stage.run(job)
+        mark_done(
+            stage.out_dir(job), "report", "", time.perf_counter() - start,
+            report_md=str(report["report_md"]), n_runs=report["n_runs"],
+        )  # fmt: skip
+        runner.ran.append("report")
+    out = {
+        "methods": methods, "results": results, "failed": failed, "ran": runner.ran,
+        "skipped": runner.skipped, "report": report,
+    }  # fmt: skip
+    if failed:
+        lines = "; ".join(f"{m}: {e}" for m, e in failed.items())
+        raise PipelineError(f"{len(failed)} of {len(methods)} methods failed: {lines}", out)
+    return out
