@@ -33,38 +33,15 @@ from torch import nn
 from srl.data import TrajectoryDataset
 from srl.data.dataset import EpisodeSubsetSampler
 from srl.envs import make_env
+from srl.nets.encoders import hand_frame_terms
 
 OBS = ("proprio", "features")
-PROP = 16  # features per prop: position, quaternion, linear/angular velocity, minus grip
-GOAL = 6  # features per goal point: position, minus grip
-
-
-def quat_to_mat(q: torch.Tensor) -> torch.Tensor:
-    """(..., 4) unit quaternions (w, x, y, z) -> (..., 3, 3) rotation matrices."""
-    w, x, y, z = q.unbind(-1)
-    rows = [
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-    ]  # fmt: skip
-    return torch.stack(rows, -1).reshape(*q.shape[:-1], 3, 3)
-
-
 def inputs(td, props: int, hand_frame: bool) -> torch.Tensor:
     """The probe's input: proprio and features, optionally with hand-frame terms."""
     proprio, features = td["proprio"].float(), td["features"].float()
     parts = [proprio, features]
     if hand_frame:
-        hand_t = proprio[..., -9:].reshape(*proprio.shape[:-1], 3, 3).transpose(-1, -2)
-        vectors = []
-        for i in range(props):
-            base = PROP * i
-            prop = quat_to_mat(features[..., base + 3 : base + 7])
-            parts.append((hand_t @ prop).flatten(-2))
-            vectors.append(features[..., base + 13 : base + 16])
-        for start in range(PROP * props + 3, features.shape[-1], GOAL):
-            vectors.append(features[..., start : start + 3])
-        parts += [(hand_t @ v[..., None])[..., 0] for v in vectors]
+        parts.append(hand_frame_terms(features, proprio, props))
     return torch.cat(parts, -1)
 
 

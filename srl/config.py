@@ -135,11 +135,15 @@ class AgentConfig:
     num_qvalue_nets: int = 1
     target_ensemble: str = "min"  # min | mean
     encoder_update: str = "critic"  # critic | actor | both
+    return_weight: float = 0.0  # share of the logged return-to-go in the critic target (0: TD)
     critic: str = "scalar"  # scalar (MSE) | categorical (C51)
     num_atoms: int = 51
     v_min: float = 0.0
     v_max: float = 25.0
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
+    # None: tanh-Gaussian with learned σ; a float: fixed-σ Gaussian (BC with it is MSE)
+    actor_std: Optional[float] = None  # noqa: UP045
+    hand_frame: bool = True  # features: append the object terms in the hand's frame
     lr: float = 3e-4
     clip_norm: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     target_update: str = "soft"  # soft | hard
@@ -164,6 +168,10 @@ class AgentConfig:
         for key in ("num_action_samples", "num_qvalue_nets", "num_atoms", "hard_interval"):
             _check_positive(f"agent.{key}", getattr(self, key))
         _check_positive("agent.cwp_samples", self.cwp_samples)
+        if not 0.0 <= self.return_weight <= 1.0:
+            raise ValueError(f"agent.return_weight must be in [0, 1], got {self.return_weight}.")
+        if self.actor_std is not None and not self.actor_std > 0:
+            raise ValueError(f"agent.actor_std must be > 0 or null, got {self.actor_std}.")
         for key in ("beta", "max_weight", "lr", "tau"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"agent.{key} must be > 0, got {getattr(self, key)}.")

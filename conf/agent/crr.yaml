@@ -12,11 +12,14 @@ num_action_samples: 4
 num_qvalue_nets: 1
 target_ensemble: min
 encoder_update: critic
+return_weight: 0.0      # share of the logged return-to-go in the critic's target (0: TD, 1: Monte Carlo)
 critic: scalar         # scalar (MSE) | categorical (C51, v_min..v_max, num_atoms)
 num_atoms: 51
 v_min: 0.0
 v_max: 25.0            # 0/1 rewards, episodes end ~20 steps after success: returns <= ~20
 hidden_dims: [256, 256]
+actor_std: null       # null: tanh-Gaussian with learned sigma | a float: fixed-sigma Gaussian (fraction of the half range)
+hand_frame: true       # features: also the object terms in the hand's frame (srl.nets.encoders.hand_frame_terms)
 lr: 3e-4
 clip_norm: null
 target_update: soft    # soft (tau) | hard (copy every hard_interval + 1 updates)

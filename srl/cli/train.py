@@ -26,9 +26,11 @@ from omegaconf import DictConfig, OmegaConf
 from srl.config import validate
 from srl.data import TrajectoryDataset
 from srl.envs import make_env
+from srl.nets.encoders import hand_frame_terms
 from srl.trainers import (
     DatasetNotReadyError,
     NonFiniteLossError,
+    ReturnToGo,
     TrainConfig,
     check_dataset,
     make_agent,
@@ -41,14 +43,19 @@ log = logging.getLogger(__name__)
 NORMALIZATION_ROWS = 50_000
 
 
-def feature_normalization(dataset: TrajectoryDataset, seed: int):
-    """Mean and std of ``cat(features, proprio)`` over a fixed random subset of rows."""
+def feature_normalization(dataset: TrajectoryDataset, seed: int, *, hand_frame_props: int = 0):
+    """Mean and std of the feature encoder's input vector (``cat(features, proprio)``, and
+    the hand-frame terms of ``hand_frame_props`` props) over a fixed random subset of rows."""
     generator = torch.Generator().manual_seed(seed)
     rows = torch.randint(
         len(dataset), (min(NORMALIZATION_ROWS, len(dataset)),), generator=generator
     )
     data = dataset.storage.get(rows)
-    x = torch.cat([data.get("features"), data.get("proprio")], dim=-1)
+    features, proprio = data.get("features"), data.get("proprio")
+    parts = [features, proprio]
+    if hand_frame_props:
+        parts.append(hand_frame_terms(features, proprio, hand_frame_props))
+    x = torch.cat(parts, dim=-1)
     return x.mean(0), x.std(0)
 
 
@@ -78,6 +85,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
         steps_after_success=task.steps_after_success, success_hold=task.success_hold,
     )  # fmt: skip
     probe_env = make_env(task.name, seed=train_cfg.eval_seed, **env_kwargs)
+    num_props = probe_env.num_props
     low, high = probe_env.action_spec.space.low, probe_env.action_spec.space.high
     observation_shapes = {
         key: tuple(spec.shape) for key, spec in probe_env.observation_spec.items() if spec.ndim
@@ -97,15 +105,21 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     proprio_dim = dataset.manifest.keys["steps"]["proprio"].shape[-1]
     if obs.policy == "features":
         features_dim = dataset.manifest.keys["steps"]["features"].shape[-1]
-        normalization = feature_normalization(plain, cfg.seed)
+        hand_frame_props = num_props if agent_cfg.hand_frame else 0
+        normalization = feature_normalization(plain, cfg.seed, hand_frame_props=hand_frame_props)
     agent = make_agent(
         agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=cfg.gamma,
-        features_dim=features_dim, proprio_dim=proprio_dim, normalization=normalization,
+        features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,
+        normalization=normalization,
     )  # fmt: skip
+    batch_transform = None
+    if agent_cfg.name != "bc" and agent_cfg.return_weight > 0:
+        batch_transform = ReturnToGo(plain.returns_to_go(cfg.gamma))
     make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_kwargs)
     trainer = make_offline_trainer(
         train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
         lr=agent_cfg.lr, clip_norm=agent_cfg.clip_norm, resume=bool(cfg.resume),
+        batch_transform=batch_transform,
     )  # fmt: skip
     for stage, hook in extra_hooks:
         trainer.register_op(stage, hook)

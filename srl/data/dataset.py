@@ -110,6 +110,7 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
         steps = load_part(self.root, "steps", keys["steps"], self.manifest.steps)
         final = load_part(self.root, "final", keys["final"], self.manifest.episodes)
         self._episodes = load_part(self.root, "episodes", keys["episodes"], self.manifest.episodes)
+        self._steps = steps
         if check_values:
             check_finite(self.root, "steps", steps)
             check_finite(self.root, "final", final)
@@ -163,6 +164,31 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
         return torch.cat(
             [torch.arange(s, s + n) for s, n in zip(starts.tolist(), lengths.tolist())]
         )
+
+    def returns_to_go(self, gamma: float, *, reward_key=("next", "reward")) -> torch.Tensor:
+        """Per storage row, the discounted return from that step to its episode's end.
+
+        :math:`G_t = \\sum_{k=0}^{T-1-t} \\gamma^k r_{t+k}`, with :math:`r_t` the reward
+        stored under ``reward_key`` in row ``t`` (the reward of the transition out of
+        step ``t``). Computed in float64, returned as ``(len(self),)`` float32; a row's
+        value does not look past its own episode's last row.
+
+        Raises:
+            DatasetError: if the dataset has no ``reward_key`` (not relabelled).
+        """
+        if not 0.0 <= gamma <= 1.0:
+            raise ValueError(f"gamma must lie in [0, 1], got {gamma}.")
+        if reward_key not in self._steps.keys(include_nested=True):
+            raise DatasetError(f"{self.root}: no {reward_key!r} to compute returns from.")
+        reward = torch.as_tensor(self._steps.get(reward_key)).reshape(-1).double()
+        out = torch.empty_like(reward)
+        starts, lengths = self._episodes.get("start").tolist(), self._episodes.get("length").tolist()
+        for start, length in zip(starts, lengths, strict=True):
+            powers = gamma ** torch.arange(length, dtype=torch.float64)
+            tail = reward[start : start + length] * powers  # r_k γ^k, k from the episode start
+            # G_t = sum_{k >= t} r_k γ^(k - t) = (reverse cumsum of r_k γ^k)_t / γ^t
+            out[start : start + length] = tail.flip(0).cumsum(0).flip(0) / powers
+        return out.float()
 
     def episode(self, episode_id: int) -> TensorDict:
         """One whole episode as transitions ``[T]``, next observations included."""

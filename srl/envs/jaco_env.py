@@ -159,6 +159,11 @@ class JacoEnv(EnvBase):
     def task(self) -> composer.Task:
         return self._env.task
 
+    @property
+    def num_props(self) -> int:
+        """How many props ``features`` describes (16 entries each, before the goal points)."""
+        return len(self._prop_qpos)
+
     def success_now(self) -> bool:
         """Ground-truth success of the current simulator state."""
         return bool(self.spec_.success(self._env.task, self._env.physics))

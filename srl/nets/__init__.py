@@ -1,6 +1,12 @@
 """Small torch modules shared by the reward nets and the agents: MLPs, encoders, heads."""
 
-from srl.nets.actor import ClampedTanhNormal, TanhGaussianHead, make_actor
+from srl.nets.actor import (
+    BoundedMeanNormal,
+    ClampedTanhNormal,
+    FixedStdHead,
+    TanhGaussianHead,
+    make_actor,
+)
 from srl.nets.critic import CategoricalQValueHead, QValueHead, make_critic
 from srl.nets.encoders import (
     EMBEDDING_KEY,
@@ -10,11 +16,14 @@ from srl.nets.encoders import (
     FeatureEncoder,
     PixelEncoder,
     RandomShift,
+    hand_frame_terms,
     make_encoder,
 )
 from srl.nets.mlp import make_mlp
 
 __all__ = [
+    "BoundedMeanNormal",
+    "FixedStdHead",
     "EMBEDDING_KEY",
     "FEATURES_KEY",
     "PIXEL_KEYS",
@@ -28,6 +37,7 @@ __all__ = [
     "TanhGaussianHead",
     "make_actor",
     "make_critic",
+    "hand_frame_terms",
     "make_encoder",
     "make_mlp",
 ]

@@ -1,4 +1,14 @@
-"""The policy: a tanh-squashed Gaussian over actions, scaled to the env's bounds.
+"""The policy: a Gaussian over actions within the env's bounds.
+
+Two forms, both from ``make_actor``:
+
+* ``std=None`` (default): a tanh-squashed Gaussian with a learned ``σ``
+  (:class:`ClampedTanhNormal`), as in SAC and the CRR paper;
+* ``std=σ``: a Gaussian with a fixed ``σ`` (a fraction of each action's half range)
+  around a tanh-bounded mean (:class:`BoundedMeanNormal`). Its log-likelihood is
+  ``-‖a - μ(s)‖² / 2σ²`` up to a constant, so BC with it is MSE regression and CRR's
+  policy loss is an advantage-weighted MSE. On this project's Jaco data MSE BC imitates
+  much better than tanh-Gaussian NLL (docs/training.md).
 
 ``make_actor`` returns a TorchRL ``ProbabilisticActor``, so losses read
 ``actor.get_dist(td)`` and acting uses TorchRL's exploration types.
@@ -9,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.distributions as D
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torch import Tensor, nn
@@ -55,6 +66,79 @@ class ClampedTanhNormal(TanhNormal):
         margin = self.eps * (self.high - self.low) / 2
         value = torch.clamp(value, self.low + margin, self.high - margin)
         return super().log_prob(value)
+
+
+class BoundedMeanNormal(D.Independent):
+    """A diagonal Gaussian around a mean inside the bounds; samples are clipped to them.
+
+    ``log_prob`` is the Gaussian's (no correction for the clipping: logged actions lie
+    inside the bounds); ``deterministic_sample`` and ``mode`` are the mean.
+
+    Args:
+        loc: the mean, inside ``[low, high]``.
+        scale: the standard deviation.
+        low: lower action bound.
+        high: upper action bound.
+    """
+
+    def __init__(self, loc: Tensor, scale: Tensor, *, low: Tensor, high: Tensor) -> None:
+        self.low, self.high = low.to(loc), high.to(loc)
+        super().__init__(D.Normal(loc, scale, validate_args=False), 1, validate_args=False)
+
+    @property
+    def deterministic_sample(self) -> Tensor:
+        return self.base_dist.loc
+
+    @property
+    def mode(self) -> Tensor:
+        return self.base_dist.loc
+
+    def _clip(self, value: Tensor) -> Tensor:
+        return torch.maximum(torch.minimum(value, self.high), self.low)
+
+    def sample(self, sample_shape: torch.Size = torch.Size()) -> Tensor:  # noqa: B008
+        return self._clip(super().sample(sample_shape))
+
+    def rsample(self, sample_shape: torch.Size = torch.Size()) -> Tensor:  # noqa: B008
+        return self._clip(super().rsample(sample_shape))
+
+
+class FixedStdHead(nn.Module):
+    """MLP from the concatenated inputs to a bounded mean and a fixed standard deviation.
+
+    ``loc = low + (high - low)·(tanh(net(x)) + 1)/2`` and ``scale = std·(high - low)/2``.
+
+    Args:
+        in_dim: total size of the inputs.
+        low: lower action bounds, ``(A,)``.
+        high: upper action bounds, ``(A,)``.
+        std: ``σ`` as a fraction of each action's half range.
+        hidden_dims: MLP hidden widths.
+        layer_norm: LayerNorm in the MLP.
+    """
+
+    def __init__(
+        self,
+        in_dim: int,
+        low: Tensor,
+        high: Tensor,
+        *,
+        std: float,
+        hidden_dims: Sequence[int] = (256, 256),
+        layer_norm: bool = False,
+    ) -> None:
+        super().__init__()
+        if not std > 0:
+            raise ValueError(f"std must be > 0, got {std}.")
+        self.net = make_mlp(in_dim, low.shape[0], hidden_dims=hidden_dims, layer_norm=layer_norm)
+        self.register_buffer("low", low.clone())
+        self.register_buffer("half_range", (high - low) / 2)
+        self.std = std
+
+    def forward(self, *inputs: Tensor) -> tuple[Tensor, Tensor]:
+        """Maps inputs of leading shape ``batch`` to ``loc``, ``scale``, each ``(*batch, A)``."""
+        loc = self.low + self.half_range * (torch.tanh(self.net(torch.cat(inputs, dim=-1))) + 1.0)
+        return loc, (self.std * self.half_range).expand_as(loc)
 
 
 class TanhGaussianHead(nn.Module):
@@ -117,8 +201,9 @@ def make_actor(
     log_std_min: float = -5.0,
     log_std_max: float = 2.0,
     action_eps: float = 1e-3,
+    std: float | None = None,
 ) -> ProbabilisticActor:
-    """A tanh-Gaussian ``ProbabilisticActor`` whose actions lie in ``[action_low, action_high]``.
+    """A Gaussian ``ProbabilisticActor`` whose actions lie in ``[action_low, action_high]``.
 
     Args:
         in_dim: total size of the ``in_keys`` entries (the encoder's ``out_dim``).
@@ -131,12 +216,16 @@ def make_actor(
         log_std_min: lower bound of the pre-tanh ``log σ``.
         log_std_max: upper bound of the pre-tanh ``log σ``.
         action_eps: :class:`ClampedTanhNormal`'s margin for ``log_prob``.
+        std: ``None`` for the tanh-Gaussian with learned ``σ``; a float for
+            :class:`BoundedMeanNormal` with that fixed ``σ`` (fraction of the half range;
+            the ``log_std_*`` and ``action_eps`` arguments are then unused).
 
     Returns:
-        The actor. ``actor.get_dist(td)`` gives a :class:`ClampedTanhNormal` with event
-        shape ``(action_dim,)``; ``actor(td)`` writes ``action_key`` (its deterministic
-        sample ``low + (high - low)·(tanh(loc) + 1)/2`` under TorchRL's default
-        exploration type, a random one under ``ExplorationType.RANDOM``).
+        The actor. ``actor.get_dist(td)`` gives a :class:`ClampedTanhNormal` (or a
+        :class:`BoundedMeanNormal`) with event shape ``(action_dim,)``; ``actor(td)``
+        writes ``action_key`` (its deterministic sample ``low + (high - low)·(tanh(loc) +
+        1)/2`` under TorchRL's default exploration type, a random one under
+        ``ExplorationType.RANDOM``).
 
     Examples:
         >>> from tensordict import TensorDict
@@ -151,6 +240,21 @@ def make_actor(
         raise ValueError(
             "action_low and action_high must be 1-D of the same shape with high > low, "
             f"got {tuple(low.shape)} and {tuple(high.shape)}."
+        )
+    if std is not None:
+        return ProbabilisticActor(
+            TensorDictModule(
+                FixedStdHead(
+                    in_dim, low, high, std=std, hidden_dims=hidden_dims, layer_norm=layer_norm
+                ),
+                in_keys=list(in_keys),
+                out_keys=["loc", "scale"],
+            ),
+            in_keys=["loc", "scale"],
+            out_keys=[action_key],
+            spec=Bounded(low, high, low.shape),
+            distribution_class=BoundedMeanNormal,
+            distribution_kwargs={"low": low, "high": high},
         )
     head = TanhGaussianHead(
         in_dim,

@@ -22,6 +22,9 @@ FEATURES_KEY = "features"
 EMBEDDING_KEY = "embedding"
 #: JacoEnv's ``proprio`` size (see :mod:`srl.envs.jaco_env`).
 PROPRIO_DIM = 36
+#: JacoEnv's ``features`` layout: per prop (position 3, quaternion 4, linear and angular
+#: velocity 6, position minus the grip point 3), then per goal point (position 3, minus grip 3).
+PROP_FEATURES, GOAL_FEATURES = 16, 6
 
 EncoderObs = Literal["pixels", "features"]
 ENCODER_OBS = ("pixels", "features")
@@ -166,6 +169,51 @@ class PixelEncoder(nn.Module):
         return torch.cat([self.projection(maps), self.proprio_mlp(proprio)], dim=-1)
 
 
+def quat_to_mat(q: Tensor) -> Tensor:
+    """``(..., 4)`` unit quaternions ``(w, x, y, z)`` to ``(..., 3, 3)`` rotation matrices."""
+    w, x, y, z = q.unbind(-1)
+    rows = [
+        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+    ]  # fmt: skip
+    return torch.stack(rows, -1).reshape(*q.shape[:-1], 3, 3)
+
+
+def hand_frame_dim(features_dim: int, num_props: int) -> int:
+    """Size of :func:`hand_frame_terms` for a ``features`` vector of ``features_dim``."""
+    goals, rest = divmod(features_dim - PROP_FEATURES * num_props, GOAL_FEATURES)
+    if num_props < 0 or goals < 0 or rest:
+        raise ValueError(
+            f"features of size {features_dim} do not hold {num_props} props "
+            f"({PROP_FEATURES} each) and whole goal points ({GOAL_FEATURES} each)."
+        )
+    return num_props * (9 + 3) + goals * 3
+
+
+def hand_frame_terms(features: Tensor, proprio: Tensor, num_props: int) -> Tensor:
+    """The object features in the hand's frame, computed from the observation.
+
+    Per prop its rotation relative to the hand (``R_hand^T R_prop``, 9) and its
+    grip-point vector in the hand's frame (3); per goal point its grip-point vector in
+    the hand's frame (3). The experts act on these quantities (grasp yaw, approach
+    offsets), which in the world frame are products of inputs an MLP has to learn; see
+    docs/learnability.md ("hand-frame inputs": lift BC 35 → 42 of 50).
+
+    ``proprio``'s last 9 entries are the pinch site's rotation matrix (row-major).
+    """
+    hand_t = proprio[..., -9:].reshape(*proprio.shape[:-1], 3, 3).transpose(-1, -2)
+    parts, vectors = [], []
+    for i in range(num_props):
+        base = PROP_FEATURES * i
+        parts.append((hand_t @ quat_to_mat(features[..., base + 3 : base + 7])).flatten(-2))
+        vectors.append(features[..., base + 13 : base + 16])
+    for start in range(PROP_FEATURES * num_props + 3, features.shape[-1], GOAL_FEATURES):
+        vectors.append(features[..., start : start + 3])
+    parts += [(hand_t @ v.unsqueeze(-1)).squeeze(-1) for v in vectors]
+    return torch.cat(parts, -1)
+
+
 class FeatureEncoder(nn.Module):
     """Object features and proprioception to one vector: their concatenation, or an MLP of it.
 
@@ -182,9 +230,12 @@ class FeatureEncoder(nn.Module):
             concatenation).
         hidden_dims: the MLP's hidden widths.
         layer_norm: LayerNorm in the MLP.
+        hand_frame_props: with ``n > 0``, :func:`hand_frame_terms` of the first ``n``
+            props are appended to the concatenation (before standardising).
 
     Attributes:
-        out_dim: ``embed_dim``, or ``features_dim + proprio_dim`` without an MLP.
+        in_dim: size of the (standardised) input vector :meth:`inputs` builds.
+        out_dim: ``embed_dim``, or ``in_dim`` without an MLP.
 
     Examples:
         >>> enc = FeatureEncoder(7, embed_dim=None)
@@ -203,11 +254,16 @@ class FeatureEncoder(nn.Module):
         embed_dim: int | None = 256,
         hidden_dims: Sequence[int] = (256,),
         layer_norm: bool = True,
+        hand_frame_props: int = 0,
     ) -> None:
         super().__init__()
         in_dim = features_dim + proprio_dim
+        if hand_frame_props:
+            in_dim += hand_frame_dim(features_dim, hand_frame_props)
         self.features_dim = features_dim
         self.proprio_dim = proprio_dim
+        self.hand_frame_props = hand_frame_props
+        self.in_dim = in_dim
         self.register_buffer("loc", torch.zeros(in_dim))
         self.register_buffer("scale", torch.ones(in_dim))
         if embed_dim is None:
@@ -225,9 +281,9 @@ class FeatureEncoder(nn.Module):
 
     @torch.no_grad()
     def set_normalization(self, loc: Tensor, scale: Tensor, *, min_scale: float = 1e-3) -> None:
-        """Sets the standardisation of ``cat(features, proprio)``; ``scale`` is floored at
+        """Sets the standardisation of :meth:`inputs`; ``scale`` is floored at
         ``min_scale`` so that constant inputs (a fixed goal) do not blow up."""
-        size = self.features_dim + self.proprio_dim
+        size = self.in_dim
         if loc.shape != (size,) or scale.shape != (size,):
             raise ValueError(
                 f"loc and scale must have shape ({size},), got {tuple(loc.shape)} and "
@@ -236,15 +292,24 @@ class FeatureEncoder(nn.Module):
         self.loc.copy_(loc)
         self.scale.copy_(scale.clamp(min=min_scale))
 
-    def forward(self, features: Tensor, proprio: Tensor) -> Tensor:
-        """Maps ``(*batch, features_dim)``, ``(*batch, proprio_dim)`` to ``(*batch, out_dim)``."""
+    def inputs(self, features: Tensor, proprio: Tensor) -> Tensor:
+        """The raw input vector, ``(*batch, in_dim)``: ``cat(features, proprio)`` and, with
+        ``hand_frame_props``, the hand-frame terms. Standardisation statistics are taken
+        over this."""
         if features.shape[-1] != self.features_dim or proprio.shape[-1] != self.proprio_dim:
             raise ValueError(
                 f"FeatureEncoder expects features (..., {self.features_dim}) and proprio "
                 f"(..., {self.proprio_dim}), got {tuple(features.shape)} and "
                 f"{tuple(proprio.shape)}."
             )
-        return self.mlp((torch.cat([features, proprio], dim=-1) - self.loc) / self.scale)
+        parts = [features, proprio]
+        if self.hand_frame_props:
+            parts.append(hand_frame_terms(features, proprio, self.hand_frame_props))
+        return torch.cat(parts, dim=-1)
+
+    def forward(self, features: Tensor, proprio: Tensor) -> Tensor:
+        """Maps ``(*batch, features_dim)``, ``(*batch, proprio_dim)`` to ``(*batch, out_dim)``."""
+        return self.mlp((self.inputs(features, proprio) - self.loc) / self.scale)
 
 
 def make_encoder(

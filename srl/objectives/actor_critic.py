@@ -69,6 +69,15 @@ class ActorCriticLoss(LossModule):
     (:func:`~srl.objectives.distributional.categorical_projection`) and
     :math:`L_Q = \sum_k \mathbb{E}[-\sum_i m_i \log p_{\theta_k, i}(s, a)]`.
 
+    With ``return_weight`` :math:`w > 0` the target mixes in the logged episode's
+    discounted return-to-go :math:`G = \sum_{k \ge 0} \gamma^k r_{t+k+1}` (key
+    ``return_to_go``, e.g. from :meth:`srl.data.TrajectoryDataset.returns_to_go`):
+    :math:`y_w = (1 - w)\,y + w\,G` (for the categorical critic, the mixture of the
+    projected distribution and a projected point mass at :math:`G`). :math:`w = 1`
+    regresses Q on Monte-Carlo returns: the value of the behaviour policy, which
+    propagates a sparse success reward through a 300-step episode at once, where TD(0)
+    needs tens of thousands of updates (docs/training.md).
+
     Subclasses implement :meth:`_target_action` and :meth:`_actor_loss`.
 
     Args:
@@ -83,6 +92,7 @@ class ActorCriticLoss(LossModule):
         num_qvalue_nets: ensemble size; members start from independent initialisations.
         target_ensemble: ``"min"`` or ``"mean"`` over the target ensemble.
         encoder_update: which loss trains the encoder (``"critic"``, ``"actor"``, ``"both"``).
+        return_weight: ``w`` in ``[0, 1]``, the share of the return-to-go in the target.
     """
 
     @dataclass
@@ -98,6 +108,8 @@ class ActorCriticLoss(LossModule):
             reward: reward, read under ``"next"``. Defaults to ``"reward"``.
             done: done flag, read under ``"next"``. Defaults to ``"done"``.
             terminated: termination flag, read under ``"next"``. Defaults to ``"terminated"``.
+            return_to_go: the logged discounted return from this step, read with
+                ``return_weight > 0``. Defaults to ``"return_to_go"``.
         """
 
         action: NestedKey = "action"
@@ -107,6 +119,7 @@ class ActorCriticLoss(LossModule):
         reward: NestedKey = "reward"
         done: NestedKey = "done"
         terminated: NestedKey = "terminated"
+        return_to_go: NestedKey = "return_to_go"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -132,8 +145,12 @@ class ActorCriticLoss(LossModule):
         num_qvalue_nets: int = 1,
         target_ensemble: EnsembleReduce = "min",
         encoder_update: EncoderUpdate = "critic",
+        return_weight: float = 0.0,
     ) -> None:
         super().__init__()
+        if not 0.0 <= return_weight <= 1.0:
+            raise ValueError(f"return_weight must be in [0, 1], got {return_weight!r}.")
+        self.return_weight = float(return_weight)
         self._in_keys = None
         self._last_qvalue: Tensor | None = None
         self.reduction = "mean"
@@ -333,6 +350,18 @@ class ActorCriticLoss(LossModule):
         terminated = tensordict.get(("next", self.tensor_keys.terminated), default=done)
         return gamma * (~terminated).to(reward.dtype)
 
+    def _return_to_go(self, tensordict: TensorDictBase) -> Tensor:
+        """The batch's ``return_to_go``, ``(*B, 1)``; a clear error when it is missing."""
+        key = self.tensor_keys.return_to_go
+        value = tensordict.get(key, None)
+        if value is None:
+            raise KeyError(
+                f"return_weight={self.return_weight} needs the logged return-to-go under "
+                f"{key!r} in every batch (TrajectoryDataset.returns_to_go; srl-train adds it)."
+            )
+        reward = tensordict.get(("next", self.tensor_keys.reward))
+        return value.reshape(reward.shape).to(reward.dtype)
+
     def _qvalue_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
         with torch.no_grad():
             next_td = tensordict.get("next")
@@ -354,13 +383,25 @@ class ActorCriticLoss(LossModule):
                 target_probs = categorical_projection(
                     next_probs, reward, self._discount(tensordict), self.support
                 )  # (*B, N)
+                if self.return_weight:
+                    # a point mass at G: any probs, shifted by G with discount 0
+                    point = categorical_projection(
+                        next_probs, self._return_to_go(tensordict), torch.zeros_like(reward),
+                        self.support,
+                    )  # fmt: skip
+                    w = self.return_weight
+                    target_probs = (1 - w) * target_probs + w * point
                 target_value = (target_probs * self.support).sum(-1)  # (*B)
             else:
                 reduce = torch.amin if self.target_ensemble == "min" else torch.mean
                 next_value = reduce(next_q, dim=0)  # (K, *B, 1) -> (*B, 1)
                 target_value = self.value_estimator.value_estimate(
                     tensordict, next_value=next_value
-                ).squeeze(-1)  # (*B, 1) -> (*B)
+                )  # (*B, 1)
+                if self.return_weight:
+                    w = self.return_weight
+                    target_value = (1 - w) * target_value + w * self._return_to_go(tensordict)
+                target_value = target_value.squeeze(-1)  # (*B, 1) -> (*B)
 
         out = self._qvalues(
             self._route(tensordict, "critic"),

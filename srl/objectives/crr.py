@@ -113,6 +113,9 @@ class CRRConfig:
             the lowest mean and ``"mean"`` averages the probabilities.
         encoder_update: which loss trains a shared encoder; the others see its
             output detached. ``"critic"`` (DrQ's choice), ``"actor"`` or ``"both"``.
+        return_weight: share ``w`` in ``[0, 1]`` of the logged return-to-go in the
+            critic's target (:class:`~srl.objectives.actor_critic.ActorCriticLoss`);
+            0 is the paper's TD target.
 
     Examples:
         >>> CRRConfig(weight="binary", advantage="max").num_action_samples
@@ -131,8 +134,13 @@ class CRRConfig:
     num_qvalue_nets: int = 1
     target_ensemble: EnsembleReduce = "min"
     encoder_update: EncoderUpdate = "critic"
+    return_weight: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.return_weight <= 1.0:
+            raise ValueError(
+                f"CRRConfig.return_weight must be in [0, 1], got {self.return_weight!r}."
+            )
         _check_choice("CRRConfig.weight", self.weight, tuple(WEIGHT_FNS))
         _check_choice("CRRConfig.advantage", self.advantage, tuple(BASELINE_FNS))
         _check_choice("CRRConfig.target_ensemble", self.target_ensemble, get_args(EnsembleReduce))
@@ -245,6 +253,7 @@ class CRRLoss(ActorCriticLoss):
             num_qvalue_nets=config.num_qvalue_nets,
             target_ensemble=config.target_ensemble,
             encoder_update=config.encoder_update,
+            return_weight=config.return_weight,
         )
         self.config = config
         self._weight_fn = WEIGHT_FNS[config.weight]

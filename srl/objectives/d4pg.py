@@ -30,6 +30,8 @@ class D4PGConfig:
         target_ensemble: ``"min"`` or ``"mean"`` over the target ensemble.
         encoder_update: which loss trains a shared encoder: ``"critic"`` (default),
             ``"actor"`` or ``"both"``.
+        return_weight: share ``w`` in ``[0, 1]`` of the logged return-to-go in the
+            critic's target (0: D4PG's TD target).
 
     Examples:
         >>> D4PGConfig().num_qvalue_nets
@@ -39,8 +41,13 @@ class D4PGConfig:
     num_qvalue_nets: int = 1
     target_ensemble: EnsembleReduce = "min"
     encoder_update: EncoderUpdate = field(default="critic")
+    return_weight: float = 0.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.return_weight <= 1.0:
+            raise ValueError(
+                f"D4PGConfig.return_weight must be in [0, 1], got {self.return_weight!r}."
+            )
         check_choice("D4PGConfig.target_ensemble", self.target_ensemble, get_args(EnsembleReduce))
         check_choice("D4PGConfig.encoder_update", self.encoder_update, get_args(EncoderUpdate))
         if not isinstance(self.num_qvalue_nets, int) or self.num_qvalue_nets < 1:
@@ -121,6 +128,7 @@ class D4PGLoss(ActorCriticLoss):
             num_qvalue_nets=config.num_qvalue_nets,
             target_ensemble=config.target_ensemble,
             encoder_update=config.encoder_update,
+            return_weight=config.return_weight,
         )
         self.config = config
 

@@ -50,6 +50,7 @@ def make_agent(
     gamma: float,
     features_dim: int | None = None,
     proprio_dim: int = PROPRIO_DIM,
+    num_props: int = 0,
     normalization: tuple[Tensor, Tensor] | None = None,
 ) -> Agent:
     """Builds the encoder, actor and critic of ``cfg`` and the loss that trains them.
@@ -62,22 +63,25 @@ def make_agent(
         gamma: discount.
         features_dim: size of ``features`` (``obs="features"``).
         proprio_dim: size of ``proprio``.
-        normalization: ``(loc, scale)`` of ``cat(features, proprio)`` for the feature
-            encoder, set before the loss copies the targets.
+        num_props: props in ``features`` (the env's ``num_props``), for ``cfg.hand_frame``.
+        normalization: ``(loc, scale)`` of the feature encoder's
+            :meth:`~srl.nets.FeatureEncoder.inputs`, set before the loss copies the
+            targets (``srl.cli.train.feature_normalization`` computes them).
 
     Returns:
         An :class:`Agent`.
     """
     if obs == "features":
         encoder = make_encoder(
-            "features", features_dim=features_dim, proprio_dim=proprio_dim, embed_dim=None
-        )
+            "features", features_dim=features_dim, proprio_dim=proprio_dim, embed_dim=None,
+            hand_frame_props=num_props if cfg.hand_frame else 0,
+        )  # fmt: skip
         if normalization is not None:
             encoder.module.set_normalization(*normalization)
     else:
         encoder = make_encoder("pixels", proprio_dim=proprio_dim)
     dim, hidden = encoder.module.out_dim, tuple(cfg.hidden_dims)
-    actor = make_actor(dim, action_low, action_high, hidden_dims=hidden)
+    actor = make_actor(dim, action_low, action_high, hidden_dims=hidden, std=cfg.actor_std)
     if cfg.name == "bc":
         loss = BCLoss(actor, encoder_network=encoder)
         return Agent(loss, None, ActorPolicy(loss))
@@ -97,6 +101,7 @@ def make_agent(
             num_qvalue_nets=cfg.num_qvalue_nets,
             target_ensemble=cfg.target_ensemble,
             encoder_update=cfg.encoder_update,
+            return_weight=cfg.return_weight,
         )
         loss = CRRLoss(actor, critic, encoder_network=encoder, config=config)
     else:
@@ -104,6 +109,7 @@ def make_agent(
             num_qvalue_nets=cfg.num_qvalue_nets,
             target_ensemble=cfg.target_ensemble,
             encoder_update=cfg.encoder_update,
+            return_weight=cfg.return_weight,
         )
         loss = D4PGLoss(actor, critic, encoder_network=encoder, config=config)
     loss.make_value_estimator(gamma=gamma)

@@ -62,6 +62,25 @@ class FiniteLossStepper(DefaultOptimizationStepper):
         return out
 
 
+class ReturnToGo:
+    """``batch -> batch``: adds each sampled row's logged return-to-go, read by ``"index"``.
+
+    For :class:`SampleBatch`'s ``transform`` (a replay-buffer transform runs before the
+    sample's ``"index"`` is set, so it could not look rows up).
+
+    Args:
+        table: ``(rows,)`` returns, e.g. :meth:`srl.data.TrajectoryDataset.returns_to_go`.
+        key: where the ``(*batch, 1)`` value goes.
+    """
+
+    def __init__(self, table: torch.Tensor, key: str = "return_to_go") -> None:
+        self.table, self.key = table, key
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        batch.set(self.key, self.table[batch.get("index")].unsqueeze(-1))
+        return batch
+
+
 class SampleBatch(TrainerHookBase):
     """``process_optim_batch``: replaces the shim's empty batch with a dataset sample.
 

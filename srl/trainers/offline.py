@@ -148,6 +148,7 @@ def make_offline_trainer(
     lr: float,
     clip_norm: float | None = None,
     resume: bool = False,
+    batch_transform: Callable | None = None,
 ) -> Trainer:
     """A TorchRL ``Trainer`` that trains ``agent`` on ``dataset`` for ``cfg.steps`` updates.
 
@@ -168,6 +169,8 @@ def make_offline_trainer(
         lr: Adam's learning rate, shared by all parameters.
         clip_norm: optional global gradient-norm clip.
         resume: restore ``<run_dir>/checkpoints/last.pt`` if it exists.
+        batch_transform: optional ``batch -> batch`` applied to every sample after its
+            ``"index"`` is set (e.g. :class:`~srl.trainers.hooks.ReturnToGo`).
 
     Returns:
         The trainer; call ``.train()``. ``trainer.evaluation`` (or ``None``) holds the
@@ -191,7 +194,7 @@ def make_offline_trainer(
         progress_bar=cfg.progress,
         log_interval=cfg.log_every - 1,
     )
-    SampleBatch(dataset).register(trainer)
+    SampleBatch(dataset, transform=batch_transform).register(trainer)
     if agent.updater is not None:
         TargetUpdate(agent.updater).register(trainer)
     RNGState().register(trainer)

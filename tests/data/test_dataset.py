@@ -81,6 +81,25 @@ def test_slices_come_from_one_episode_each(dataset_dir):
     assert (batch.get("step_count").diff(dim=1) == 1).all()
 
 
+def test_returns_to_go_sum_discounted_rewards_within_each_episode(dataset_dir):
+    ds = TrajectoryDataset(dataset_dir)
+    steps = ds._steps.clone()  # in RAM: give rows known rewards
+    reward = torch.arange(len(ds), dtype=torch.float32).remainder(3).unsqueeze(-1)
+    steps.set(("next", "reward"), reward)
+    ds._steps = steps
+    gamma = 0.9
+    out = ds.returns_to_go(gamma)
+    assert out.shape == (len(ds),)
+    r = reward.reshape(-1).tolist()
+    for start, length in zip(ds.episodes["start"].tolist(), ds.episodes["length"].tolist()):
+        end = start + length
+        for t in (start, start + 1, end - 1):
+            expected = sum(gamma ** (k - t) * r[k] for k in range(t, end))
+            assert out[t].item() == pytest.approx(expected, rel=1e-5)
+    with pytest.raises(DatasetError, match="no 'missing'"):
+        ds.returns_to_go(gamma, reward_key="missing")
+
+
 def test_interrupted_generation_is_not_a_dataset(tmp_path):
     writer = ShardWriter(tmp_path / "half")
     writer.flush()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import doctest
+import math
 
 import pytest
 import torch
@@ -201,6 +202,46 @@ def test_actor_scale_is_bounded():
     _, scale = head(torch.randn(100, 4) * 100)
     assert (scale >= torch.exp(torch.tensor(-3.0)) - 1e-6).all()
     assert (scale <= torch.exp(torch.tensor(1.0)) + 1e-6).all()
+
+
+def test_fixed_std_actor_is_an_mse_likelihood_inside_the_bounds():
+    actor = make_actor(4, LOW, HIGH, hidden_dims=(8,), std=0.1)
+    td = actor(TensorDict(embedding=torch.randn(5, 4), batch_size=[5]))
+    dist = actor.get_dist(td)
+    loc, sigma = dist.deterministic_sample, 0.1 * (HIGH - LOW) / 2
+    assert torch.equal(td["action"], loc)
+    assert bool(((loc >= LOW) & (loc <= HIGH)).all())
+    a = LOW + (HIGH - LOW) * torch.rand(5, 9)
+    expected = (-((a - loc) ** 2) / (2 * sigma**2) - torch.log(sigma) - 0.5 * math.log(2 * math.pi)).sum(-1)
+    assert torch.allclose(dist.log_prob(a), expected, atol=1e-4)
+    samples = dist.sample(torch.Size([200]))
+    assert samples.shape == (200, 5, 9)
+    assert bool(((samples >= LOW) & (samples <= HIGH)).all())
+    with set_exploration_type(ExplorationType.RANDOM):
+        assert not torch.equal(actor(td.clone())["action"], loc)
+    with pytest.raises(ValueError, match="std must be > 0"):
+        make_actor(4, LOW, HIGH, std=0.0)
+
+
+def test_hand_frame_terms_rotate_into_the_hand_frame():
+    # a hand turned 90° about z: hand x = world y, hand y = -world x
+    hand = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    proprio = torch.cat([torch.zeros(27), hand.flatten()])
+    prop = torch.zeros(16)
+    prop[3] = 1.0  # identity quaternion (w, x, y, z)
+    prop[13:16] = torch.tensor([1.0, 2.0, 3.0])  # prop minus grip, world frame
+    goal = torch.tensor([0.0, 0.0, 0.0, 0.0, 5.0, 0.0])  # goal minus grip = (0, 5, 0)
+    features = torch.cat([prop, goal])
+    out = srl.nets.encoders.hand_frame_terms(features, proprio, 1)
+    assert out.shape == (9 + 3 + 3,)
+    assert torch.allclose(out[:9], hand.T.flatten())  # R_hand^T R_prop with R_prop = I
+    assert torch.allclose(out[9:12], torch.tensor([2.0, -1.0, 3.0]))
+    assert torch.allclose(out[12:], torch.tensor([5.0, 0.0, 0.0]))
+    enc = FeatureEncoder(22, hand_frame_props=1)
+    assert enc.in_dim == 22 + 36 + 15 and enc.out_dim == 256
+    assert torch.allclose(enc.inputs(features, proprio)[58:], out)
+    with pytest.raises(ValueError, match="do not hold 2 props"):
+        FeatureEncoder(22, hand_frame_props=2)
 
 
 def test_actor_rejects_bad_bounds():

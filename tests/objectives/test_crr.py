@@ -169,6 +169,39 @@ def test_mse_critic_loss_matches_hand_computation():
     assert out["qvalue_mean"].item() == pytest.approx(sum(q) / 2)
 
 
+@pytest.mark.parametrize("w", [1.0, 0.25])
+def test_return_weight_mixes_the_return_to_go_into_the_target(w):
+    batch = toy_batch()
+    batch["return_to_go"] = torch.tensor([[7.0], [2.0]])
+    out = toy_loss(return_weight=w)(batch)
+    td = [1 + GAMMA * 9, 0.0]
+    y = [(1 - w) * t + w * g for t, g in zip(td, [7.0, 2.0])]
+    q = [s + 2 * a for s, a in zip(S, A)]
+    assert out["target_value_mean"].item() == pytest.approx(sum(y) / 2)
+    assert out["loss_qvalue"].item() == pytest.approx(((q[0] - y[0]) ** 2 + (q[1] - y[1]) ** 2) / 2)
+
+
+def test_return_weight_without_the_key_names_it():
+    with pytest.raises(KeyError, match="return_to_go"):
+        toy_loss(return_weight=0.5)(toy_batch())
+
+
+def test_categorical_return_weight_adds_a_projected_point_mass():
+    p = [0.2, 0.5, 0.3]
+    loss = CRRLoss(toy_actor(), constant_categorical_critic(p), config=CRRConfig(return_weight=0.5))
+    loss.make_value_estimator(gamma=0.5)
+    SoftUpdate(loss, tau=0.1)
+    batch = toy_batch()
+    batch["next", "reward"] = torch.full((2, 1), 0.5)
+    batch["return_to_go"] = torch.tensor([[1.5], [0.0]])
+    out = loss(batch)
+    td = [[0.1, 0.75, 0.15], [0.5, 0.5, 0.0]]  # as in the hand computation above
+    point = [[0.0, 0.5, 0.5], [1.0, 0.0, 0.0]]  # G = 1.5 between atoms 1 and 2; G = 0 on atom 0
+    targets = [[(a + b) / 2 for a, b in zip(t, q)] for t, q in zip(td, point)]
+    ce = [-sum(t * math.log(pi) for t, pi in zip(target, p)) for target in targets]
+    assert out["loss_qvalue"].item() == pytest.approx(sum(ce) / 2, rel=1e-5)
+
+
 def test_truncation_bootstraps_but_termination_does_not():
     batch = toy_batch()
     batch["next", "terminated"] = torch.zeros(2, 1, dtype=torch.bool)  # truncated, not terminal
@@ -553,7 +586,14 @@ def test_config_rejects_unknown_options(key, value, allowed):
 
 @pytest.mark.parametrize(
     ("key", "value"),
-    [("beta", 0.0), ("max_weight", -1.0), ("num_action_samples", 0), ("num_qvalue_nets", 0)],
+    [
+        ("beta", 0.0),
+        ("max_weight", -1.0),
+        ("num_action_samples", 0),
+        ("num_qvalue_nets", 0),
+        ("return_weight", 1.5),
+        ("return_weight", -0.1),
+    ],
 )
 def test_config_rejects_bad_numbers(key, value):
     with pytest.raises(ValueError, match=rf"CRRConfig\.{key} must be"):

@@ -119,7 +119,15 @@ def test_target_update_hook_keeps_the_hard_update_counter():
 
 
 @pytest.mark.parametrize(
-    "agent", ["agent=crr", "agent=bc", "agent=d4pg", "agent=crr agent.policy=cwp"]
+    "agent",
+    [
+        "agent=crr",
+        "agent=bc",
+        "agent=d4pg",
+        "agent=crr agent.policy=cwp",
+        "agent=crr agent.actor_std=0.1 agent.return_weight=1.0 agent.hand_frame=false",
+        "agent=d4pg agent.actor_std=0.1 agent.return_weight=0.5",
+    ],
 )
 def test_every_agent_trains_evaluates_logs_and_checkpoints(tmp_path, relabelled_dir, agent):
     cfg = make_cfg(relabelled_dir, *agent.split(), "train.eval_every=6", "train.log_every=2")
@@ -148,6 +156,8 @@ def test_train_config_names_bad_keys():
         ("agent.weight=softmax", "agent.weight='softmax' is not allowed"),
         ("agent.policy=cwp agent.name=bc", "agent.policy='cwp' needs agent.name='crr'"),
         ("agent.v_max=-1", "agent.v_min must be < agent.v_max"),
+        ("agent.return_weight=2", "agent.return_weight must be in"),
+        ("agent.actor_std=0", "agent.actor_std must be > 0"),
     ],
 )
 def test_agent_config_errors_name_the_key(tmp_path, relabelled_dir, override, match):
