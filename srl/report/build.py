@@ -11,6 +11,7 @@ from pathlib import Path
 
 from srl.report.figures import (
     METRIC_LABELS,
+    budget_figures,
     correlations,
     curve_figures,
     iteration_figure,
@@ -122,9 +123,19 @@ def build_report(
         )
     iterations = iteration_figure(runs, fig_dir, metric=metric)
     if iterations is not None:
-        sections.append(("TGR-i over refinement iterations (cf. Fig. 6)", [iterations], []))
+        text = []
+        if iterations.stem != f"tgr_i_iterations_{metric}":
+            text = [f"Some iterations carry no `{metric}`, so this figure shows AUC-PR."]
+        sections.append(("TGR-i over refinement iterations (cf. Fig. 6)", [iterations], text))
     else:
         notes.append("No TGR-i iteration figure: no run has reward_iterations.")
+    budget = budget_figures(runs, fig_dir)
+    if budget:
+        sections.append(
+            ("Annotation budget (cf. the paper's supplementary budget study)", budget, [])
+        )
+    else:
+        notes.append("No budget figure: no method was run at more than one budget.")
     for row in rows:
         if row.repeated_seeds:
             notes.append(

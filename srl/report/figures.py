@@ -24,11 +24,13 @@ from srl.report.stats import mean_ci
 __all__ = [
     "METHOD_COLORS",
     "METHOD_LABELS",
+    "budget_figures",
     "correlations",
     "curve_figures",
     "iteration_figure",
     "mean_band",
     "metric_return_figure",
+    "reference_runs",
 ]
 
 METHOD_LABELS: dict[str, str] = {
@@ -120,6 +122,7 @@ def _draw_mean(
     linestyle: str,
     lw: float,
     bounds: tuple[float, float] | None = None,
+    band_alpha: float = 0.22,
 ) -> None:
     x, mean, low, high = mean_band(series)
     if bounds is not None:
@@ -135,8 +138,21 @@ def _draw_mean(
         marker="o" if len(x) == 1 else None,
     )
     if np.isfinite(low).any():
-        alpha = 0.12 if linestyle == "--" else 0.22
+        alpha = band_alpha / 2 if linestyle == "--" else band_alpha
         ax.fill_between(x, low, high, color=color, alpha=alpha, linewidth=0)
+
+
+def _legend_columns(widths: Sequence[float], available: float) -> int:
+    """The most columns whose widths (inches, estimated per entry) fit ``available``.
+
+    matplotlib splits a legend's entries into columns in order, the first ``n % ncol``
+    columns one longer (``np.array_split``); a column is as wide as its widest entry.
+    """
+    for ncol in range(len(widths), 1, -1):
+        columns = np.array_split(np.asarray(widths, float), ncol)
+        if sum(c.max() for c in columns if c.size) <= 0.95 * available:
+            return ncol
+    return 1
 
 
 def _shared_legend(fig: Figure, axes: Sequence[Axes]) -> None:
@@ -145,11 +161,13 @@ def _shared_legend(fig: Figure, axes: Sequence[Axes]) -> None:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
     if handles:
+        labels = list(handles)
+        ncol = _legend_columns([0.075 * len(label) + 0.75 for label in labels], fig.get_figwidth())
         fig.legend(
             list(handles.values()),
-            list(handles),
+            labels,
             loc="outside lower center",
-            ncol=min(len(handles), 8),
+            ncol=ncol,
             frameon=False,
         )
 
@@ -167,7 +185,9 @@ def _panel_sets(runs: Sequence[RunResult]) -> tuple[dict[tuple, list[RunResult]]
     return dict(sorted(sets.items(), key=lambda kv: tuple(map(str, kv[0])))), list(keys)
 
 
-def _references(runs: Sequence[RunResult], panel: dict[str, object], task: str) -> list[RunResult]:
+def reference_runs(
+    runs: Sequence[RunResult], panel: dict[str, object], task: str
+) -> list[RunResult]:
     """GT and BC runs for one panel: those of its exact set-up.
 
     GT does not depend on the labels' kind or budget, so where the panel's set-up has no
@@ -232,7 +252,7 @@ def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "ret
         for ax, task in zip(axes, tasks):
             mine = [r for r in learned if r.task == task and r.method not in REFERENCE_METHODS]
             groups: dict[tuple[str, str], list[RunResult]] = defaultdict(list)
-            for run in mine + _references(runs, panel, task):
+            for run in mine + reference_runs(runs, panel, task):
                 groups[(run.method, run.agent)].append(run)
             for (method, agent), members in sorted(
                 groups.items(), key=lambda kv: (METHODS.index(kv[0][0]), kv[0][1])
@@ -251,6 +271,7 @@ def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "ret
             ax.set_title(f"{task} ({_seed_text([len(g) for g in groups.values()])})")
             ax.set_xlabel("training step")
             ax.set_ylabel(CURVE_VALUES[value])
+            ax.xaxis.set_major_locator(ticker.MaxNLocator(nbins=5, steps=[1, 2, 5, 10]))
             ax.xaxis.set_major_formatter(ticker.EngFormatter(sep=""))
             if value == "success_rate":
                 ax.set_ylim(-0.03, 1.03)
@@ -383,12 +404,15 @@ def iteration_figure(
                 continue
             color = palette[i % len(palette)]
             series = [
-                [(it["iteration"], it[metric]) for it in r.reward_iterations] for r in members
+                sorted((it["iteration"], it[metric]) for it in r.reward_iterations) for r in members
             ]
             for points in series:
                 ax.plot(*zip(*points), color=color, linewidth=0.7, alpha=0.35)
             label = (
-                ", ".join(f"{k} {v}" for k, v in zip(keys, setup)) or f"{METHOD_LABELS['tgr_i']}"
+                ", ".join(
+                    f"budget {v}x" if k == "budget" else f"{k} {v}" for k, v in zip(keys, setup)
+                )
+                or METHOD_LABELS["tgr_i"]
             )
             _draw_mean(
                 ax,
@@ -398,6 +422,7 @@ def iteration_figure(
                 label=f"{label} (mean, n={len(members)})",
                 linestyle="-",
                 lw=2.0,
+                band_alpha=0.22 if len(setups) <= 2 else 0.1,
             )
         ax.set_title(task)
         ax.set_xlabel("refinement iteration")
@@ -412,3 +437,70 @@ def iteration_figure(
     path = out_dir / f"tgr_i_iterations_{metric}.png"
     fig.savefig(path, dpi=DPI)
     return path
+
+
+def budget_figures(runs: Sequence[RunResult], out_dir: Path) -> list[Path]:
+    """Final return against the annotation budget, per method (the supplementary study).
+
+    One PNG per supervision, one subplot per task; per (method, agent) run at two or more
+    budgets, the mean final return over seeds with 95% t-interval error bars (nudged
+    sideways so they do not hide each other); GT, whose labels do not depend on the budget,
+    as a dashed horizontal line. Empty when no method was run at more than one budget.
+    """
+    groups: dict[tuple, dict[int, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        if r.method != "gt":
+            key = (r.supervision, r.task, r.method, r.agent)
+            groups[key][r.budget].append(r.final["return"])
+    swept = {k: v for k, v in groups.items() if len(v) > 1}
+    written = []
+    for supervision in sorted({k[0] for k in swept}):
+        mine = {k[1:]: v for k, v in swept.items() if k[0] == supervision}
+        tasks = sorted({k[0] for k in mine})
+        budgets = sorted({b for v in mine.values() for b in v})
+        fig, axes = _grid(len(tasks), extra_height=0.6)
+        for ax, task in zip(axes, tasks):
+            lines = sorted(
+                (k for k in mine if k[0] == task), key=lambda k: (METHODS.index(k[1]), k[2])
+            )
+            for i, (_, method, agent) in enumerate(lines):
+                by_budget = mine[(task, method, agent)]
+                xs = sorted(by_budget)
+                cis = [mean_ci(by_budget[b]) for b in xs]
+                nudge = 2.0 ** (0.05 * (i - (len(lines) - 1) / 2))
+                ax.errorbar(
+                    [x * nudge for x in xs],
+                    [ci.mean for ci in cis],
+                    yerr=[0.0 if ci.half_width is None else ci.half_width for ci in cis],
+                    color=METHOD_COLORS.get(method, "#17becf"),
+                    linestyle="--" if method in REFERENCE_METHODS else "-",
+                    marker="o",
+                    capsize=3,
+                    linewidth=1.8,
+                    label=_label(method, agent),
+                )
+            gt = [r.final["return"] for r in runs if r.method == "gt" and r.task == task]
+            if gt:
+                ax.axhline(
+                    mean_ci(gt).mean,
+                    color=METHOD_COLORS["gt"],
+                    linestyle="--",
+                    linewidth=1.4,
+                    label="GT (all budgets)",
+                )
+            ax.set_xscale("log", base=2)
+            ax.set_xticks(budgets, [f"{b}x" for b in budgets])
+            ax.xaxis.set_minor_locator(ticker.NullLocator())
+            ax.set_title(task)
+            ax.set_xlabel("annotation budget")
+            ax.set_ylabel("final policy return")
+            ax.grid(alpha=0.3)
+        fig.suptitle(
+            f"Final return against the annotation budget: {supervision}-level labels\n"
+            "mean over seeds, bars: 95% CI; dashed: references"
+        )
+        _shared_legend(fig, axes)
+        path = out_dir / f"budget_return_{supervision}.png"
+        fig.savefig(path, dpi=DPI)
+        written.append(path)
+    return written

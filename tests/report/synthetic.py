@@ -47,6 +47,8 @@ def result(
     """One schema-1 result; ``final_*`` pin the final scores, else they follow LEVELS."""
     rng = random.Random(f"{task}-{method}-{seed}-{supervision}-{budget}")
     level = LEVELS[method] * (0.7 if task == "insertion" else 1.0)
+    if method in ("sup_demo", "bc"):  # more annotation helps these most (supplementary study)
+        level = min(0.95, level * (1.0 + 0.12 * math.log2(budget)))
     success = (
         final_success
         if final_success is not None
@@ -113,21 +115,25 @@ def write_multirun(
     *,
     tasks: tuple[str, ...] = ("box", "insertion", "slide", "stack_banana"),
     seeds: tuple[int, ...] = (0, 1, 2),
+    budgets: tuple[int, ...] = (1,),
 ) -> list[Path]:
-    """A Fig. 3 + Fig. 4 shaped multirun: every task x supervision x seed job, every method."""
+    """A Fig. 3 + Fig. 4 shaped multirun: a job per task x supervision x budget x seed,
+    each running every method of its supervision."""
     paths, job = [], 0
     for task in tasks:
         for supervision, methods in (("episode", EPISODE_METHODS), ("timestep", TIMESTEP_METHODS)):
-            for seed in seeds:
-                for method in methods:
-                    paths.append(
-                        write(
-                            root,
-                            str(job),
-                            result(task=task, method=method, seed=seed, supervision=supervision),
+            for budget in budgets:
+                for seed in seeds:
+                    for method in methods:
+                        data = result(
+                            task=task,
+                            method=method,
+                            seed=seed,
+                            supervision=supervision,
+                            budget=budget,
                         )
-                    )
-                job += 1
+                        paths.append(write(root, str(job), data))
+                    job += 1
     return paths
 
 

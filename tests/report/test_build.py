@@ -10,7 +10,7 @@ import pytest
 from matplotlib.image import imread
 
 from srl.report import ResultError, build_report, load_runs
-from srl.report.figures import correlations, mean_band
+from srl.report.figures import _legend_columns, correlations, mean_band, reference_runs
 from srl.report.stats import student_t_quantile
 from tests.report.synthetic import result, write
 
@@ -224,3 +224,51 @@ def test_shared_seeds_are_flagged(tmp_path):
     out = build_report(tmp_path)
     assert len(out["rows"]) == 1 and len(out["rows"][0].runs) == 2
     assert "2 runs share seeds [0]" in out["report_md"].read_text()
+
+
+def test_budget_figures_when_a_method_spans_budgets(tmp_path):
+    for budget in (1, 2, 4):
+        for seed in (0, 1):
+            job = f"b{budget}-s{seed}"
+            write(
+                tmp_path,
+                job,
+                result(method="sup_demo", supervision="timestep", budget=budget, seed=seed),
+            )
+            write(
+                tmp_path, job, result(method="gt", supervision="timestep", budget=budget, seed=seed)
+            )
+    write(tmp_path, "e", result(method="tgr", seed=0))  # one budget only: no episode figure
+    out = build_report(tmp_path)
+    names = {p.name for p in out["figures"]}
+    assert "budget_return_timestep.png" in names
+    assert "budget_return_episode.png" not in names
+    assert {"curves_return_timestep_b1.png", "curves_return_timestep_b4.png"} <= names
+    assert "No budget figure" not in out["report_md"].read_text()
+
+
+def test_gt_reference_is_borrowed_across_setups_but_bc_is_not(tmp_path):
+    for seed in (0, 1):
+        write(tmp_path, f"e{seed}", result(method="gt", seed=seed))
+        write(tmp_path, f"e{seed}", result(method="bc", seed=seed))
+        write(tmp_path, f"e{seed}", result(method="tgr_i", seed=seed))
+        write(tmp_path, f"t{seed}", result(method="sup_demo", supervision="timestep", seed=seed))
+    runs, _ = load_runs(tmp_path)
+    timestep = {"supervision": "timestep", "budget": 1}
+    refs = reference_runs(runs, timestep, "box")
+    assert sorted((r.method, r.supervision, r.seed) for r in refs) == [
+        ("gt", "episode", 0),
+        ("gt", "episode", 1),
+    ]
+    episode = reference_runs(runs, {"supervision": "episode", "budget": 1}, "box")
+    assert sorted(r.method for r in episode) == ["bc", "bc", "gt", "gt"]
+    assert reference_runs(runs, timestep, "slide") == []
+
+
+def test_legend_columns_fit_the_width():
+    assert _legend_columns([1.0] * 6, 8.8) == 6
+    assert _legend_columns([1.0] * 6, 4.0) == 3  # 3 columns of 2 rows: 3.0 in
+    assert _legend_columns([3.0, 1.0, 1.0, 1.0], 6.4) == 4  # 6.0 in of 6.08 usable
+    assert _legend_columns([3.0, 1.0, 1.0, 1.0], 5.0) == 2  # 3 cols [3, 1] [1] [1]: 5.0 > 4.75
+    assert _legend_columns([1.0, 1.0, 1.0, 3.0], 4.5) == 2  # [1, 1] [1, 3]: 4.0 in
+    assert _legend_columns([5.0, 5.0], 6.4) == 1
