@@ -4,8 +4,10 @@ All this needs from srl is ``RewardRelabel``: it loads a model written by ``srl-
 (``<run dir>/reward_model.pt``, weights-only ``torch.load``) and writes
 ``("next", "reward")`` on sampled batches, on a whole storage, or on an env.
 
-    python examples/relabel_buffer.py --model runs/reward/.../reward_model.pt
-    python examples/relabel_buffer.py            # makes an untrained features model first
+    python examples/relabel_buffer.py --model runs/reward/.../reward_model.pt --env-task lift
+    python examples/relabel_buffer.py            # makes an untrained lift features model first
+
+docs/relabel_guide.md explains each use and the saved file.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 p.add_argument("--model", default=None, help="a reward_model.pt from srl-reward")
 p.add_argument("--transitions", type=int, default=1000)
 p.add_argument("--threshold", type=float, default=None, help="write {0, 1} = [R >= threshold]")
+p.add_argument("--env-task", default=None, help="also roll out this task's env with the reward")
 args = p.parse_args()
 
 if args.model is None:  # stand-in for a trained model: the same file format, untrained
@@ -65,5 +68,17 @@ stored = rb.storage.get(slice(None))
 print(f"whole storage: {rewards.shape[0]} rewards, stored == returned: "
       f"{torch.equal(stored['next', 'reward'], rewards)}")  # fmt: skip
 
-# 3. On an env, a TransformedEnv's rollout carries the model's reward:
-#    env = TransformedEnv(srl.envs.make_env("lift", obs="features"), relabel)
+# 3. On an env: each step's reward is R of the next observation, the env's own reward moves
+#    to ("next", "reward_original"). The model must read what the env emits (its obs, sizes).
+if args.env_task is not None:
+    from torchrl.envs import TransformedEnv
+
+    from srl.envs import make_env
+
+    obs = "pixels" if ("next", "pixels_front") in specs else "features"
+    env = TransformedEnv(make_env(args.env_task, obs=obs, seed=0), relabel)
+    with torch.no_grad():
+        td = env.rollout(50)  # random actions
+    print(f"env {args.env_task}: {td.shape[0]} steps, model reward mean "
+          f"{td['next', 'reward'].mean():.4f}, env reward sum {td['next', 'reward_original'].sum():.0f}")  # fmt: skip
+    env.close()

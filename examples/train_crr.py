@@ -1,11 +1,14 @@
 """CRR on a relabelled features dataset, one page, top to bottom (no Trainer, no hooks).
 
-    python examples/train_crr.py --dataset runs/relabelled/lift-features-cpu-seed0-gt \
-        --steps 20000 --eval-episodes 20
+    srl-generate task=lift obs=features scale=cpu     # data/lift-features-cpu-seed0
+    srl-reward task=lift obs=features reward=gt       # a copy relabelled with the true reward
+    python examples/train_crr.py --steps 20000 --eval-episodes 20 \
+        --dataset "runs/reward/<run>/reward=gt,supervision=episode,budget=1/relabelled"
 
-The dataset's ("next", "reward") must already hold the reward (scripts/relabel_gt.py
-writes a ground-truth copy). `srl-train` does the same with checkpoints, logging and
-resume (docs/training.md); this is the loop it runs, spelled out.
+The dataset's ("next", "reward") must already hold a reward: the relabelled copy that
+srl-reward writes (reward=gt for CRR-GT, any learned method otherwise). `srl-train` does
+the same with checkpoints, logging and resume (docs/training.md); this is the loop it
+runs, spelled out.
 """
 
 import argparse

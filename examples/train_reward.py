@@ -3,6 +3,7 @@
 One page, every tensor operation in sight; ``srl-reward reward=tgr`` does the same with
 checkpoints, early stopping and the other six methods.
 
+    srl-generate task=lift obs=features scale=cpu     # data/lift-features-cpu-seed0
     python examples/train_reward.py --dataset data/lift-features-cpu-seed0 --steps 2000
 """
 

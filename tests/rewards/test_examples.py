@@ -35,3 +35,9 @@ def test_relabel_buffer_example(tmp_path):
     )
     assert "('next', 'features'): float32 (..., 5)" in out
     assert "whole storage: 300 rewards, stored == returned: True" in out
+
+
+def test_relabel_buffer_example_on_an_env():
+    out = run("relabel_buffer.py", "--transitions", 100, "--env-task", "lift")
+    assert "the model reads: ('next', 'features'): float32 (..., 22)" in out
+    assert "env lift: 50 steps, model reward mean" in out
