@@ -34,7 +34,7 @@ bench: setup
 
 docs: setup
 	@$(PYTHON) -c "import sphinx, myst_parser, sphinx_rtd_theme" 2>/dev/null || $(PYTHON) -m pip install -q -e ".[docs]"
-	$(PYTHON) -m sphinx -W -b html docs docs/_build/html
+	$(PYTHON) -m sphinx -W --keep-going -b html docs docs/_build/html
 
 clean:
 	rm -rf build dist *.egg-info .pytest_cache .ruff_cache docs/_build .make
