@@ -35,11 +35,14 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="report the valid runs and list invalid result.json files as skipped",
     )
+    parser.add_argument(
+        "--note", help='a line put first in report.md and every figure title, e.g. "SYNTHETIC DATA"'
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="srl-report: %(levelname)s: %(message)s")
     try:
         report = build_report(
-            args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid
+            args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid, note=args.note
         )
     except (ResultError, FileNotFoundError) as error:
         print(f"srl-report: {error}", file=sys.stderr)

@@ -65,6 +65,7 @@ def build_report(
     *,
     metric: str = "auc_pr",
     skip_invalid: bool = False,
+    note: str | None = None,
 ) -> dict:
     """Aggregates the runs under ``root`` into ``report.md``, ``report.csv`` and PNG figures.
 
@@ -80,6 +81,8 @@ def build_report(
             of ``srl.report.results.QUALITY_METRICS``.
         skip_invalid: report the valid runs and list invalid files as skipped, instead of
             failing on the first invalid file set.
+        note: a line put first in report.md and in every figure's title, e.g. "SYNTHETIC
+            DATA" or the commit the runs came from.
 
     Returns:
         ``{"report_md", "report_csv", "figures", "rows", "n_runs", "skipped", "notes"}``:
@@ -100,13 +103,13 @@ def build_report(
 
     notes: list[str] = []
     sections: list[tuple[str, list[Path], list[str]]] = []
-    curves = curve_figures(runs, fig_dir, value="return")
-    curves += curve_figures(runs, fig_dir, value="success_rate")
+    curves = curve_figures(runs, fig_dir, value="return", note=note)
+    curves += curve_figures(runs, fig_dir, value="success_rate", note=note)
     if curves:
         sections.append(("Training curves (cf. paper Figs. 3-4)", curves, []))
     else:
         notes.append("No training curves: no run has any evaluation.")
-    scatter = metric_return_figure(runs, fig_dir, metric=metric)
+    scatter = metric_return_figure(runs, fig_dir, metric=metric, note=note)
     if scatter is not None:
         r_lines = [
             f"- {task}: r = {'undefined' if r is None else f'{r:.3f}'} over {n} runs"
@@ -121,7 +124,7 @@ def build_report(
             f"No {metric}-vs-return figure: no run has reward_quality "
             "(GT and BC have none; learned methods do)."
         )
-    iterations = iteration_figure(runs, fig_dir, metric=metric)
+    iterations = iteration_figure(runs, fig_dir, metric=metric, note=note)
     if iterations is not None:
         text = []
         if iterations.stem != f"tgr_i_iterations_{metric}":
@@ -129,7 +132,7 @@ def build_report(
         sections.append(("TGR-i over refinement iterations (cf. Fig. 6)", [iterations], text))
     else:
         notes.append("No TGR-i iteration figure: no run has reward_iterations.")
-    budget = budget_figures(runs, fig_dir)
+    budget = budget_figures(runs, fig_dir, note=note)
     if budget:
         sections.append(
             ("Annotation budget (cf. the paper's supplementary budget study)", budget, [])
@@ -149,7 +152,9 @@ def build_report(
     write_csv(rows, out_csv)
     out_md = out_dir / "report.md"
     out_md.write_text(
-        _markdown(root, runs, rows, sections, notes, skipped, metric=metric, out_dir=out_dir)
+        _markdown(
+            root, runs, rows, sections, notes, skipped, metric=metric, out_dir=out_dir, note=note
+        )
     )
     log.info("report: %d runs, %d rows -> %s", len(runs), len(rows), out_md)
     return {
@@ -173,15 +178,17 @@ def _markdown(
     *,
     metric: str,
     out_dir: Path,
+    note: str | None,
 ) -> str:
     common = [
         f"{key} `{getattr(runs[0], key)}`"
         for key in OPTIONAL_KEYS
         if len({getattr(r, key) for r in runs}) == 1
     ]
-    lines = [
-        "# srl report",
-        "",
+    lines = ["# srl report", ""]
+    if note:
+        lines += [f"**{note}**", ""]
+    lines += [
         f"{len(runs)} runs from `{root}`, in {len(rows)} rows"
         + (f"; common to all: {', '.join(common)}" if common else "")
         + ".",
@@ -205,7 +212,7 @@ def _markdown(
             lines += [f"![{path.stem}]({_relative(path, out_dir)})", ""]
     if notes or skipped:
         lines += ["## Notes", ""]
-        lines += [f"- {note}" for note in notes]
+        lines += [f"- {item}" for item in notes]
         lines += [f"- Skipped (invalid): {error}" for error in skipped]
         lines.append("")
     return "\n".join(lines)

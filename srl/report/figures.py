@@ -215,6 +215,11 @@ def reference_runs(
     return chosen
 
 
+def _suptitle(fig: Figure, note: str | None, text: str) -> None:
+    """The figure's title, with ``note`` (e.g. "SYNTHETIC DATA") as a first line."""
+    fig.suptitle(f"[{note}]\n{text}" if note else text)
+
+
 def _seed_text(counts: Sequence[int]) -> str:
     lo, hi = min(counts), max(counts)
     return f"{hi} seed{'s' if hi != 1 else ''}" if lo == hi else f"{lo}-{hi} seeds"
@@ -232,7 +237,9 @@ def _panel_slug(panel: dict[str, object]) -> str:
     return "_".join(parts)
 
 
-def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "return") -> list[Path]:
+def curve_figures(
+    runs: Sequence[RunResult], out_dir: Path, *, value: str = "return", note: str | None = None
+) -> list[Path]:
     """Training curves of ``value`` ("return" or "success_rate"), one PNG per set-up.
 
     One subplot per task; per (method, agent), the mean over seeds at each evaluation
@@ -276,9 +283,11 @@ def curve_figures(runs: Sequence[RunResult], out_dir: Path, *, value: str = "ret
             if value == "success_rate":
                 ax.set_ylim(-0.03, 1.03)
             ax.grid(alpha=0.3)
-        fig.suptitle(
+        _suptitle(
+            fig,
+            note,
             f"Policy {CURVE_VALUES[value]} during training: {_panel_title(panel)}\n"
-            "mean over seeds, shaded: 95% CI, dashed: GT and BC references"
+            "mean over seeds, shaded: 95% CI, dashed: GT and BC references",
         )
         _shared_legend(fig, axes)
         path = out_dir / f"curves_{value}_{_panel_slug(panel)}.png"
@@ -313,7 +322,7 @@ def correlations(
 
 
 def metric_return_figure(
-    runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr"
+    runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr", note: str | None = None
 ) -> Path | None:
     """Reward-model ``metric`` on V against final policy return, one point per run (Fig. 5).
 
@@ -362,9 +371,11 @@ def metric_return_figure(
         ax.set_xlabel(f"reward model {METRIC_LABELS.get(metric, metric)} on V")
         ax.set_ylabel("final policy return")
         ax.grid(alpha=0.3)
-    fig.suptitle(
+    _suptitle(
+        fig,
+        note,
         f"Reward-model {METRIC_LABELS.get(metric, metric)} on V against final policy return\n"
-        "one point per run; dash-dot: least-squares fit over the task's runs"
+        "one point per run; dash-dot: least-squares fit over the task's runs",
     )
     _shared_legend(fig, axes)
     path = out_dir / f"metric_vs_return_{metric}.png"
@@ -373,7 +384,7 @@ def metric_return_figure(
 
 
 def iteration_figure(
-    runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr"
+    runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr", note: str | None = None
 ) -> Path | None:
     """TGR-i's validation ``metric`` over refinement iterations (cf. Fig. 6).
 
@@ -429,9 +440,11 @@ def iteration_figure(
         ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} on V")
         ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
-    fig.suptitle(
+    _suptitle(
+        fig,
+        note,
         f"TGR-i reward-model {METRIC_LABELS.get(metric, metric)} on V over refinement iterations\n"
-        "thick: mean over seeds, thin: each seed, shaded: 95% CI"
+        "thick: mean over seeds, thin: each seed, shaded: 95% CI",
     )
     _shared_legend(fig, axes)
     path = out_dir / f"tgr_i_iterations_{metric}.png"
@@ -439,7 +452,9 @@ def iteration_figure(
     return path
 
 
-def budget_figures(runs: Sequence[RunResult], out_dir: Path) -> list[Path]:
+def budget_figures(
+    runs: Sequence[RunResult], out_dir: Path, *, note: str | None = None
+) -> list[Path]:
     """Final return against the annotation budget, per method (the supplementary study).
 
     One PNG per supervision, one subplot per task; per (method, agent) run at two or more
@@ -495,9 +510,11 @@ def budget_figures(runs: Sequence[RunResult], out_dir: Path) -> list[Path]:
             ax.set_xlabel("annotation budget")
             ax.set_ylabel("final policy return")
             ax.grid(alpha=0.3)
-        fig.suptitle(
+        _suptitle(
+            fig,
+            note,
             f"Final return against the annotation budget: {supervision}-level labels\n"
-            "mean over seeds, bars: 95% CI; dashed: references"
+            "mean over seeds, bars: 95% CI; dashed: references",
         )
         _shared_legend(fig, axes)
         path = out_dir / f"budget_return_{supervision}.png"

@@ -21,10 +21,12 @@ def _small_multirun(root):
 def test_cli_writes_the_report_with_the_chosen_metric(tmp_path, capsys):
     _small_multirun(tmp_path / "multirun")
     out = tmp_path / "report"
-    assert main([str(tmp_path / "multirun"), "--out", str(out), "--metric", "precision"]) == 0
+    argv = [str(tmp_path / "multirun"), "--out", str(out), "--metric", "precision"]
+    assert main([*argv, "--note", "SYNTHETIC DATA"]) == 0
     printed = capsys.readouterr().out
     assert "16 runs, 8 rows" in printed
     text = (out / "report.md").read_text()
+    assert text.startswith("# srl report\n\n**SYNTHETIC DATA**\n")
     assert "| precision |" in text and "| auc_pr |" not in text
     assert (out / "figures" / "metric_vs_return_precision.png").is_file()
     # TGR-i iterations only carry AUC-PR here, so that figure falls back to it
