@@ -1,8 +1,9 @@
 """The paper's figures from a set of runs, as PNGs: one subplot per task in each.
 
 Curves per method with GT and BC as dashed references (Figs. 3-4), reward metric against
-final return with Pearson r (Fig. 5), and TGR-i's validation score over iterations (Fig. 6).
-Drawn on matplotlib's object API (``Figure``), so no pyplot state or GUI backend is touched.
+final return with Pearson r (Fig. 5), TGR-i's validation score over iterations (Fig. 6)
+and final return against the annotation budget (the supplementary budget study). Drawn
+on matplotlib's object API (``Figure``, Agg), so no pyplot state or GUI backend is touched.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ METHOD_COLORS: dict[str, str] = {
     "sup_demo": "#8c564b",
     "sup_and_flat": "#1f77b4",
 }
-# The agent a method is trained with unless an experiment swaps it (D4PG, Fig. S1).
+# The agent a method is trained with unless an experiment swaps it (the D4PG comparison).
 DEFAULT_AGENT: dict[str, str] = {m: ("bc" if m == "bc" else "crr") for m in METHODS}
 METRIC_LABELS: dict[str, str] = {
     "auc_pr": "AUC-PR",
@@ -97,7 +98,8 @@ def mean_band(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Mean and 95% t-interval across runs at every x any run has: (x, mean, low, high).
 
-    Where only one run has a point, low and high are NaN (no band is drawn there).
+    Where only one run has a point, low and high are NaN (no band is drawn there). Runs
+    evaluated at different steps are averaged over whichever runs have each step.
     """
     by_x: dict[float, list[float]] = defaultdict(list)
     for points in series:
