@@ -227,7 +227,7 @@ def test_shared_seeds_are_flagged(tmp_path):
 
 
 def test_budget_figures_when_a_method_spans_budgets(tmp_path):
-    for budget in (1, 2, 4):
+    for budget in (1, 4):
         for seed in (0, 1):
             job = f"b{budget}-s{seed}"
             write(
@@ -244,6 +244,7 @@ def test_budget_figures_when_a_method_spans_budgets(tmp_path):
     assert "budget_return_timestep.png" in names
     assert "budget_return_episode.png" not in names
     assert {"curves_return_timestep_b1.png", "curves_return_timestep_b4.png"} <= names
+    assert "curves_return_episode_b1.png" in names
     assert "No budget figure" not in out["report_md"].read_text()
 
 

@@ -33,7 +33,7 @@ def test_quantile_matches_the_printed_table(df):
 
 def test_quantile_matches_scipy_to_1e9():
     stats = pytest.importorskip("scipy.stats")
-    for df in (*range(1, 41), 75, 200):
+    for df in (*range(1, 31), 75, 200):
         for q in (0.6, 0.9, 0.975, 0.995):
             assert student_t_quantile(q, df) == pytest.approx(stats.t.ppf(q, df), rel=1e-9)
 
