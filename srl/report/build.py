@@ -43,7 +43,7 @@ def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult
         raise ResultError(
             f"{len(errors)} invalid result.json file(s) under {root}:\n  "
             + "\n  ".join(errors)
-            + "\n(pass --skip-invalid to report the valid ones and list these as skipped)"
+            + "\n(--skip-invalid, or skip_invalid=True, reports the valid ones and lists these)"
         )
     if not runs:
         raise ResultError(
@@ -79,8 +79,8 @@ def build_report(
         out_dir: where to write; defaults to ``root``.
         metric: the reward-model metric of the table column and the scatter figure, one
             of ``srl.report.results.QUALITY_METRICS``.
-        skip_invalid: report the valid runs and list invalid files as skipped, instead of
-            failing on the first invalid file set.
+        skip_invalid: report the valid runs and list the invalid files as skipped,
+            instead of failing.
         note: a line put first in report.md and in every figure's title, e.g. "SYNTHETIC
             DATA" or the commit the runs came from.
 

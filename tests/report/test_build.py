@@ -273,3 +273,23 @@ def test_legend_columns_fit_the_width():
     assert _legend_columns([3.0, 1.0, 1.0, 1.0], 5.0) == 2  # 3 cols [3, 1] [1] [1]: 5.0 > 4.75
     assert _legend_columns([1.0, 1.0, 1.0, 3.0], 4.5) == 2  # [1, 1] [1, 3]: 4.0 in
     assert _legend_columns([5.0, 5.0], 6.4) == 1
+
+
+def test_varying_observations_split_figures_and_add_columns(tmp_path):
+    for obs in ("pixels", "features"):
+        for seed in (0, 1):
+            data = result(method="tgr", seed=seed)
+            data["obs_reward"] = data["obs_policy"] = obs
+            write(tmp_path / obs, str(seed), data)
+    out = build_report(tmp_path)
+    assert [(r.key["obs_policy"], len(r.runs)) for r in out["rows"]] == [
+        ("features", 2),
+        ("pixels", 2),
+    ]
+    header = next(
+        line for line in out["report_md"].read_text().splitlines() if line.startswith("| task")
+    )
+    assert header.endswith("| obs_reward | n | success rate | return | auc_pr |")
+    names = {p.name for p in out["figures"]}
+    assert "curves_return_episode_b1_obs_policy-features_obs_reward-features.png" in names
+    assert "curves_return_episode_b1_obs_policy-pixels_obs_reward-pixels.png" in names
