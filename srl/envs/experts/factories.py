@@ -40,6 +40,10 @@ def _brick_frame(brick):
     return frame
 
 
+#: Slope of the box expert's approach and carry funnels (m of height per m off).
+BOX_FUNNEL = 4.0
+
+
 def box(env: composer.Environment) -> ClearGraspPlaceExpert:
     task = env.task
 
@@ -54,8 +58,9 @@ def box(env: composer.Environment) -> ClearGraspPlaceExpert:
         return task.box.mjcf_model.find_all("geom")
 
     return ClearGraspPlaceExpert(
-        env, _brick_frame(task.brick), goal, walls, half_extents=_BRICK_HALF, release_dz=0.0
-    )
+        env, _brick_frame(task.brick), goal, walls, half_extents=_BRICK_HALF, release_dz=0.0,
+        funnel=BOX_FUNNEL,
+    )  # fmt: skip
 
 
 def stack_banana(env: composer.Environment) -> ClearGraspPlaceExpert:

@@ -19,6 +19,7 @@ import numpy as np
 from dm_control import composer
 
 from srl.envs.control import down_rotation, yaw_of
+from srl.envs.experts.base import FINGERS_CLOSE, FINGERS_OPEN
 from srl.envs.experts.pick_place import GoalFn, PickPlaceExpert
 
 _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
@@ -115,6 +116,12 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
         yaws: extra closing-axis turns to try (rad, both signs).
         min_clearance: plans at least this far from every obstacle count as clear.
         min_prop_clearance: fingers must open at least this far around the prop.
+        funnel: with a slope (m of height per m of misalignment), approach and carry are
+            each one memoryless feedback law instead of a hover-then-descend sequence
+            (see :meth:`_funnel_height`): the hand may sit lower the better it is lined
+            up over the grasp point (or the prop over the goal), so the action is a
+            function of the current state, which a memoryless policy can imitate.
+            ``None``: the phased approach (line up at a safe height, then descend).
         **kwargs: passed to :class:`PickPlaceExpert`.
     """
 
@@ -133,8 +140,10 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
         yaws: Sequence[float] = (0.0, np.deg2rad(10)),
         min_clearance: float = 0.012,
         min_prop_clearance: float = 0.005,
+        funnel: float | None = None,
         **kwargs,
     ) -> None:
+        self.funnel = funnel
         self.frame, self.obstacle_geoms = frame, obstacle_geoms
         self.half_extents = np.asarray(half_extents, dtype=float)
         self.axes, self.open_qs = tuple(axes), tuple(open_qs)
@@ -310,8 +319,22 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
         if phase == "approach" and self.t > 0:  # a re-grasp: the prop has moved
             self._replan()
 
+    @staticmethod
+    def _funnel_height(misalignment: float, slope: float, top: float) -> float:
+        """Height above the target the hand may be at: 0 within 3 mm, ``top`` far off.
+
+        A cone around the target (``slope`` m/m) clipped at ``top``: the commanded height
+        falls smoothly as the misalignment shrinks, and rises again if it grows (a push,
+        a drift), with no switch for a policy to time.
+        """
+        return float(np.clip(slope * (misalignment - 0.003), 0.0, top))
+
     def act(self) -> np.ndarray:
         physics, ctl = self.env.physics, self.ctl
+        if self.funnel is not None and self.phase in ("approach", "descend"):
+            return self._funnel_approach()
+        if self.funnel is not None and self.phase in ("carry", "lower"):
+            return self._funnel_carry()
         if self.phase == "lift":
             action = super().act()
             # The base class starts carrying 10 cm below the lift height, which would
@@ -323,13 +346,8 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
             return action
         if self.phase not in ("approach", "descend"):
             return super().act()
-        if self.phase == "approach" and self.t_phase % 4 == 0:
-            # A dropped prop may still be tumbling when the approach starts. (Checked
-            # every few steps: a plan with no clear candidate scores them all.)
-            (pos, rot), (pos0, rot0) = self._prop_frame(physics), self._planned_at
-            turned = np.arccos(np.clip((np.trace(rot0.T @ rot) - 1) / 2, -1.0, 1.0))
-            if np.linalg.norm(pos - pos0) > 0.005 or turned > 0.1:
-                self._replan()
+        if self.phase == "approach":  # a dropped prop may still be tumbling
+            self._check_plan()
         tcp, _ = ctl.tcp()
         target, target_rot = self._pose(physics, self.plan)
         fingers = np.clip(8.0 * (self.plan.open_q - self.finger_q()), -5, 5)
@@ -352,6 +370,72 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
                 self.hold, self.hold_rot = target.copy(), target_rot
                 self.set_phase("close")
         return self.finish(dq, fingers)
+
+    def _check_plan(self) -> None:
+        """Re-plans if the prop moved or turned since the plan (checked every few steps:
+        a plan with no clear candidate scores them all)."""
+        if self.t_phase % 4 == 0:
+            (pos, rot), (pos0, rot0) = self._prop_frame(self.env.physics), self._planned_at
+            turned = np.arccos(np.clip((np.trace(rot0.T @ rot) - 1) / 2, -1.0, 1.0))
+            if np.linalg.norm(pos - pos0) > 0.005 or turned > 0.1:
+                self._replan()
+
+    def _funnel_approach(self) -> np.ndarray:
+        """Approach and descent in one: head for the grasp pose, no lower than the funnel.
+
+        The misalignment is the TCP's horizontal distance from the grasp pose plus 5 cm
+        per radian of wrist error; the hand rises straight up first only when it is below
+        the funnel and more than 3 cm off (it would otherwise sweep sideways into an
+        obstacle). Closes once within 6 mm of the grasp pose.
+        """
+        physics, ctl = self.env.physics, self.ctl
+        self._check_plan()
+        tcp, rot = ctl.tcp()
+        target, target_rot = self._pose(physics, self.plan)
+        cloud, _ = self._hand_cloud(self.plan.open_q)
+        drop = -(cloud @ target_rot.T)[:, 2].min()  # lowest hand point below the TCP
+        safe_dz = max(0.10, self._top + drop + 0.03 - target[2])
+        xy_err = float(np.linalg.norm(tcp[:2] - target[:2]))
+        rot_err = float(
+            np.linalg.norm(0.5 * sum(np.cross(rot[:, i], target_rot[:, i]) for i in range(3)))
+        )
+        height = self._funnel_height(xy_err + 0.05 * rot_err, self.funnel, safe_dz)
+        goal = np.r_[target[:2], target[2] + height]
+        if xy_err > 0.03 and tcp[2] < goal[2] - 0.02:
+            goal[:2] = tcp[:2]  # rise clear of the obstacles before travelling
+        dq, err, _ = ctl.arm_action(goal, target_rot)
+        fingers = np.clip(8.0 * (self.plan.open_q - self.finger_q()), -5, 5)
+        if np.linalg.norm(tcp - target) < 0.006 or self.t_phase > 240:
+            self.hold, self.hold_rot = target.copy(), target_rot
+            self.set_phase("close")
+        return self.finish(dq, fingers)
+
+    def _funnel_carry(self) -> np.ndarray:
+        """Carry and lowering in one: the prop heads for the goal, no lower than the
+        funnel (its top the carry height 5 cm above the goal), at the lowering speed once
+        inside it; released when it is at the goal height and within 1 cm of the goal, or
+        when it has stopped sinking (it rests on something)."""
+        physics, ctl = self.env.physics, self.ctl
+        centre, _ = self._prop_frame(physics)
+        tcp, _ = ctl.tcp()
+        goal, _ = self.goal(physics)
+        if np.linalg.norm(tcp - centre) > 0.08:  # dropped it: start over
+            self.set_phase("approach")
+            return self.finish(np.zeros(6), FINGERS_OPEN)
+        xy_err = float(np.linalg.norm((goal - centre)[:2]))
+        height = self._funnel_height(xy_err, self.funnel, 0.05)
+        target = tcp + (goal - centre)
+        target[2] = min(tcp[2] + (goal[2] + self.release_dz + height - centre[2]), self.lift_z)
+        vmax = self.lower_speed if height < 0.05 else None
+        dq, _, _ = ctl.arm_action(target, self.hold_rot, vmax=vmax)
+        dz = 1.0 if self._last_z is None else abs(centre[2] - self._last_z)
+        self._last_z = centre[2]
+        low = centre[2] - goal[2] < self.release_dz + 0.003
+        stalled = dz < 2e-4 and centre[2] - goal[2] < 0.03 and height < 0.01
+        if (low and xy_err < 0.01) or stalled or self.t_phase > 240:
+            self.release_tcp, self.release_rot = tcp.copy(), self.hold_rot
+            self.set_phase("release")
+        return self.finish(dq, FINGERS_CLOSE)
 
 
 def _symmetric(values: Sequence[float]) -> tuple[float, ...]:

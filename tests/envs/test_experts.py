@@ -1,0 +1,92 @@
+"""The box expert's funnel: its approach and carry are functions of the current state."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from srl.envs import ExpertPolicy, make_env
+from srl.envs.experts import factories
+from srl.envs.experts.place import ClearGraspPlaceExpert
+from tests.envs.helpers import move_tcp
+
+
+def test_funnel_height_is_a_cone_clipped_at_its_top():
+    height = ClearGraspPlaceExpert._funnel_height
+    assert height(0.0, 4.0, 0.1) == 0.0
+    assert height(0.003, 4.0, 0.1) == 0.0
+    assert height(0.013, 4.0, 0.1) == pytest.approx(0.04)
+    assert height(0.5, 4.0, 0.1) == 0.1
+    values = [height(m, 4.0, 0.1) for m in np.linspace(0, 0.1, 50)]
+    assert np.all(np.diff(values) >= 0)
+
+
+def test_only_the_box_expert_uses_the_funnel():
+    for task, funnel in (("box", factories.BOX_FUNNEL), ("place_cradle", None)):
+        env = make_env(task, obs="features", seed=0, expert=True)
+        assert env.expert.funnel == funnel
+        env.close()
+
+
+def test_box_approach_is_memoryless():
+    """A fresh expert, reset in any state of the running expert's approach, acts the same.
+
+    This is what a memoryless policy can imitate: the phased approach hovered, then
+    descended, so the same state got "hover" or "descend" depending on the past.
+    """
+    env = make_env("box", obs="features", seed=3, expert=True)
+    fresh = factories.box(env.composer_env)
+    td = env.reset()
+    compared = 0
+    for t in range(200):
+        if env.expert.phase != "approach":
+            break
+        if t % 5 == 0 and t > 0:
+            fresh.reset()  # plans from this state, in phase "approach"
+            assert (fresh.plan.axis, fresh.plan.sign) == (
+                env.expert.plan.axis,
+                env.expert.plan.sign,
+            )
+            np.testing.assert_allclose(fresh.act(), td["expert_action"].numpy(), atol=1e-5)
+            compared += 1
+        td["action"] = td["expert_action"]
+        td = env.step(td)["next"]
+    assert compared >= 5
+    assert env.expert.phase == "close"
+    env.close()
+
+
+def test_box_expert_rises_when_pushed_off_its_descent():
+    """Knocked 3 cm sideways near the bottom of its descent, the hand goes back up."""
+    env = make_env("box", obs="features", seed=3, expert=True)
+    td = env.reset()
+    expert = env.expert
+    for _ in range(200):
+        target, _ = expert._pose(env.physics, expert.plan)
+        if np.linalg.norm(expert.ctl.tcp()[0] - target) < 0.02:
+            break
+        td["action"] = td["expert_action"]
+        td = env.step(td)["next"]
+    assert expert.phase == "approach"
+    tcp, rot = expert.ctl.tcp()
+    side = rot[:, 1] * np.array([1.0, 1.0, 0.0])  # along the brick, away from the fingers
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.reshape(-1))
+    move_tcp(env, tcp + 0.03 * side / np.linalg.norm(side), quat)
+    dq = expert.act()[:6]
+    jacp = np.zeros((3, env.physics.model.nv))
+    mujoco.mj_jacSite(env.physics.model.ptr, env.physics.data.ptr, jacp, None, expert.ctl.tcp_id)
+    assert expert.phase == "approach"
+    assert (jacp[:, expert.ctl.dofs] @ dq)[2] > 0.05  # m/s up
+    env.close()
+
+
+def test_box_expert_still_solves_with_noise():
+    env = make_env("box", obs="features", seed=1, expert=True)
+    policy = ExpertPolicy(env.action_spec, noise=0.1, seed=0)
+    with torch.no_grad():
+        solved = sum(bool(env.rollout(400, policy)["next", "solved"][-1]) for _ in range(3))
+    assert solved == 3
+    env.close()
