@@ -143,10 +143,14 @@ def _yaml_header(path: Path) -> str:
     lines = []
     for line in path.read_text().splitlines():
         text = line.lstrip("#").strip()
-        if not line.startswith("#") or (not text and lines):
+        if text.startswith("@package"):
+            continue
+        command = line.startswith("#   ")  # an indented example command ends the paragraph
+        if not line.startswith("#") or command or (not text and lines):
             break
         lines.append(text)
-    return " ".join(lines)
+    header = " ".join(lines)
+    return header[:-1] + "." if header.endswith(":") else header
 
 
 def _options(key: str, cls: type) -> list[str]:
@@ -238,11 +242,32 @@ def top_level_section() -> list[str]:
             "| key | default | description |", "| --- | --- | --- |", *rows, ""]  # fmt: skip
 
 
+def other_groups_section() -> list[str]:
+    """Option folders of ``conf/`` without a schema: experiments and Hydra launchers."""
+    with_schema = {key for key, _ in schemas()}
+    folders = sorted({p.parent for p in CONF.glob("**/*.yaml") if p.parent != CONF})
+    out = ["## Experiments and launchers", "",
+           "Groups without a schema of their own: an `experiment` pins the overrides of a "
+           "paper figure (its values go through the schemas above); a `hydra/launcher` "
+           "decides where a multirun's jobs run.", ""]  # fmt: skip
+    for folder in folders:
+        group = folder.relative_to(CONF).as_posix()
+        if group in with_schema:
+            continue
+        out += [f"`{group}` (`conf/{group}/`, pick one with `{group}=NAME`):", "",
+                "| option | what it is |", "| --- | --- |"]  # fmt: skip
+        for path in sorted(folder.glob("*.yaml")):
+            out.append(f"| `{path.stem}` | {_cell(_yaml_header(path))} |")
+        out.append("")
+    return out
+
+
 def render() -> str:
     """The whole reference, as MyST markdown."""
     lines: list[str] = []
     for key, cls in schemas():
         lines += schema_section(key, cls)
+    lines += other_groups_section()
     lines += top_level_section()
     return "\n".join(lines)
 
