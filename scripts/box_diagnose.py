@@ -101,24 +101,31 @@ def episode(env, act, frames: Path | None, k: int) -> dict:
             centre, brot = expert._prop_frame(physics)
             rel = brot.T @ (np.r_[grip[:2], tcp[2]] - centre)
             target, target_rot = expert._pose(physics, expert.plan)
-            rec["closes"].append({
-                "t": t,
-                "grip_in_brick": [round(float(v), 4) for v in rel],
-                "hand_vs_plan_yaw_deg": round(
-                    np.rad2deg(wrap(yaw_of(rot[:, 0]) - yaw_of(target_rot[:, 0]))), 1
-                ),
-                "hand_vs_brick_axis_mod_pi_deg": round(
-                    np.rad2deg(
-                        (yaw_of(rot[:, 0]) - yaw_of(brot[:2, expert.plan.axis]) + np.pi / 2)
-                        % np.pi
-                        - np.pi / 2
+            rec["closes"].append(
+                {
+                    "t": t,
+                    "grip_in_brick": [round(float(v), 4) for v in rel],
+                    "hand_vs_plan_yaw_deg": round(
+                        np.rad2deg(wrap(yaw_of(rot[:, 0]) - yaw_of(target_rot[:, 0]))), 1
                     ),
-                    1,
-                ),
-                "shadow_phase": expert.phase,
-                "plan": [expert.plan.axis, expert.plan.sign, expert.plan.offset, expert.plan.shift],
-                "brick_moved": round(float(np.linalg.norm(centre[:2] - start_xy)), 3),
-            })
+                    "hand_vs_brick_axis_mod_pi_deg": round(
+                        np.rad2deg(
+                            (yaw_of(rot[:, 0]) - yaw_of(brot[:2, expert.plan.axis]) + np.pi / 2)
+                            % np.pi
+                            - np.pi / 2
+                        ),
+                        1,
+                    ),
+                    "shadow_phase": expert.phase,
+                    "plan": [
+                        expert.plan.axis,
+                        expert.plan.sign,
+                        expert.plan.offset,
+                        expert.plan.shift,
+                    ],
+                    "brick_moved": round(float(np.linalg.norm(centre[:2] - start_xy)), 3),
+                }
+            )
         was_closing = closing
         if td["done"].item():
             break
@@ -174,8 +181,21 @@ def main():
         frames = Path(args.frames) if args.frames else None
         rows.append(episode(env, act, frames, k))
         r = rows[-1]
-        print(k, r["kind"], "plan0", r["plan0"], "closes", r["closes"], "lift", round(r["max_lift"], 3),
-              "walls", r["wall_contacts"], "final", r["final_in_box_frame"], flush=True)
+        print(
+            k,
+            r["kind"],
+            "plan0",
+            r["plan0"],
+            "closes",
+            r["closes"],
+            "lift",
+            round(r["max_lift"], 3),
+            "walls",
+            r["wall_contacts"],
+            "final",
+            r["final_in_box_frame"],
+            flush=True,
+        )
     kinds = {}
     for r in rows:
         kinds[r["kind"]] = kinds.get(r["kind"], 0) + 1
