@@ -50,6 +50,7 @@ def mark_started(out_dir: Path, stage: str, digest: str) -> None:
 
 
 def mark_done(out_dir: Path, stage: str, digest: str, seconds: float, **extra) -> None:
+    (Path(out_dir) / STARTED).unlink(missing_ok=True)
     _write_json(
         Path(out_dir) / DONE,
         {

@@ -139,10 +139,15 @@ class _Runner:
     def generate(self) -> None:
         job, stage = self.job, GenerateStage()
         if "generate" in self.selected:
+            cached = GenerateStage.existing_hash(job) is not None
             start = time.perf_counter()
-            extra = stage.run(job)
-            log.info("dataset %s ready (%.0f s)", job.dataset, time.perf_counter() - start)
-            self.ran.append("generate")
+            extra = stage.run(job)  # a finished dataset of another configuration raises
+            if cached:
+                log.info("dataset %s: cached (same generator configuration)", job.dataset)
+                self.skipped.append("generate")
+            else:
+                log.info("dataset %s ready (%.0f s)", job.dataset, time.perf_counter() - start)
+                self.ran.append("generate")
             content_hash = extra["content_hash"]
         else:
             content_hash = GenerateStage.existing_hash(job)

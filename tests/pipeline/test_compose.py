@@ -1,0 +1,182 @@
+"""Every combination of the Hydra groups composes and validates for srl-pipeline; run
+folders name the choices; bad methods and stages fail before any compute."""
+
+from __future__ import annotations
+
+import importlib.util
+import itertools
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import ConfigCompositionException
+
+from srl.config import validate
+from srl.pipeline import METHODS, STAGES, job_methods
+from srl.pipeline.run import compose_method, method_overrides
+from tests.pipeline.conftest import CONF, make
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+@pytest.fixture(scope="module")
+def hydra_ctx():
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        yield
+
+
+def test_the_groups_of_the_design_have_their_options():
+    assert options("experiment") == sorted([
+        "quickstart", "fig3_episode_level", "fig4_timestep_level", "fig5_reward_vs_return",
+        "fig6_tgr_i_iterations", "supp_crr_vs_d4pg", "supp_budgets",
+    ])  # fmt: skip
+    assert options("reward") == sorted(m for m in METHODS if m != "bc")
+    assert options("agent") == ["bc", "crr", "d4pg"]
+    assert options("scale") == ["cpu", "paper", "quick", "tiny"]
+    assert set(options("hydra/launcher")) == {"parallel", "slurm", "ray_cluster"}
+
+
+# Every (reward, agent, supervision), with obs and scale rotated through all their options
+# (task x obs x scale: tests/test_config.py).
+COMBOS = [
+    (reward, agent, supervision, options("obs")[i % 3], options("scale")[i % 4])
+    for i, (reward, agent, supervision) in enumerate(
+        itertools.product(options("reward"), options("agent"), options("supervision"))
+    )
+]
+
+
+@pytest.mark.parametrize("reward, agent, supervision, obs, scale", COMBOS)
+def test_every_combination_composes_and_every_method_validates(
+    hydra_ctx, reward, agent, supervision, obs, scale
+):
+    overrides = [f"reward={reward}", f"agent={agent}", f"supervision={supervision}",
+                 f"obs={obs}", f"scale={scale}"]  # fmt: skip
+    cfg = compose("pipeline", overrides=overrides)
+    objects = validate(cfg)
+    assert objects["reward"].method == reward and objects["agent"].name == agent
+    assert objects["pipeline"].selected == list(STAGES)
+    methods = job_methods(None, reward, agent, objects["pipeline"].compare)
+    assert methods == (["bc"] if agent == "bc" else [reward])
+    method_cfg = compose_method(cfg, overrides, methods[0], config_name="pipeline")
+    checked = validate(method_cfg)
+    assert checked["scale"].name == scale and checked["obs"].env == obs
+    if methods[0] in ("sup_demo", "sup_and_flat"):
+        assert checked["supervision"].kind == "timestep"
+    if methods[0] == "bc":
+        assert checked["agent"].name == "bc" and checked["reward"].method == "sqil"
+
+
+@pytest.mark.parametrize("task", options("task"))
+@pytest.mark.parametrize("experiment", options("experiment"))
+def test_every_experiment_composes_on_every_task(hydra_ctx, task, experiment):
+    cfg = compose("pipeline", overrides=[f"experiment={experiment}", f"task={task}"])
+    objects = validate(cfg)
+    assert objects["task"].name == task
+    if experiment == "quickstart":
+        assert "reward" not in cfg and objects["scale"].name == "quick"
+        assert job_methods(None, None, "crr", objects["pipeline"].compare) == [
+            "gt", "bc", "tgr_i", "sup_and_flat",
+        ]  # fmt: skip
+    else:  # a paper figure: its sweep is in the config, for `srl-pipeline -m experiment=...`
+        assert objects["scale"].name == "paper" and cfg.data.seed == 0
+        assert "seed" in cfg_hydra(experiment).sweeper.params
+
+
+def cfg_hydra(experiment):
+    return compose(
+        "pipeline", overrides=[f"experiment={experiment}"], return_hydra_config=True
+    ).hydra
+
+
+@pytest.mark.parametrize("launcher", options("hydra/launcher"))
+def test_every_launcher_config_composes(hydra_ctx, launcher):
+    plugin = {"parallel": "hydra_plugins.hydra_joblib_launcher",
+              "slurm": "hydra_plugins.hydra_submitit_launcher",
+              "ray_cluster": "hydra_plugins.hydra_ray_launcher"}[launcher]  # fmt: skip
+    if importlib.util.find_spec(plugin) is None:
+        pytest.skip(f"{plugin} is not installed")
+    hydra = compose(
+        "pipeline", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True
+    ).hydra
+    assert "Launcher" in hydra.launcher._target_
+
+
+def run_dir(overrides, *, multirun=False) -> str:
+    """What Hydra names the run (or sweep job) folder, resolved as Hydra resolves it."""
+    cfg = compose("pipeline", overrides=overrides, return_hydra_config=True)
+    excluded = cfg.hydra.job.config.override_dirname.exclude_keys
+    cfg.hydra.job.override_dirname = ",".join(
+        o for o in overrides if o.split("=")[0] not in excluded
+    )
+    cfg.hydra.job.name = "pipeline"  # what Hydra names the job of srl/cli/pipeline.py
+    HydraConfig.instance().set_config(cfg)
+    return cfg.hydra.sweep.subdir if multirun else cfg.hydra.run.dir
+
+
+def test_run_folders_name_the_choices_methods_budget_and_seed(hydra_ctx):
+    assert run_dir([]) == (
+        "runs/pipeline/task=lift,obs=features,method=gt+bc+tgr_i+sup_and_flat,agent=crr,"
+        "supervision=episode,budget=8,scale=quick,seed=0"
+    )
+    assert run_dir(["reward=oril", "seed=2", "supervision.budget=4"], multirun=True) == (
+        "task=lift,obs=features,method=oril,agent=crr,supervision=episode,budget=4,"
+        "scale=quick,seed=2"
+    )
+    assert run_dir(["agent=bc"], multirun=True).startswith(
+        "task=lift,obs=features,method=bc,agent=bc"
+    )
+    # sup_* run on timestep labels, and the folder says so; other overrides are appended
+    assert run_dir(["reward=sup_and_flat", "reward.lr=0.001"], multirun=True) == (
+        "task=lift,obs=features,method=sup_and_flat,agent=crr,supervision=timestep,budget=8,"
+        "scale=quick,seed=0,reward.lr=0.001"
+    )
+
+
+def test_method_overrides_replace_the_reward_agent_and_supervision():
+    cfg = make(["reward=tgr_i", "seed=3"])
+    assert method_overrides(cfg, ["reward=tgr_i", "seed=3"], "tgr_i") is None
+    assert method_overrides(cfg, ["reward=tgr_i", "seed=3"], "gt") == ["seed=3", "reward=gt"]
+    assert method_overrides(cfg, ["reward=tgr_i"], "bc") == ["reward=sqil", "agent=bc"]
+    assert method_overrides(cfg, ["+supervision=episode"], "sup_demo") == [
+        "reward=sup_demo", "supervision=timestep",
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        (
+            "pipeline.methods=[gt,crr_gt]",
+            r"pipeline.methods: 'crr_gt' is not allowed; choose from: gt, bc",
+        ),
+        (
+            "pipeline.stages=[generate,learn]",
+            r"pipeline.stages: 'learn' is not allowed; choose from: generate",
+        ),
+        ("pipeline.skip=[eval]", r"pipeline.skip: 'eval' is not allowed"),
+        ("pipeline.methods=[gt,gt]", r"pipeline.methods lists a name twice"),
+        ("pipeline.methods=[]", r"pipeline.methods is empty"),
+        (
+            "pipeline.skip=[generate,annotate,reward,relabel,train,evaluate,report]",
+            "leaves no stage",
+        ),
+    ],
+)
+def test_bad_methods_and_stages_name_the_key(override, match):
+    with pytest.raises(ValueError, match=match):
+        validate(make([override]))
+
+
+def test_a_wrong_type_fails_at_composition():
+    with pytest.raises(ConfigCompositionException, match="stages"):
+        make(["pipeline.stages=7"])
+
+
+def test_reward_methods_with_agent_bc_are_refused():
+    with pytest.raises(
+        ValueError, match=r"agent=bc: BC learns no reward; use pipeline.methods=\[bc\]"
+    ):
+        job_methods(["gt", "bc"], None, "bc", ["gt"])

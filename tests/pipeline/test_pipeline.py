@@ -1,0 +1,121 @@
+"""srl-pipeline end to end at tiny scale: every stage, result.json schema 1, the report,
+stage caching, stages alone, and failures that name what to do."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from srl.pipeline import PipelineError, run_pipeline
+from srl.report import load_result
+from tests.pipeline.conftest import make, tiny
+
+ROOT = Path(__file__).resolve().parents[2]
+FOUR = "pipeline.methods=[gt,bc,tgr_i,sup_and_flat]"
+
+
+def run(overrides, job_dir):
+    return run_pipeline(make(overrides), job_dir, overrides=overrides)
+
+
+def stage_times(job_dir: Path) -> dict[str, float]:
+    return {str(p.relative_to(job_dir)): p.stat().st_mtime for p in job_dir.glob("*/*/done.json")}
+
+
+def test_the_console_script_runs_every_stage_of_four_methods(data_root, tmp_path):
+    job = tmp_path / "job"
+    args = tiny(data_root) + [FOUR, f"hydra.run.dir={job}"]
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "srl.cli.pipeline", *args], capture_output=True, text=True,
+        timeout=600, cwd=ROOT, env=env,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for method, agent, supervision in [("gt", "crr", "episode"), ("bc", "bc", "episode"),
+                                       ("tgr_i", "crr", "episode"),
+                                       ("sup_and_flat", "crr", "timestep")]:  # fmt: skip
+        result = load_result(job / method / "result.json")  # srl-report's schema check
+        assert (result.method, result.agent, result.supervision) == (method, agent, supervision)
+        assert (result.task, result.scale, result.budget, result.seed) == ("lift", "tiny", 8, 0)
+        assert result.evaluations[-1]["step"] == 60 and 0 <= result.final["success_rate"] <= 1
+        assert Path(result.train_dir, "summary.json").is_file()
+        assert (result.reward_quality is None) == (method in ("gt", "bc"))
+        assert (result.reward_dir is None) == (method == "bc")
+    iterations = load_result(job / "tgr_i" / "result.json").reward_iterations
+    assert [row["iteration"] for row in iterations] == [0, 1, 2]  # reward.iterations=2
+    # BC cloned D_E: the annotate stage's demonstrations
+    demos = json.loads((job / "bc" / "annotate" / "annotations.json").read_text())["demos"]
+    assert demos and (job / "bc" / "train" / "summary.json").is_file()
+    # the report: a table on stdout, report.md and curve PNGs
+    assert "| lift | features | episode | 8 | crr | tgr_i | 1 |" in proc.stdout
+    assert "| lift | features | timestep | 8 | crr | sup_and_flat | 1 |" in proc.stdout
+    assert (job / "report" / "report.md").is_file()
+    assert list((job / "report" / "figures").glob("curves_success_rate_*.png"))
+    assert "gt, bc, tgr_i, sup_and_flat in" in proc.stdout
+
+
+def test_a_second_run_skips_every_finished_stage(data_root, tmp_path):
+    overrides = tiny(data_root) + ["pipeline.methods=[gt,tgr]"]
+    first = run(overrides, tmp_path)
+    assert first["skipped"] == ["generate"]  # the session's dataset, reused by its manifest
+    before = stage_times(tmp_path)
+    again = run(overrides, tmp_path)
+    assert again["ran"] == ["report"] and len(again["skipped"]) == 1 + 2 * 5
+    assert stage_times(tmp_path) == before
+    # more updates: train and evaluate run again, the reward is kept
+    more = run(overrides + ["train.steps=90"], tmp_path)
+    assert sorted(more["ran"]) == sorted(
+        ["gt:train", "gt:evaluate", "tgr:train", "tgr:evaluate", "report"]
+    )
+    assert load_result(tmp_path / "tgr" / "result.json").evaluations[-1]["step"] == 90
+    forced = run(overrides + ["train.steps=90", "pipeline.force=[reward]"], tmp_path)
+    assert "tgr:reward" in forced["ran"] and "tgr:train" not in forced["ran"]
+
+
+def test_stages_run_alone_given_earlier_outputs(data_root, tmp_path):
+    base = tiny(data_root) + ["pipeline.methods=[sqil]"]
+    run(base + ["pipeline.stages=[generate,annotate,reward,relabel]"], tmp_path)
+    assert not (tmp_path / "sqil" / "train").exists()
+    out = run(base + ["pipeline.stages=[train]"], tmp_path)
+    assert out["ran"] == ["sqil:train"] and not out["results"]
+    out = run(base + ["pipeline.stages=[evaluate,report]"], tmp_path)
+    assert out["ran"] == ["sqil:evaluate", "report"]
+    assert load_result(tmp_path / "sqil" / "result.json").method == "sqil"
+
+
+def test_a_stage_without_its_input_names_the_stage_to_run(data_root, tmp_path):
+    overrides = tiny(data_root) + ["pipeline.methods=[sqil]", "pipeline.stages=[train]"]
+    with pytest.raises(PipelineError, match=r"sqil: stage train needs stage relabel's output.*"
+                       r"add relabel to pipeline.stages"):  # fmt: skip
+        run(overrides, tmp_path)
+
+
+def test_a_missing_dataset_with_generate_skipped_says_so(tmp_path):
+    overrides = tiny(tmp_path / "nothing") + ["pipeline.skip=[generate]"]
+    with pytest.raises(PipelineError, match="stage generate is skipped but .* holds no finished"):
+        run(overrides, tmp_path / "job")
+
+
+def test_a_failing_method_keeps_the_others_and_fails_the_job(data_root, tmp_path):
+    # p = 0.1 draws one demonstration into D_E: enough for gt, not for TGR-i's two halves
+    overrides = tiny(data_root) + [
+        "pipeline.methods=[gt,tgr_i]", "supervision.probability=0.1", "supervision.budget=1",
+    ]  # fmt: skip
+    with pytest.raises(PipelineError, match=r"1 of 2 methods failed: tgr_i: ValueError: tgr_i: "
+                       r"half B of D_E is empty"):  # fmt: skip
+        run(overrides, tmp_path)
+    assert load_result(tmp_path / "gt" / "result.json").method == "gt"
+    assert "half B of D_E is empty" in (tmp_path / "tgr_i" / "error.txt").read_text()
+    assert (tmp_path / "report" / "report.md").is_file()
+
+
+def test_an_unknown_method_fails_before_any_compute(tmp_path):
+    overrides = tiny(tmp_path / "data") + ["pipeline.methods=[gt,gail]"]
+    with pytest.raises(ValueError, match="'gail' is not allowed"):
+        run(overrides, tmp_path / "job")
+    assert not (tmp_path / "data").exists() and not (tmp_path / "job").exists()
