@@ -1,0 +1,73 @@
+"""Multiruns of srl-pipeline: one method per job, a result.json in each job, and the sweep's
+report once every job is done; with the basic, joblib and submitit_local launchers."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from srl.report import load_result
+from tests.pipeline.conftest import tiny
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def multirun(data_root: Path, sweep: Path, *extra: str, reward: str = "tgr_i", timeout: int = 900):
+    args = [a if a != "reward=tgr_i" else f"reward={reward}" for a in tiny(data_root)]
+    cmd = [sys.executable, "-m", "srl.cli.pipeline", "-m", *args, f"hydra.sweep.dir={sweep}", *extra]
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    return proc
+
+
+def job_dir(sweep: Path, method: str, agent: str, seed: int = 0) -> Path:
+    return sweep / (
+        f"task=lift,obs=features,method={method},agent={agent},supervision=episode,budget=8,"
+        f"scale=tiny,seed={seed},reward.t0=3,scale.episodes=12,"
+        "supervision.probability=1.0,supervision.reward_fraction=1.0,"
+        "supervision.validation_fraction=0.1,train.checkpoint_every=30,train.steps=60"
+    )
+
+
+def check_sweep(sweep: Path, jobs: list[tuple[str, str, int]]) -> None:
+    for method, agent, seed in jobs:
+        result = load_result(job_dir(sweep, method, agent, seed) / method / "result.json")
+        assert (result.method, result.agent, result.seed) == (method, agent, seed)
+    report = (sweep / "report.md").read_text()  # the SweepReport callback, over every job
+    for method, agent, _ in jobs:
+        assert f"| {agent} | {'**' + method + '** (ref.)' if method in ('gt', 'bc') else method} |" in report
+
+
+def test_a_multirun_over_methods_with_the_bc_baseline(data_root, tmp_path):
+    sweep = tmp_path / "sweep"
+    multirun(data_root, sweep, "pipeline.methods=[sqil],[bc]")
+    check_sweep(sweep, [("sqil", "crr", 0), ("bc", "bc", 0)])
+
+
+@pytest.mark.slow
+def test_a_joblib_multirun_generates_one_shared_dataset(tmp_path):
+    if importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None:
+        pytest.skip("hydra-joblib-launcher is not installed")
+    sweep = tmp_path / "sweep"
+    # two parallel jobs, one dataset: the second waits for the first's generation (a lock)
+    multirun(tmp_path / "data", sweep, "hydra/launcher=parallel", reward="gt,sqil")
+    check_sweep(sweep, [("gt", "crr", 0), ("sqil", "crr", 0)])
+    assert len(list((tmp_path / "data").iterdir())) == 2  # the dataset and its lock file
+
+
+@pytest.mark.slow
+def test_a_submitit_local_multirun_over_seeds(data_root, tmp_path):
+    if importlib.util.find_spec("hydra_plugins.hydra_submitit_launcher") is None:
+        pytest.skip("hydra-submitit-launcher is not installed")
+    sweep = tmp_path / "sweep"
+    multirun(
+        data_root, sweep, "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=20",
+        "agent=bc", "seed=0,1", "data.seed=0",
+    )  # fmt: skip
+    check_sweep(sweep, [("bc", "bc", 0), ("bc", "bc", 1)])
