@@ -129,6 +129,7 @@ class AgentConfig:
     name: str = "crr"
     weight: str = "exp"  # CRR's f: exp | binary | bc
     advantage: str = "mean"  # mean | max
+    advantage_q: str = "critic"  # A's first term: critic (Q(s, a)) | return (logged return-to-go)
     beta: float = 1.0
     max_weight: float = 20.0
     num_action_samples: int = 4
@@ -157,6 +158,7 @@ class AgentConfig:
             "name": AGENTS,
             "weight": ("exp", "binary", "bc"),
             "advantage": ("mean", "max"),
+            "advantage_q": ("critic", "return"),
             "target_ensemble": ("min", "mean"),
             "encoder_update": ("critic", "actor", "both"),
             "critic": ("scalar", "categorical"),

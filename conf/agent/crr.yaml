@@ -6,6 +6,7 @@ defaults:
 name: crr
 weight: exp            # f: exp = min(exp(A/beta), max_weight) | binary = 1[A > 0] | bc = 1
 advantage: mean        # baseline over num_action_samples policy samples: mean | max
+advantage_q: critic    # A's first term: critic = Q(s, a) (CRR) | return = the logged return-to-go (AWR-style)
 beta: 1.0
 max_weight: 20.0
 num_action_samples: 4

@@ -113,7 +113,10 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
         normalization=normalization,
     )  # fmt: skip
     batch_transform = None
-    if agent_cfg.name != "bc" and agent_cfg.return_weight > 0:
+    needs_returns = agent_cfg.return_weight > 0 or (
+        agent_cfg.name == "crr" and agent_cfg.advantage_q == "return"
+    )
+    if agent_cfg.name != "bc" and needs_returns:
         batch_transform = ReturnToGo(plain.returns_to_go(cfg.gamma))
     make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_kwargs)
     trainer = make_offline_trainer(

@@ -182,7 +182,10 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
             raise DatasetError(f"{self.root}: no {reward_key!r} to compute returns from.")
         reward = torch.as_tensor(self._steps.get(reward_key)).reshape(-1).double()
         out = torch.empty_like(reward)
-        starts, lengths = self._episodes.get("start").tolist(), self._episodes.get("length").tolist()
+        starts, lengths = (
+            self._episodes.get("start").tolist(),
+            self._episodes.get("length").tolist(),
+        )
         for start, length in zip(starts, lengths, strict=True):
             powers = gamma ** torch.arange(length, dtype=torch.float64)
             tail = reward[start : start + length] * powers  # r_k γ^k, k from the episode start

@@ -26,6 +26,7 @@ from srl.objectives.actor_critic import check_choice as _check_choice
 
 WeightType = Literal["exp", "binary", "bc"]
 AdvantageType = Literal["mean", "max"]
+AdvantageQ = Literal["critic", "return"]
 Selection = Literal["softmax", "argmax"]
 
 __all__ = ["NOT_RELABELLED", "CRRConfig", "CRRLoss", "CriticWeightedPolicy"]
@@ -116,6 +117,10 @@ class CRRConfig:
         return_weight: share ``w`` in ``[0, 1]`` of the logged return-to-go in the
             critic's target (:class:`~srl.objectives.actor_critic.ActorCriticLoss`);
             0 is the paper's TD target.
+        advantage_q: the first term of ``A``. ``"critic"``: :math:`Q(s, a)`, CRR's;
+            ``"return"``: the logged discounted return-to-go :math:`G` from ``(s, a)``
+            (key ``return_to_go``), as in AWR (Peng et al. 2019): a one-sample estimate
+            of the behaviour's :math:`Q(s, a)` that knows whether this episode succeeded.
 
     Examples:
         >>> CRRConfig(weight="binary", advantage="max").num_action_samples
@@ -135,6 +140,7 @@ class CRRConfig:
     target_ensemble: EnsembleReduce = "min"
     encoder_update: EncoderUpdate = "critic"
     return_weight: float = 0.0
+    advantage_q: AdvantageQ = "critic"
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.return_weight <= 1.0:
@@ -143,6 +149,7 @@ class CRRConfig:
             )
         _check_choice("CRRConfig.weight", self.weight, tuple(WEIGHT_FNS))
         _check_choice("CRRConfig.advantage", self.advantage, tuple(BASELINE_FNS))
+        _check_choice("CRRConfig.advantage_q", self.advantage_q, get_args(AdvantageQ))
         _check_choice("CRRConfig.target_ensemble", self.target_ensemble, get_args(EnsembleReduce))
         _check_choice("CRRConfig.encoder_update", self.encoder_update, get_args(EncoderUpdate))
         for key in ("beta", "max_weight"):
@@ -273,6 +280,10 @@ class CRRLoss(ActorCriticLoss):
             actions = torch.cat([tensordict.get(self.tensor_keys.action)[None], samples])
             q_all = self._q(tensordict, actions, params).mean(0)  # (K, 1+m, *B) -> (1+m, *B)
             q_data, q_samples = q_all[0], q_all[1:]
+        if self.config.advantage_q == "return":
+            # the logged return from (s, a) on: a one-sample estimate of Q^beta(s, a) that
+            # knows how this episode ended, where the critic's Q(s, a) averages over them
+            q_data = self._return_to_go(tensordict).squeeze(-1)  # (*B, 1) -> (*B)
         return q_data - self._baseline_fn(q_samples)  # (*B)
 
     def _actor_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:

@@ -95,6 +95,7 @@ def make_agent(
         config = CRRConfig(
             weight=cfg.weight,
             advantage=cfg.advantage,
+            advantage_q=cfg.advantage_q,
             beta=cfg.beta,
             max_weight=cfg.max_weight,
             num_action_samples=cfg.num_action_samples,

@@ -212,7 +212,9 @@ def test_fixed_std_actor_is_an_mse_likelihood_inside_the_bounds():
     assert torch.equal(td["action"], loc)
     assert bool(((loc >= LOW) & (loc <= HIGH)).all())
     a = LOW + (HIGH - LOW) * torch.rand(5, 9)
-    expected = (-((a - loc) ** 2) / (2 * sigma**2) - torch.log(sigma) - 0.5 * math.log(2 * math.pi)).sum(-1)
+    expected = (
+        -((a - loc) ** 2) / (2 * sigma**2) - torch.log(sigma) - 0.5 * math.log(2 * math.pi)
+    ).sum(-1)
     assert torch.allclose(dist.log_prob(a), expected, atol=1e-4)
     samples = dist.sample(torch.Size([200]))
     assert samples.shape == (200, 5, 9)

@@ -128,6 +128,23 @@ def test_actor_loss_matches_hand_computation(weight, advantage):
     assert out["weight_mean"].item() == pytest.approx(sum(f) / 2, rel=1e-6)
 
 
+@pytest.mark.parametrize("advantage", ["mean", "max"])
+def test_return_advantage_replaces_q_of_the_logged_action_by_the_return(advantage):
+    batch = toy_batch()
+    batch["return_to_go"] = torch.tensor([[10.0], [0.0]])
+    out = toy_loss(weight="binary", advantage=advantage, advantage_q="return")(batch)
+    q = [s + 2 * a for s, a in zip(S, A)]  # Q(s, a) = [2, 8]
+    baseline = [qa - adv for qa, adv in zip(q, hand_advantage(advantage))]
+    adv = [10.0 - baseline[0], 0.0 - baseline[1]]
+    f = [float(x > 0) for x in adv]
+    assert out["advantage_mean"].item() == pytest.approx(sum(adv) / 2)
+    assert out["loss_actor"].item() == pytest.approx(
+        -sum(fi * lp for fi, lp in zip(f, LOG_PROB)) / 2
+    )
+    with pytest.raises(KeyError, match="return_to_go"):
+        toy_loss(advantage_q="return")(toy_batch())
+
+
 def test_hand_advantages_are_the_ones_worked_out():
     assert hand_advantage("mean") == [-2.0, 1.0]
     assert hand_advantage("max") == [-5.0, -2.0]
@@ -575,6 +592,7 @@ def test_in_keys_list_observations_and_next_observations():
         ("advantage", "median", "mean, max"),
         ("target_ensemble", "max", "min, mean"),
         ("encoder_update", "none", "critic, actor, both"),
+        ("advantage_q", "td", "critic, return"),
     ],
 )
 def test_config_rejects_unknown_options(key, value, allowed):

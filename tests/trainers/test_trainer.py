@@ -126,6 +126,7 @@ def test_target_update_hook_keeps_the_hard_update_counter():
         "agent=d4pg",
         "agent=crr agent.policy=cwp",
         "agent=crr agent.actor_std=0.1 agent.return_weight=1.0 agent.hand_frame=false",
+        "agent=crr agent.weight=binary agent.advantage_q=return",
         "agent=d4pg agent.actor_std=0.1 agent.return_weight=0.5",
     ],
 )
