@@ -1,12 +1,13 @@
 """``pipeline``: which methods a job runs and which of its stages, validated before any compute.
 
-Also the OmegaConf resolvers that name run folders (``srl_methods``, ``srl_supervision``,
-``srl_extra``),
+Also the OmegaConf resolvers that name run folders (``srl_methods``, ``srl_agent``,
+``srl_supervision``, ``srl_extra``),
 registered on import so that every srl app's ``hydra.run.dir`` resolves.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -105,15 +106,28 @@ def _methods_tag(methods, reward_method, agent, compare) -> str:
     return "+".join(job_methods(methods, reward_method, agent, compare))
 
 
+def _agent_tag(agent: str, methods_tag: str) -> str:
+    return "bc" if methods_tag == "bc" else agent
+
+
 def _supervision_tag(kind: str, methods_tag: str) -> str:
     methods = methods_tag.split("+")
     return "timestep" if all(m in TIMESTEP_METHODS for m in methods) else kind
 
 
+#: Longer override lists are named by a hash: a folder name must stay under 255 bytes.
+MAX_EXTRA = 100
+
+
 def _extra(override_dirname: str) -> str:
-    return f",{override_dirname}" if override_dirname else ""
+    if not override_dirname:
+        return ""
+    if len(override_dirname) > MAX_EXTRA:  # the full list is in .hydra/overrides.yaml
+        return f",overrides={hashlib.sha256(override_dirname.encode()).hexdigest()[:10]}"
+    return f",{override_dirname}"
 
 
 OmegaConf.register_new_resolver("srl_methods", _methods_tag, replace=True)
+OmegaConf.register_new_resolver("srl_agent", _agent_tag, replace=True)
 OmegaConf.register_new_resolver("srl_supervision", _supervision_tag, replace=True)
 OmegaConf.register_new_resolver("srl_extra", _extra, replace=True)

@@ -133,6 +133,11 @@ def test_run_folders_name_the_choices_methods_budget_and_seed(hydra_ctx):
         "task=lift,obs=features,method=sup_and_flat,agent=crr,supervision=timestep,budget=8,"
         "scale=quick,seed=0,reward.lr=0.001"
     )
+    long = [f"agent.hidden_dims=[{','.join(['512'] * 30)}]"]
+    assert run_dir(long, multirun=True).endswith(
+        ",seed=0,overrides=" + run_dir(long, multirun=True)[-10:]
+    )
+    assert len(run_dir(long, multirun=True)) < 160
 
 
 def test_method_overrides_replace_the_reward_agent_and_supervision():

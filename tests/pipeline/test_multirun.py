@@ -19,7 +19,15 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def multirun(data_root: Path, sweep: Path, *extra: str, reward: str = "tgr_i", timeout: int = 900):
     args = [a if a != "reward=tgr_i" else f"reward={reward}" for a in tiny(data_root)]
-    cmd = [sys.executable, "-m", "srl.cli.pipeline", "-m", *args, f"hydra.sweep.dir={sweep}", *extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "srl.cli.pipeline",
+        "-m",
+        *args,
+        f"hydra.sweep.dir={sweep}",
+        *extra,
+    ]
     env = {**os.environ, "MUJOCO_GL": "egl"}
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
@@ -27,12 +35,12 @@ def multirun(data_root: Path, sweep: Path, *extra: str, reward: str = "tgr_i", t
 
 
 def job_dir(sweep: Path, method: str, agent: str, seed: int = 0) -> Path:
-    return sweep / (
+    # tiny()'s overrides beyond the groups are too long for a folder name: a hash names them
+    (found,) = sweep.glob(
         f"task=lift,obs=features,method={method},agent={agent},supervision=episode,budget=8,"
-        f"scale=tiny,seed={seed},reward.t0=3,scale.episodes=12,"
-        "supervision.probability=1.0,supervision.reward_fraction=1.0,"
-        "supervision.validation_fraction=0.1,train.checkpoint_every=30,train.steps=60"
+        f"scale=tiny,seed={seed},overrides=*"
     )
+    return found
 
 
 def check_sweep(sweep: Path, jobs: list[tuple[str, str, int]]) -> None:
@@ -41,7 +49,10 @@ def check_sweep(sweep: Path, jobs: list[tuple[str, str, int]]) -> None:
         assert (result.method, result.agent, result.seed) == (method, agent, seed)
     report = (sweep / "report.md").read_text()  # the SweepReport callback, over every job
     for method, agent, _ in jobs:
-        assert f"| {agent} | {'**' + method + '** (ref.)' if method in ('gt', 'bc') else method} |" in report
+        assert (
+            f"| {agent} | {'**' + method + '** (ref.)' if method in ('gt', 'bc') else method} |"
+            in report
+        )
 
 
 def test_a_multirun_over_methods_with_the_bc_baseline(data_root, tmp_path):
