@@ -1,4 +1,5 @@
 # srl — developer tasks.  `make setup`, `make run ARGS="..."`, `make test`.
+# `make run` is srl-pipeline's built-in default (experiment=quickstart; docs/pipeline.md).
 PYTHON ?= python
 MUJOCO_GL ?= egl
 export PYTHON MUJOCO_GL
@@ -8,12 +9,16 @@ PYTEST_ARGS ?=
 LINT_DIRS := $(wildcard srl tests examples benchmarks)
 BENCHMARKS := $(wildcard benchmarks/*.py)
 
-.PHONY: setup run lint test test-all bench docs clean
+.PHONY: setup run demo lint test test-all bench docs clean
 
 setup:
 	bash scripts/setup.sh
 
 run: setup
+	$(PYTHON) -m srl.cli.pipeline $(ARGS)
+
+# The scripted expert on one task and a PNG strip of its cameras (srl-demo).
+demo: setup
 	$(PYTHON) -m srl.cli.demo $(ARGS)
 
 lint: setup
