@@ -68,7 +68,7 @@ def test_reference_reads_defaults_and_descriptions():
 
 @needs_sphinx
 def test_docs_build_without_warnings(html):
-    for page in ("index", "quickstart", "concepts", "dataset_format", "relabel_guide",
+    for page in ("index", "quickstart", "concepts", "examples", "dataset_format", "relabel_guide",
                  "config_reference", "api"):  # fmt: skip
         assert (html / f"{page}.html").is_file(), page
     reference = (html / "config_reference.html").read_text()
