@@ -46,7 +46,7 @@ def _docstring_parts(cls: type) -> tuple[str, dict[str, str]]:
         return "", {}
     lines = doc.splitlines()
     intro: list[str] = []
-    entries: dict[str, str] = {}
+    entries: dict[str, list[str]] = {}
     i = 0
     while i < len(lines) and not re.match(r"^[A-Z]\w*:\s*$", lines[i]):
         intro.append(lines[i])
@@ -66,7 +66,7 @@ def _docstring_parts(cls: type) -> tuple[str, dict[str, str]]:
             current = [match["text"].strip()]
             for name in re.split(r"\s*,\s*", match["names"]):
                 entries[name] = current  # names sharing one entry share its text
-        elif current is not None:
+        else:  # a continuation line of the current entry
             current.append(line.strip())
     text = {name: " ".join(parts) for name, parts in entries.items()}
     return _myst("\n".join(intro).strip()), {k: _myst(v) for k, v in text.items()}
