@@ -1,14 +1,14 @@
 # srl: the composed configuration. Each group decides one thing and never reads another
 # group's internals; values every stage shares sit at the top level.
 defaults:
+  - pipeline: schema  # srl-pipeline's methods and stages (values below; first: reward=compare sets one)
   - task: box       # box | insertion | slide | stack_banana | lift | place_cradle
   - obs: pixels     # pixels | features | both: what the env emits and the nets read
   - scale: cpu      # tiny (tests) | cpu (this 2-core machine) | paper (a GPU)
   - generate: local # local (worker processes here) | ray (TorchRL's RayCollector)
   - agent: crr      # crr | bc | d4pg: the offline learner of `srl-train`
-  - reward: tgr_i   # tgr_i | tgr | oril | sqil | sup_and_flat | sup_demo | gt (srl-reward)
+  - reward: tgr_i   # tgr_i | tgr | oril | sqil | sup_and_flat | sup_demo | gt (srl-reward) | compare (srl-pipeline)
   - supervision: episode  # episode (D_E, p=1/16) | timestep (D_0, p=1/128, step labels)
-  - pipeline: schema      # srl-pipeline's methods and stages (values below)
   - _self_
   # Pinned overrides for a paper figure (conf/experiment/): after _self_, so they win.
   # srl-pipeline composes conf/pipeline.yaml, whose default is experiment=quickstart.
@@ -61,15 +61,15 @@ demo:
   zoom: 3             # nearest-neighbour upscaling of the 64x64 frames in the strip
 
 # `srl-pipeline`: which methods a job runs and which stages (srl.pipeline.PipelineConfig).
+# (pipeline.methods, left to its schema's null: [bc] with agent=bc, else [reward.method];
+# reward=compare, the built-in default, sets it to [gt, bc, tgr_i, sup_and_flat].)
 pipeline:
-  methods: null       # null: [bc] with agent=bc, else [reward.method]; no reward chosen: compare
-  compare: [gt, bc, tgr_i, sup_and_flat]   # the built-in default's methods
   stages: [generate, annotate, reward, relabel, train, evaluate, report]
   skip: []            # e.g. [generate]: use the dataset at data.root/data.name as it is
   force: []           # stages to run again even when their done.json matches
 
 # The methods a job runs, joined by "+" (srl.pipeline.job_methods), for run_name.
-run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${oc.select:reward.method,null},${agent.name},${pipeline.compare}}
+run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${reward.method},${agent.name}}
 # A run's folder names the group choices, the methods, the supervision budget and the seed,
 # then any other override of the command line (the keys named here are left out of it).
 run_name: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},method=${run_methods},agent=${srl_agent:${agent.name},${run_methods}},supervision=${srl_supervision:${supervision.kind},${run_methods}},budget=${supervision.budget},scale=${scale.name},seed=${seed}${srl_extra:${hydra:job.override_dirname}}

@@ -29,7 +29,7 @@ def test_every_group_has_its_options():
         ["box", "insertion", "slide", "stack_banana", "lift", "place_cradle"]
     )
     assert options("obs") == ["both", "features", "pixels"]
-    assert options("scale") == ["cpu", "paper", "tiny"]
+    assert options("scale") == ["cpu", "paper", "quick", "tiny"]
 
 
 @pytest.mark.parametrize(

@@ -6,10 +6,9 @@ It sits at the ``cli`` floor: it composes the same functions as ``srl-generate``
 
 from __future__ import annotations
 
-from srl.pipeline.config import COMPARE, METHODS, STAGES, PipelineConfig, job_methods
+from srl.pipeline.config import METHODS, STAGES, PipelineConfig, job_methods
 
 __all__ = [
-    "COMPARE",
     "METHODS",
     "STAGES",
     "PipelineConfig",

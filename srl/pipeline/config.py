@@ -8,10 +8,13 @@ registered on import so that every srl app's ``hydra.run.dir`` resolves.
 from __future__ import annotations
 
 import hashlib
+import logging
 from dataclasses import dataclass, field
 from typing import Optional
 
 from omegaconf import OmegaConf
+
+log = logging.getLogger(__name__)
 
 #: The stages of a job, in order: each reads the outputs of the ones before it.
 STAGES = ("generate", "annotate", "reward", "relabel", "train", "evaluate", "report")
@@ -19,10 +22,8 @@ STAGES = ("generate", "annotate", "reward", "relabel", "train", "evaluate", "rep
 METHODS = ("gt", "bc", "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
 #: Methods that learn from D_0's per-step labels: they always run on timestep supervision.
 TIMESTEP_METHODS = ("sup_demo", "sup_and_flat")
-#: What a job runs when no ``reward`` is chosen and ``pipeline.methods`` is null.
-COMPARE = ("gt", "bc", "tgr_i", "sup_and_flat")
 
-__all__ = ["COMPARE", "METHODS", "STAGES", "TIMESTEP_METHODS", "PipelineConfig", "job_methods"]
+__all__ = ["METHODS", "STAGES", "TIMESTEP_METHODS", "PipelineConfig", "job_methods"]
 
 
 def _check_names(key: str, values, allowed) -> None:
@@ -40,8 +41,6 @@ class PipelineConfig:
     Attributes:
         methods: the methods to run, each into ``<job dir>/<method>/``; ``null`` picks
             them from the groups (see :func:`job_methods`).
-        compare: what ``methods=null`` runs when no ``reward`` group is chosen (the
-            built-in default's comparison).
         stages: the stages to run (a subset of :data:`STAGES`); the others must have run
             already, with the same configuration, if a selected stage reads them.
         skip: stages not to run even when listed in ``stages`` (``generate`` skipped:
@@ -50,7 +49,6 @@ class PipelineConfig:
     """
 
     methods: Optional[list[str]] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
-    compare: list[str] = field(default_factory=lambda: list(COMPARE))
     stages: list[str] = field(default_factory=lambda: list(STAGES))
     skip: list[str] = field(default_factory=list)
     force: list[str] = field(default_factory=list)
@@ -60,9 +58,6 @@ class PipelineConfig:
             if not self.methods:
                 raise ValueError("pipeline.methods is empty; name at least one method, or null.")
             _check_names("pipeline.methods", self.methods, METHODS)
-        if not self.compare:
-            raise ValueError("pipeline.compare is empty; name at least one method.")
-        _check_names("pipeline.compare", self.compare, METHODS)
         _check_names("pipeline.stages", self.stages, STAGES)
         _check_names("pipeline.skip", self.skip, STAGES)
         _check_names("pipeline.force", self.force, STAGES)
@@ -77,33 +72,24 @@ class PipelineConfig:
         return [s for s in STAGES if s in self.stages and s not in self.skip]
 
 
-def job_methods(methods, reward_method: str | None, agent: str, compare) -> list[str]:
+def job_methods(methods, reward_method: str, agent: str) -> list[str]:
     """The methods one job runs.
 
-    ``pipeline.methods`` if given; else ``[bc]`` with ``agent=bc``; else the chosen
-    ``reward`` group's method; else (no reward chosen: the built-in default) ``compare``.
-
-    Raises:
-        ValueError: a reward method listed with ``agent=bc`` (BC reads no reward).
+    ``[bc]`` with ``agent=bc`` (BC learns no reward: it is the only method that agent
+    runs); else ``pipeline.methods`` if given (``reward=compare``, the built-in default,
+    sets it); else the ``reward`` group's method.
     """
-    if methods is not None:
-        chosen = list(methods)
-        if agent == "bc" and any(m != "bc" for m in chosen):
-            raise ValueError(
-                f"pipeline.methods={chosen} with agent=bc: BC learns no reward; use "
-                "pipeline.methods=[bc], or agent=crr|d4pg for the reward methods "
-                "(bc in the list always trains BC)."
-            )
-        return chosen
     if agent == "bc":
+        if methods is not None and list(methods) != ["bc"]:
+            log.info("agent=bc trains BC only: pipeline.methods=%s is not run", list(methods))
         return ["bc"]
-    if reward_method is not None:
-        return [reward_method]
-    return list(compare)
+    if methods is not None:
+        return list(methods)
+    return [reward_method]
 
 
-def _methods_tag(methods, reward_method, agent, compare) -> str:
-    return "+".join(job_methods(methods, reward_method, agent, compare))
+def _methods_tag(methods, reward_method, agent) -> str:
+    return "+".join(job_methods(methods, reward_method, agent))
 
 
 def _agent_tag(agent: str, methods_tag: str) -> str:

@@ -8,6 +8,7 @@ method into ``<job dir>/<method>/``, then the report over the job folder.
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import shutil
 import time
 import traceback
@@ -58,8 +59,7 @@ def method_overrides(cfg: DictConfig, overrides: list[str], method: str) -> list
     reward = "sqil" if method == "bc" else method
     agent = "bc" if method == "bc" else None
     timestep = method in TIMESTEP_METHODS and cfg.supervision.kind != "timestep"
-    composed = cfg.get("reward")
-    same_reward = composed is not None and composed.method == reward
+    same_reward = cfg.reward.method == reward
     same_agent = agent is None or cfg.agent.name == agent
     if same_reward and same_agent and not timestep:
         return None
@@ -139,10 +139,9 @@ class _Runner:
     def generate(self) -> None:
         job, stage = self.job, GenerateStage()
         if "generate" in self.selected:
-            cached = GenerateStage.existing_hash(job) is not None
             start = time.perf_counter()
             extra = stage.run(job)  # a finished dataset of another configuration raises
-            if cached:
+            if extra["cached"]:
                 log.info("dataset %s: cached (same generator configuration)", job.dataset)
                 self.skipped.append("generate")
             else:
@@ -158,6 +157,13 @@ class _Runner:
                 )
         if content_hash is not None:
             job.hashes["generate"] = config_hash("generate", {"content_hash": content_hash})
+
+
+def _plain_start_method() -> None:
+    """joblib's loky workers make ``loky`` the default start method, whose Popen cannot
+    start the plain ``multiprocessing`` processes of TorchRL's collectors (generation)."""
+    if multiprocessing.get_start_method(allow_none=True) == "loky":
+        multiprocessing.set_start_method("spawn", force=True)
 
 
 def run_pipeline(
@@ -187,12 +193,9 @@ def run_pipeline(
     """
     groups = validate(cfg)
     settings = groups["pipeline"]
-    reward = groups.get("reward")
-    methods = job_methods(
-        settings.methods, reward.method if reward else None, groups["agent"].name, settings.compare
-    )
-    if reward is None and settings.methods is None and groups["agent"].name != "bc":
-        log.info("no reward chosen: running pipeline.compare = %s", methods)
+    _plain_start_method()
+    methods = job_methods(settings.methods, groups["reward"].method, groups["agent"].name)
+    log.info("methods: %s", ", ".join(methods))
     job = Job(cfg=cfg, dir=Path(job_dir), dataset=dataset_path(cfg))
     job.dir.mkdir(parents=True, exist_ok=True)
     selected = settings.selected

@@ -114,9 +114,11 @@ class GenerateStage(Stage):
         return job.dataset
 
     def run(self, job: Job) -> dict:
+        """Returns the dataset's ``content_hash``, and ``cached``: whether it was there."""
         with _locked(job.dataset.parent / f".{job.dataset.name}.lock"):
+            cached = self.existing_hash(job) is not None
             manifest = generate(generate_config(job.cfg), job.dataset)
-        return {"content_hash": manifest.content_hash, "episodes": manifest.episodes}
+        return {"content_hash": manifest.content_hash, "cached": cached}
 
     @staticmethod
     def existing_hash(job: Job) -> str | None:

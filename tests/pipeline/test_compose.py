@@ -16,6 +16,8 @@ from srl.pipeline import METHODS, STAGES, job_methods
 from srl.pipeline.run import compose_method, method_overrides
 from tests.pipeline.conftest import CONF, make
 
+COMPARE = ["gt", "bc", "tgr_i", "sup_and_flat"]  # what reward=compare runs
+
 
 def options(group: str) -> list[str]:
     return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
@@ -32,7 +34,7 @@ def test_the_groups_of_the_design_have_their_options():
         "quickstart", "fig3_episode_level", "fig4_timestep_level", "fig5_reward_vs_return",
         "fig6_tgr_i_iterations", "supp_crr_vs_d4pg", "supp_budgets",
     ])  # fmt: skip
-    assert options("reward") == sorted(m for m in METHODS if m != "bc")
+    assert options("reward") == sorted(["compare", *(m for m in METHODS if m != "bc")])
     assert options("agent") == ["bc", "crr", "d4pg"]
     assert options("scale") == ["cpu", "paper", "quick", "tiny"]
     assert set(options("hydra/launcher")) == {"parallel", "slurm", "ray_cluster"}
@@ -56,10 +58,15 @@ def test_every_combination_composes_and_every_method_validates(
                  f"obs={obs}", f"scale={scale}"]  # fmt: skip
     cfg = compose("pipeline", overrides=overrides)
     objects = validate(cfg)
-    assert objects["reward"].method == reward and objects["agent"].name == agent
+    assert objects["reward"].method == ("tgr_i" if reward == "compare" else reward)
+    assert objects["agent"].name == agent
     assert objects["pipeline"].selected == list(STAGES)
-    methods = job_methods(None, reward, agent, objects["pipeline"].compare)
-    assert methods == (["bc"] if agent == "bc" else [reward])
+    settings = objects["pipeline"]
+    methods = job_methods(settings.methods, objects["reward"].method, agent)
+    if agent == "bc":
+        assert methods == ["bc"]
+    else:
+        assert methods == (COMPARE if reward == "compare" else [reward])
     method_cfg = compose_method(cfg, overrides, methods[0], config_name="pipeline")
     checked = validate(method_cfg)
     assert checked["scale"].name == scale and checked["obs"].env == obs
@@ -76,10 +83,8 @@ def test_every_experiment_composes_on_every_task(hydra_ctx, task, experiment):
     objects = validate(cfg)
     assert objects["task"].name == task
     if experiment == "quickstart":
-        assert "reward" not in cfg and objects["scale"].name == "quick"
-        assert job_methods(None, None, "crr", objects["pipeline"].compare) == [
-            "gt", "bc", "tgr_i", "sup_and_flat",
-        ]  # fmt: skip
+        assert objects["scale"].name == "quick" and objects["supervision"].budget == 8
+        assert objects["pipeline"].methods == ["gt", "bc", "tgr_i", "sup_and_flat"]
     else:  # a paper figure: its sweep is in the config, for `srl-pipeline -m experiment=...`
         assert objects["scale"].name == "paper" and cfg.data.seed == 0
         assert "seed" in cfg_hydra(experiment).sweeper.params
@@ -180,8 +185,18 @@ def test_a_wrong_type_fails_at_composition():
         make(["pipeline.stages=7"])
 
 
-def test_reward_methods_with_agent_bc_are_refused():
-    with pytest.raises(
-        ValueError, match=r"agent=bc: BC learns no reward; use pipeline.methods=\[bc\]"
-    ):
-        job_methods(["gt", "bc"], None, "bc", ["gt"])
+def test_agent_bc_runs_bc_only():
+    assert job_methods(["gt", "bc"], "tgr_i", "bc") == ["bc"]
+    assert job_methods(None, "tgr_i", "bc") == ["bc"]
+    cfg = make(["agent=bc"])  # the quickstart's comparison, with agent=bc: the BC baseline
+    settings = validate(cfg)["pipeline"]
+    assert job_methods(settings.methods, "tgr_i", "bc") == ["bc"]
+
+
+def test_choosing_a_reward_replaces_the_comparison_and_keeps_reward_overrides():
+    cfg = make(["reward=oril", "reward.lr=0.001"])
+    settings = validate(cfg)["pipeline"]
+    assert settings.methods is None and cfg.reward.lr == 0.001
+    assert job_methods(settings.methods, "oril", "crr") == ["oril"]
+    cfg = make(["reward.t0=40"])  # the comparison: its reward node takes reward.* overrides
+    assert validate(cfg)["pipeline"].methods == COMPARE and cfg.reward.t0 == 40
