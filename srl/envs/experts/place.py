@@ -157,6 +157,7 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
         self._clouds: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._cloud_model = None
         self._top, self._planned_at = 0.0, (np.zeros(3), np.eye(3))
+        self._mirror: GraspPlan | None = None
         super().__init__(env, self._grasp, goal, open_q=self.open_qs[0], **kwargs)
 
     # ------------------------------------------------------------------ geometry
@@ -304,10 +305,23 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
                 continue
             if plan.clearance >= self.min_clearance:
                 self.plan = plan  # the cheapest clear plan
+                self._mirror = self._clear_mirror(physics, obstacles)
                 return
             if best is None or plan.clearance > best.clearance:
                 best = plan
         self.plan = best if best is not None else self.plan
+        self._mirror = None
+
+    def _clear_mirror(self, physics, obstacles: Sequence[_Obstacle]) -> GraspPlan | None:
+        """With a funnel: the plan's twin a half turn away (same grasp line and point),
+        if it is clear too; the approach then takes whichever is nearer the hand's yaw."""
+        if self.funnel is None:
+            return None
+        twin = self._score(
+            physics, replace(self.plan, sign=-self.plan.sign, shift=-self.plan.shift), obstacles
+        )
+        clear = twin.clearance >= self.min_clearance
+        return twin if clear and twin.prop_clearance >= self.min_prop_clearance else None
 
     # ------------------------------------------------------------------ control
     def reset(self) -> None:
@@ -391,7 +405,25 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
         physics, ctl = self.env.physics, self.ctl
         self._check_plan()
         tcp, rot = ctl.tcp()
+        hand_yaw = yaw_of(rot[:, 0])
         target, target_rot = self._pose(physics, self.plan)
+        if self._mirror is not None:
+            # Of the two half-turn twins, head for the one nearer the hand's yaw now: a
+            # hand that drifts past the middle keeps going that way.
+            twin, twin_rot = self._pose(physics, self._mirror)
+            if abs(_wrap(yaw_of(twin_rot[:, 0]) - hand_yaw)) < abs(
+                _wrap(yaw_of(target_rot[:, 0]) - hand_yaw)
+            ):
+                self.plan, self._mirror = self._mirror, self.plan
+                target, target_rot = twin, twin_rot
+            # Turn the wrist at sin(2 d) / 2 for a yaw error d rather than sin(d): the
+            # same near the target, and zero, not a jump from one turn to the other, a
+            # quarter turn away where the two twins swap.
+            d = _wrap(hand_yaw - yaw_of(target_rot[:, 0]))
+            yaw = hand_yaw - np.arcsin(np.sin(2 * d) / 2)
+            steer_rot = down_rotation(np.array([np.cos(yaw), np.sin(yaw)]))
+        else:
+            steer_rot = target_rot
         cloud, _ = self._hand_cloud(self.plan.open_q)
         drop = -(cloud @ target_rot.T)[:, 2].min()  # lowest hand point below the TCP
         safe_dz = max(0.10, self._top + drop + 0.03 - target[2])
@@ -403,7 +435,7 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
         goal = np.r_[target[:2], target[2] + height]
         if xy_err > 0.03 and tcp[2] < goal[2] - 0.02:
             goal[:2] = tcp[:2]  # rise clear of the obstacles before travelling
-        dq, err, _ = ctl.arm_action(goal, target_rot)
+        dq, err, _ = ctl.arm_action(goal, steer_rot)
         fingers = np.clip(8.0 * (self.plan.open_q - self.finger_q()), -5, 5)
         if np.linalg.norm(tcp - target) < 0.006 or self.t_phase > 240:
             self.hold, self.hold_rot = target.copy(), target_rot
@@ -436,6 +468,11 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
             self.release_tcp, self.release_rot = tcp.copy(), self.hold_rot
             self.set_phase("release")
         return self.finish(dq, FINGERS_CLOSE)
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` in [-pi, pi)."""
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
 def _symmetric(values: Sequence[float]) -> tuple[float, ...]:
