@@ -133,8 +133,11 @@ def reward_model_from_dict(data: dict) -> RewardModel:
 
 
 def load_reward_model(path: str | Path, *, map_location: str | torch.device = "cpu") -> RewardModel:
-    """Loads a model written by :meth:`RewardModel.save` (``torch.load(weights_only=True)``)."""
+    """Loads a model written by :meth:`RewardModel.save`, or the model inside a file written
+    by :meth:`~srl.rewards.RewardRelabel.save` (``torch.load(weights_only=True)``)."""
     data = torch.load(path, map_location=map_location, weights_only=True)
+    if isinstance(data, dict) and isinstance(data.get("model"), dict) and "format" in data:
+        data = data["model"]  # a RewardRelabel file: its settings, then the model
     return reward_model_from_dict(data)
 
 

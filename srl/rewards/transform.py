@@ -100,6 +100,11 @@ class RewardRelabel(Transform):
     def _reset(
         self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
     ) -> TensorDictBase:
+        # The original reward is declared as an observation (as TorchRL's RewardSum
+        # declares its running sum), so a reset state carries it too: zero, no step yet.
+        if self.original_key is not None and self.parent is not None:
+            spec = self.parent.full_reward_spec[self.reward_key]  # what the key copies
+            tensordict_reset.set(self.original_key, spec.zero(tensordict_reset.batch_size))
         return tensordict_reset
 
     def transform_output_spec(self, output_spec: Composite) -> Composite:

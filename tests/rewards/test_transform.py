@@ -7,6 +7,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import check_env_specs
 
 from srl.data import TrajectoryDataset
 from srl.rewards import (
@@ -56,6 +57,7 @@ def test_on_an_env_the_rollout_reward_is_the_model_of_the_next_observation():
     assert torch.allclose(td["next", "reward"], direct(model, td["next"]))
     assert torch.equal(td["next", "reward_original"], td["next", "success"].float())  # env's own
     assert "reward_original" in env.observation_spec.keys()
+    check_env_specs(env)  # the reset state carries reward_original too
     env.close()
 
 
@@ -147,6 +149,10 @@ def test_save_and_load_with_weights_only(tmp_path, kind):
         RewardRelabel(again).rewards(data.clone()), RewardRelabel(model).rewards(data.clone())
     )
     assert RewardRelabel.load(tmp_path / "m.pt", threshold=None).threshold is None
+    inner = load_reward_model(tmp_path / "t.pt")  # the model inside a transform's file
+    assert torch.equal(
+        RewardRelabel(inner).rewards(data.clone()), RewardRelabel(model).rewards(data.clone())
+    )
 
 
 def test_wrong_keys_or_shapes_name_the_expected_keys():
