@@ -9,7 +9,8 @@ states the policy reaches. Each episode gets one class: ``solved``, ``never_gras
 (brick never 3 cm above its start), ``drops`` (lifted, then back on the table outside
 the box), ``misplaces`` (ends in or on the box but not solved), ``stalls`` (the
 hand moved < 1 cm over the last 60 steps, brick never lifted), and flags for hand-wall
-contact. At the first close (fingers 0.25 rad above their pre-shape) it records the grip
+contact. ``--expert-until carry`` lets the expert grasp and lift, then the policy
+carries and places (the two stages' success apart). At the first close (fingers 0.25 rad above their pre-shape) it records the grip
 point's offset from the brick in the brick's frame, the hand's yaw relative to the
 expert's planned grasp yaw, and the shadow expert's plan. ``--frames DIR`` saves PNGs.
 """
@@ -51,7 +52,7 @@ def wrap(a: float) -> float:
     return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
-def episode(env, act, frames: Path | None, k: int) -> dict:
+def episode(env, act, frames: Path | None, k: int, expert_until: str | None = None) -> dict:
     task, physics, expert = env.task, env.physics, env.expert
     td = env.reset()
     box_ids = set(physics.bind(task.box.mjcf_model.find_all("geom")).element_id.tolist())
@@ -71,7 +72,9 @@ def episode(env, act, frames: Path | None, k: int) -> dict:
     grip_hist, lifted_at, phase_hist = [], None, []
     last_plan = plan0
     for t in range(400):
-        if act is None:
+        if expert_until is not None and expert.phase == expert_until:
+            expert_until = None  # hand over to the policy from here on
+        if act is None or expert_until is not None:
             td["action"] = td["expert_action"]
         else:
             td["action"] = torch.as_tensor(act(td), dtype=torch.float32)
@@ -167,6 +170,11 @@ def main():
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--frames", default=None)
     p.add_argument("--out", default=None)
+    p.add_argument(
+        "--expert-until",
+        default=None,
+        help="the expert acts until its phase first becomes this (e.g. carry), the policy after",
+    )
     p.add_argument("--only", type=int, nargs="*", default=None, help="episode indices to run")
     args = p.parse_args()
     torch.set_num_threads(1)
@@ -179,7 +187,7 @@ def main():
             env.reset()
             continue
         frames = Path(args.frames) if args.frames else None
-        rows.append(episode(env, act, frames, k))
+        rows.append(episode(env, act, frames, k, args.expert_until))
         r = rows[-1]
         print(
             k,

@@ -41,7 +41,7 @@ def main():
         & (np.linalg.norm(rel[:, :2], axis=1) < 0.01)
         & ~data["next", "done"].numpy().reshape(-1)
     )
-    print(f"{args.dataset}: {near.sum()} steps open-handed over the brick, 3-12 cm up")
+    print(f"{args.dataset}: {near.sum()} steps open-handed within 1 cm of the brick")
     print("height (cm) | steps | rose | held | sank")
     for lo, hi in zip(_BINS[:-1], _BINS[1:]):
         m = near & (height >= lo) & (height < hi)

@@ -90,3 +90,39 @@ def test_box_expert_still_solves_with_noise():
         solved = sum(bool(env.rollout(400, policy)["next", "solved"][-1]) for _ in range(3))
     assert solved == 3
     env.close()
+
+
+def _wrist_rate(env, yaw_offset: float) -> tuple[float, float]:
+    """The box expert's commanded yaw rate (rad/s) with the hand ``yaw_offset`` from its
+    planned grasp yaw, and the chosen plan's sign."""
+    expert = env.expert
+    _, target_rot = expert._pose(env.physics, expert.plan)
+    yaw = np.arctan2(target_rot[1, 0], target_rot[0, 0]) + yaw_offset
+    x = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    rot = np.stack([x, np.cross([0.0, 0.0, -1.0], x), [0.0, 0.0, -1.0]], axis=1)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.reshape(-1))
+    move_tcp(env, expert.ctl.tcp()[0], quat)
+    expert.phase, expert.t_phase = "approach", 1
+    dq = expert.act()[:6]
+    jacr = np.zeros((3, env.physics.model.nv))
+    mujoco.mj_jacSite(env.physics.model.ptr, env.physics.data.ptr, None, jacr, expert.ctl.tcp_id)
+    return float((jacr[:, expert.ctl.dofs] @ dq)[2]), expert.plan.sign
+
+
+def test_box_wrist_command_is_continuous_where_the_grasp_twins_swap():
+    """A quarter turn from the grasp yaw the two half-turn twins are equally near: the
+    wrist command fades to zero there instead of jumping from one full turn to the other,
+    and the hand keeps turning the way it has drifted."""
+    env = make_env("box", obs="features", seed=3, expert=True)
+    env.reset()
+    assert env.expert._mirror is not None  # both twins clear in this episode
+    sign = env.expert.plan.sign
+    fast, _ = _wrist_rate(env, np.deg2rad(45))
+    below, sign_below = _wrist_rate(env, np.deg2rad(88))
+    above, sign_above = _wrist_rate(env, np.deg2rad(92))
+    assert abs(fast) > 0.8  # the phased expert's sin(d) law: ~1.5 rad/s at 88 deg too
+    assert abs(below) < 0.25 and abs(above) < 0.25
+    assert np.sign(below) == np.sign(fast) == -np.sign(above)  # back to the nearer twin
+    assert sign_below == sign and sign_above == -sign
+    env.close()
