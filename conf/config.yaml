@@ -14,9 +14,9 @@ defaults:
   # srl-pipeline composes conf/pipeline.yaml, whose default is experiment=quickstart.
   - experiment: null
 
-seed: 0
-device: cpu
-gamma: 0.99
+seed: 0             # every random draw: data, annotations, training, evaluation
+device: cpu         # torch device for training and relabelling
+gamma: 0.99         # discount of the critic and of returns-to-go
 
 # Where datasets live; a dataset's name says what made it.
 data:

@@ -38,10 +38,10 @@ def _check_positive(key: str, value: int, low: int = 1) -> None:
 class TaskConfig:
     """``task``: which task, and when its episodes end (see :mod:`srl.envs.success`)."""
 
-    name: str = "box"
-    max_steps: int = 400
-    steps_after_success: int = 20
-    success_hold: int = 5
+    name: str = "box"  # box | insertion | slide | stack_banana | lift | place_cradle
+    max_steps: int = 400  # episode cap (truncation)
+    steps_after_success: int = 20  # steps kept after the episode is solved, then terminated
+    success_hold: int = 5  # consecutive success steps that make the episode solved
 
     def __post_init__(self) -> None:
         _check_choice("task.name", self.name, tuple(TASKS))
@@ -54,10 +54,10 @@ class TaskConfig:
 class ObsConfig:
     """``obs``: what the env emits, and what the reward net and the policy read."""
 
-    env: str = "pixels"
-    reward: str = "pixels"
-    policy: str = "pixels"
-    image_size: int = 64
+    env: str = "pixels"  # what the env emits: pixels | features | both
+    reward: str = "pixels"  # what the reward net reads: pixels | features
+    policy: str = "pixels"  # what the policy and critic read: pixels | features
+    image_size: int = 64  # camera height and width
 
     def __post_init__(self) -> None:
         _check_choice("obs.env", self.env, OBS_TYPES)
@@ -76,8 +76,8 @@ class ObsConfig:
 class ScaleConfig:
     """``scale``: how big every stage is."""
 
-    name: str = "cpu"
-    demo_episodes: int = 10
+    name: str = "cpu"  # tiny | quick | cpu | paper
+    demo_episodes: int = 10  # srl-demo: expert episodes
     episodes: int = 1000  # dataset size
     workers: int = 2  # generation worker processes
     train_steps: int = 20000  # srl-train: gradient updates
@@ -104,10 +104,10 @@ class ScaleConfig:
 class GenerateRunConfig:
     """``generate``: how ``srl-generate`` runs its workers and writes (never what they log)."""
 
-    backend: str = "local"
-    frames_per_batch: int = 200
-    shard_steps: int = 20000
-    ray: dict = field(default_factory=dict)
+    backend: str = "local"  # local (worker processes here) | ray (TorchRL's RayCollector)
+    frames_per_batch: int = 200  # steps per collector batch
+    shard_steps: int = 20000  # steps per shard file on disk
+    ray: dict = field(default_factory=dict)  # backend=ray: ray.init and actor options
 
     def __post_init__(self) -> None:
         _check_choice("generate.backend", self.backend, BACKENDS)
@@ -126,7 +126,7 @@ class AgentConfig:
     D4PG reads the critic and ensemble ones; BC only the actor's and the optimiser's.
     """
 
-    name: str = "crr"
+    name: str = "crr"  # crr | bc | d4pg
     weight: str = "exp"  # CRR's f: exp | binary | bc
     advantage: str = "mean"  # mean | max
     advantage_q: str = "critic"  # A's first term: critic (Q(s, a)) | return (logged return-to-go)
@@ -138,20 +138,20 @@ class AgentConfig:
     encoder_update: str = "critic"  # critic | actor | both
     return_weight: float = 0.0  # share of the logged return-to-go in the critic target (0: TD)
     critic: str = "scalar"  # scalar (MSE) | categorical (C51)
-    num_atoms: int = 51
-    v_min: float = 0.0
-    v_max: float = 25.0
-    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
+    num_atoms: int = 51  # categorical critic: atoms of the support
+    v_min: float = 0.0  # categorical critic: lowest atom
+    v_max: float = 25.0  # categorical critic: highest atom
+    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])  # actor and critic MLPs
     # None: tanh-Gaussian with learned σ; a float: fixed-σ Gaussian (BC with it is MSE)
     actor_std: Optional[float] = None  # noqa: UP045
     hand_frame: bool = True  # features: append the object terms in the hand's frame
-    lr: float = 3e-4
+    lr: float = 3e-4  # Adam's learning rate
     clip_norm: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     target_update: str = "soft"  # soft | hard
-    tau: float = 0.005
-    hard_interval: int = 100
+    tau: float = 0.005  # soft target update rate
+    hard_interval: int = 100  # hard updates: copy every hard_interval + 1 updates
     policy: str = "actor"  # what acts in evaluation: actor (its mode) | cwp
-    cwp_samples: int = 4
+    cwp_samples: int = 4  # policy=cwp: actor samples ranked by Q
 
     def __post_init__(self) -> None:
         choices = {
