@@ -1,6 +1,6 @@
-# A Ray cluster through hydra-ray-launcher (not installed by srl: `pip install
-# hydra-ray-launcher`; its requirements pin cloudpickle<3 and may not resolve beside a
-# recent Ray). One Ray task per sweep point:
+# A Ray cluster through hydra-ray-launcher (not installed by srl: `pip install --no-deps
+# hydra-ray-launcher`; its requirements pin cloudpickle<3, which recent Ray outgrew).
+# One Ray task per sweep point (docs/cluster.md):
 #   ray start --head   (then `ray start --address=HEAD:6379` on the workers)
 #   srl-pipeline -m hydra/launcher=ray_cluster experiment=fig3_episode_level
 defaults:
