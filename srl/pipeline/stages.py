@@ -78,8 +78,7 @@ class Stage:
     """A stage: ``out_dir``, the ``config`` that matters (hashed), and ``run``."""
 
     name: ClassVar[str]
-    upstream: ClassVar[str | None]
-    per_method: ClassVar[bool] = True
+    upstream: ClassVar[str | None]  # the stage whose output (and hash) this one reads
 
     def out_dir(self, run) -> Path:
         return run.stage_dir(self.name)
@@ -108,10 +107,7 @@ class GenerateStage(Stage):
     """1. The logged dataset at ``data.root/data.name``: reused when its manifest holds the
     same generator configuration, resumed when partial, generated otherwise."""
 
-    name, upstream, per_method = "generate", None, False
-
-    def out_dir(self, job: Job) -> Path:
-        return job.dataset
+    name, upstream = "generate", None
 
     def run(self, job: Job) -> dict:
         """Returns the dataset's ``content_hash``, and ``cached``: whether it was there."""
@@ -305,7 +301,7 @@ class ReportStage(Stage):
     """7. ``srl-report`` over the job folder: ``report/report.md``, ``report.csv`` and the
     figures (curves of every method). Always re-run: it only reads the result files."""
 
-    name, upstream, per_method = "report", None, False
+    name, upstream = "report", None
 
     def out_dir(self, job: Job) -> Path:
         return job.dir / "report"
