@@ -19,6 +19,7 @@ from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from srl.pipeline import PipelineError, run_pipeline
@@ -54,6 +55,8 @@ def main(cfg: DictConfig) -> None:
         result = getattr(error, "result", None)
         if result:
             print_report(result["report"], job_dir)
+        if hydra_cfg.mode == RunMode.MULTIRUN:
+            raise  # Hydra runs the sweep's other jobs, then reports this one's error
         sys.exit(2)
     print_report(out["report"], job_dir)
     print(
