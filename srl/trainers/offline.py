@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections import defaultdict, deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,8 @@ from srl.trainers.hooks import (
 log = logging.getLogger(__name__)
 
 LOGGERS = ("csv", "tensorboard", "wandb", "none")
+#: logged values the trainer keeps per key (TorchRL keeps them all; see make_offline_trainer)
+LOG_HISTORY = 100
 
 
 class DatasetNotReadyError(ValueError):
@@ -194,6 +197,11 @@ def make_offline_trainer(
         progress_bar=cfg.progress,
         log_interval=cfg.log_every - 1,
     )
+    # TorchRL 0.14's Trainer appends every logged value (0-d tensors, ~8 per update) to
+    # an unbounded ``_log_dict``; over tens of thousands of updates the heap grows by
+    # ~270 kB per CRR update (7 GB after 26k updates here), far beyond the tensors' own
+    # size. Keeping the recent values only (what its hooks read) holds memory flat.
+    trainer._log_dict = defaultdict(lambda: deque(maxlen=LOG_HISTORY))
     SampleBatch(dataset, transform=batch_transform).register(trainer)
     if agent.updater is not None:
         TargetUpdate(agent.updater).register(trainer)

@@ -12,6 +12,7 @@ from tensordict import TensorDict
 from torchrl.objectives import HardUpdate
 
 import srl.config  # noqa: F401  (registers the schemas)
+import srl.trainers.offline
 from srl.cli.train import build, run_train
 from srl.nets import make_actor, make_critic
 from srl.objectives import CRRLoss
@@ -234,3 +235,14 @@ def test_episode_lists_come_from_json_lists_or_annotations(tmp_path):
     assert episode_ids(str(tmp_path / "annotations.json")) == [2, 5]
     with pytest.raises(DatasetNotReadyError, match="without 'demos'"):
         episode_ids(str(tmp_path / "other.json"))
+
+
+def test_the_trainer_keeps_a_bounded_log_history(tmp_path, relabelled_dir, monkeypatch):
+    # TorchRL's Trainer keeps every logged value; over long runs that grew the heap by
+    # gigabytes, so srl keeps LOG_HISTORY per key.
+    monkeypatch.setattr(srl.trainers.offline, "LOG_HISTORY", 5)
+    cfg = make_cfg(relabelled_dir, "agent=crr", "train.steps=12", "train.eval_every=0")
+    trainer, _ = build(cfg, tmp_path)
+    trainer.train()
+    assert trainer._log_dict and all(len(v) <= 5 for v in trainer._log_dict.values())
+    assert len(trainer._log_dict["loss_qvalue"]) == 5
