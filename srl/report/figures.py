@@ -222,6 +222,14 @@ def _suptitle(fig: Figure, note: str | None, text: str) -> None:
     fig.suptitle(f"[{note}]\n{text}" if note else text)
 
 
+def _finish(fig: Figure, axes: Sequence[Axes], note: str | None, text: str, path: Path) -> Path:
+    """Title (:func:`_suptitle`), the shared legend, and the PNG at ``path``."""
+    _suptitle(fig, note, text)
+    _shared_legend(fig, axes)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
 def _seed_text(counts: Sequence[int]) -> str:
     lo, hi = min(counts), max(counts)
     return f"{hi} seed{'s' if hi != 1 else ''}" if lo == hi else f"{lo}-{hi} seeds"
@@ -285,15 +293,14 @@ def curve_figures(
             if value == "success_rate":
                 ax.set_ylim(-0.03, 1.03)
             ax.grid(alpha=0.3)
-        _suptitle(
+        path = _finish(
             fig,
+            axes,
             note,
             f"Policy {CURVE_VALUES[value]} during training: {_panel_title(panel)}\n"
             "mean over seeds, shaded: 95% CI, dashed: GT and BC references",
+            out_dir / f"curves_{value}_{_panel_slug(panel)}.png",
         )
-        _shared_legend(fig, axes)
-        path = out_dir / f"curves_{value}_{_panel_slug(panel)}.png"
-        fig.savefig(path, dpi=DPI)
         written.append(path)
     return written
 
@@ -373,15 +380,14 @@ def metric_return_figure(
         ax.set_xlabel(f"reward model {METRIC_LABELS.get(metric, metric)} on V")
         ax.set_ylabel("final policy return")
         ax.grid(alpha=0.3)
-    _suptitle(
+    path = _finish(
         fig,
+        axes,
         note,
         f"Reward-model {METRIC_LABELS.get(metric, metric)} on V against final policy return\n"
         "one point per run; dash-dot: least-squares fit over the task's runs",
+        out_dir / f"metric_vs_return_{metric}.png",
     )
-    _shared_legend(fig, axes)
-    path = out_dir / f"metric_vs_return_{metric}.png"
-    fig.savefig(path, dpi=DPI)
     return path
 
 
@@ -442,15 +448,14 @@ def iteration_figure(
         ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} on V")
         ax.xaxis.set_major_locator(ticker.MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
-    _suptitle(
+    path = _finish(
         fig,
+        axes,
         note,
         f"TGR-i reward-model {METRIC_LABELS.get(metric, metric)} on V over refinement iterations\n"
         "thick: mean over seeds, thin: each seed, shaded: 95% CI",
+        out_dir / f"tgr_i_iterations_{metric}.png",
     )
-    _shared_legend(fig, axes)
-    path = out_dir / f"tgr_i_iterations_{metric}.png"
-    fig.savefig(path, dpi=DPI)
     return path
 
 
@@ -512,14 +517,13 @@ def budget_figures(
             ax.set_xlabel("annotation budget")
             ax.set_ylabel("final policy return")
             ax.grid(alpha=0.3)
-        _suptitle(
+        path = _finish(
             fig,
+            axes,
             note,
             f"Final return against the annotation budget: {supervision}-level labels\n"
             "mean over seeds, bars: 95% CI; dashed: references",
+            out_dir / f"budget_return_{supervision}.png",
         )
-        _shared_legend(fig, axes)
-        path = out_dir / f"budget_return_{supervision}.png"
-        fig.savefig(path, dpi=DPI)
         written.append(path)
     return written
