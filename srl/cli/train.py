@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from srl.config import validate
 from srl.data import TrajectoryDataset
 from srl.envs import make_env
-from srl.nets.encoders import hand_frame_terms
+from srl.nets.encoders import feature_inputs
 from srl.trainers import (
     DatasetNotReadyError,
     NonFiniteLossError,
@@ -51,11 +51,7 @@ def feature_normalization(dataset: TrajectoryDataset, seed: int, *, hand_frame_p
         len(dataset), (min(NORMALIZATION_ROWS, len(dataset)),), generator=generator
     )
     data = dataset.storage.get(rows)
-    features, proprio = data.get("features"), data.get("proprio")
-    parts = [features, proprio]
-    if hand_frame_props:
-        parts.append(hand_frame_terms(features, proprio, hand_frame_props))
-    x = torch.cat(parts, dim=-1)
+    x = feature_inputs(data.get("features"), data.get("proprio"), hand_frame_props)
     return x.mean(0), x.std(0)
 
 
@@ -113,10 +109,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
         normalization=normalization,
     )  # fmt: skip
     batch_transform = None
-    needs_returns = agent_cfg.return_weight > 0 or (
-        agent_cfg.name == "crr" and agent_cfg.advantage_q == "return"
-    )
-    if agent_cfg.name != "bc" and needs_returns:
+    if getattr(agent.loss, "needs_return_to_go", False):
         batch_transform = ReturnToGo(plain.returns_to_go(cfg.gamma))
     make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_kwargs)
     trainer = make_offline_trainer(

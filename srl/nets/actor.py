@@ -93,14 +93,11 @@ class BoundedMeanNormal(D.Independent):
     def mode(self) -> Tensor:
         return self.base_dist.loc
 
-    def _clip(self, value: Tensor) -> Tensor:
-        return torch.maximum(torch.minimum(value, self.high), self.low)
-
     def sample(self, sample_shape: torch.Size = torch.Size()) -> Tensor:  # noqa: B008
-        return self._clip(super().sample(sample_shape))
+        return super().sample(sample_shape).clamp(self.low, self.high)
 
     def rsample(self, sample_shape: torch.Size = torch.Size()) -> Tensor:  # noqa: B008
-        return self._clip(super().rsample(sample_shape))
+        return super().rsample(sample_shape).clamp(self.low, self.high)
 
 
 class FixedStdHead(nn.Module):
@@ -241,34 +238,26 @@ def make_actor(
             "action_low and action_high must be 1-D of the same shape with high > low, "
             f"got {tuple(low.shape)} and {tuple(high.shape)}."
         )
-    if std is not None:
-        return ProbabilisticActor(
-            TensorDictModule(
-                FixedStdHead(
-                    in_dim, low, high, std=std, hidden_dims=hidden_dims, layer_norm=layer_norm
-                ),
-                in_keys=list(in_keys),
-                out_keys=["loc", "scale"],
-            ),
-            in_keys=["loc", "scale"],
-            out_keys=[action_key],
-            spec=Bounded(low, high, low.shape),
-            distribution_class=BoundedMeanNormal,
-            distribution_kwargs={"low": low, "high": high},
+    if std is None:
+        head: nn.Module = TanhGaussianHead(
+            in_dim,
+            low.shape[0],
+            hidden_dims=hidden_dims,
+            layer_norm=layer_norm,
+            log_std_min=log_std_min,
+            log_std_max=log_std_max,
         )
-    head = TanhGaussianHead(
-        in_dim,
-        low.shape[0],
-        hidden_dims=hidden_dims,
-        layer_norm=layer_norm,
-        log_std_min=log_std_min,
-        log_std_max=log_std_max,
-    )
+        dist_class, dist_kwargs = ClampedTanhNormal, {"low": low, "high": high, "eps": action_eps}
+    else:
+        head = FixedStdHead(
+            in_dim, low, high, std=std, hidden_dims=hidden_dims, layer_norm=layer_norm
+        )
+        dist_class, dist_kwargs = BoundedMeanNormal, {"low": low, "high": high}
     return ProbabilisticActor(
         TensorDictModule(head, in_keys=list(in_keys), out_keys=["loc", "scale"]),
         in_keys=["loc", "scale"],
         out_keys=[action_key],
         spec=Bounded(low, high, low.shape),
-        distribution_class=ClampedTanhNormal,
-        distribution_kwargs={"low": low, "high": high, "eps": action_eps},
+        distribution_class=dist_class,
+        distribution_kwargs=dist_kwargs,
     )

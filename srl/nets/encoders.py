@@ -214,6 +214,16 @@ def hand_frame_terms(features: Tensor, proprio: Tensor, num_props: int) -> Tenso
     return torch.cat(parts, -1)
 
 
+def feature_inputs(features: Tensor, proprio: Tensor, hand_frame_props: int = 0) -> Tensor:
+    """``cat(features, proprio)`` and, with ``hand_frame_props > 0``, the
+    :func:`hand_frame_terms` of that many props: :class:`FeatureEncoder`'s input vector,
+    over which its standardisation statistics are taken."""
+    parts = [features, proprio]
+    if hand_frame_props:
+        parts.append(hand_frame_terms(features, proprio, hand_frame_props))
+    return torch.cat(parts, dim=-1)
+
+
 class FeatureEncoder(nn.Module):
     """Object features and proprioception to one vector: their concatenation, or an MLP of it.
 
@@ -293,19 +303,15 @@ class FeatureEncoder(nn.Module):
         self.scale.copy_(scale.clamp(min=min_scale))
 
     def inputs(self, features: Tensor, proprio: Tensor) -> Tensor:
-        """The raw input vector, ``(*batch, in_dim)``: ``cat(features, proprio)`` and, with
-        ``hand_frame_props``, the hand-frame terms. Standardisation statistics are taken
-        over this."""
+        """The raw input vector, ``(*batch, in_dim)``: :func:`feature_inputs`, after
+        checking the sizes. Standardisation statistics are taken over this."""
         if features.shape[-1] != self.features_dim or proprio.shape[-1] != self.proprio_dim:
             raise ValueError(
                 f"FeatureEncoder expects features (..., {self.features_dim}) and proprio "
                 f"(..., {self.proprio_dim}), got {tuple(features.shape)} and "
                 f"{tuple(proprio.shape)}."
             )
-        parts = [features, proprio]
-        if self.hand_frame_props:
-            parts.append(hand_frame_terms(features, proprio, self.hand_frame_props))
-        return torch.cat(parts, dim=-1)
+        return feature_inputs(features, proprio, self.hand_frame_props)
 
     def forward(self, features: Tensor, proprio: Tensor) -> Tensor:
         """Maps ``(*batch, features_dim)``, ``(*batch, proprio_dim)`` to ``(*batch, out_dim)``."""

@@ -350,14 +350,20 @@ class ActorCriticLoss(LossModule):
         terminated = tensordict.get(("next", self.tensor_keys.terminated), default=done)
         return gamma * (~terminated).to(reward.dtype)
 
+    @property
+    def needs_return_to_go(self) -> bool:
+        """Whether batches must carry ``return_to_go`` (``return_weight > 0``)."""
+        return self.return_weight > 0
+
     def _return_to_go(self, tensordict: TensorDictBase) -> Tensor:
         """The batch's ``return_to_go``, ``(*B, 1)``; a clear error when it is missing."""
         key = self.tensor_keys.return_to_go
         value = tensordict.get(key, None)
         if value is None:
             raise KeyError(
-                f"return_weight={self.return_weight} needs the logged return-to-go under "
-                f"{key!r} in every batch (TrajectoryDataset.returns_to_go; srl-train adds it)."
+                f"{type(self).__name__} needs the logged return-to-go under {key!r} in every "
+                f"batch (return_weight={self.return_weight}; see needs_return_to_go): "
+                "TrajectoryDataset.returns_to_go, which srl-train adds."
             )
         reward = tensordict.get(("next", self.tensor_keys.reward))
         return value.reshape(reward.shape).to(reward.dtype)

@@ -266,6 +266,11 @@ class CRRLoss(ActorCriticLoss):
         self._weight_fn = WEIGHT_FNS[config.weight]
         self._baseline_fn = BASELINE_FNS[config.advantage]
 
+    @property
+    def needs_return_to_go(self) -> bool:
+        """Whether batches must carry ``return_to_go`` (the critic's target or ``A`` reads it)."""
+        return super().needs_return_to_go or self.config.advantage_q == "return"
+
     # --- losses ---
 
     def _advantage(self, tensordict: TensorDictBase, dist: Distribution) -> Tensor:

@@ -198,6 +198,12 @@ def test_return_weight_mixes_the_return_to_go_into_the_target(w):
     assert out["loss_qvalue"].item() == pytest.approx(((q[0] - y[0]) ** 2 + (q[1] - y[1]) ** 2) / 2)
 
 
+def test_needs_return_to_go_follows_the_options():
+    assert not toy_loss().needs_return_to_go
+    assert toy_loss(return_weight=0.5).needs_return_to_go
+    assert toy_loss(advantage_q="return").needs_return_to_go
+
+
 def test_return_weight_without_the_key_names_it():
     with pytest.raises(KeyError, match="return_to_go"):
         toy_loss(return_weight=0.5)(toy_batch())
