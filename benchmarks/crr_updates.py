@@ -4,7 +4,7 @@ One update = sample a batch from the dataset, CRR actor + critic losses, backwar
 step, target update. srl: ``TrajectoryDataset.sample()`` -> ``CRRLoss`` -> Adam ->
 ``SoftUpdate``. d3rlpy 2.8: ``MDPDataset.sample_transition_batch`` -> ``CRR.update``
 (its own sampling). Same MLP widths (256-256; critic with LayerNorm), 4 action samples,
-mean advantage, exp weights, soft targets. Features: the real lift dataset (obs 55-D).
+mean advantage, exp weights, soft targets. Features: the real lift dataset (its own feature and proprio sizes, read from the manifest).
 Pixels: a synthetic two-camera 64x64 dataset; srl runs its shared ``PixelEncoder`` once
 on s and once on s' per update, d3rlpy a separate conv encoder in actor, critic and both
 targets (its observation: both cameras stacked as 6 channels, no proprio; conv widths as
@@ -37,7 +37,7 @@ from srl.data import ShardWriter, TrajectoryDataset
 from srl.nets import make_actor, make_critic, make_encoder
 from srl.objectives import CRRConfig, CRRLoss
 
-FEATURES = Path("runs/relabelled/lift-features-cpu-seed0-gt")
+FEATURES = Path("runs/relabelled/lift36-gt")  # scripts/relabel_gt.py of the fallback
 FEATURES_FALLBACK = Path("data/lift-features-cpu-seed0")
 HIDDEN = (256, 256)
 
@@ -76,7 +76,11 @@ def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
 def srl_update(path: Path, obs: str, batch: int):
     ds = TrajectoryDataset(path, batch_size=batch, check_values=False)
     if obs == "features":
-        encoder = make_encoder("features", features_dim=22, embed_dim=None)
+        shapes = ds.manifest.keys["steps"]
+        encoder = make_encoder(
+            "features", features_dim=shapes["features"].shape[-1],
+            proprio_dim=shapes["proprio"].shape[-1], embed_dim=None,
+        )  # fmt: skip
     else:
         encoder = make_encoder("pixels")
     dim = encoder.module.out_dim
