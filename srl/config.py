@@ -116,6 +116,7 @@ class GenerateRunConfig:
 
 
 AGENTS = ("crr", "bc", "d4pg")
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass
@@ -146,6 +147,7 @@ class AgentConfig:
     actor_std: Optional[float] = None  # noqa: UP045
     hand_frame: bool = True  # features: append the object terms in the hand's frame
     lr: float = 3e-4  # Adam's learning rate
+    lr_schedule: str = "constant"  # constant | cosine (to 0 over train.steps)
     clip_norm: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     target_update: str = "soft"  # soft | hard
     tau: float = 0.005  # soft target update rate
@@ -164,6 +166,7 @@ class AgentConfig:
             "critic": ("scalar", "categorical"),
             "target_update": ("soft", "hard"),
             "policy": ("actor", "cwp"),
+            "lr_schedule": LR_SCHEDULES,
         }
         for key, allowed in choices.items():
             _check_choice(f"agent.{key}", getattr(self, key), allowed)

@@ -22,6 +22,7 @@ hidden_dims: [256, 256]
 actor_std: null       # null: tanh-Gaussian with learned sigma | a float: fixed-sigma Gaussian (fraction of the half range)
 hand_frame: true       # features: also the object terms in the hand's frame (srl.nets.encoders.hand_frame_terms)
 lr: 3e-4
+lr_schedule: constant  # constant | cosine (decays to 0 over train.steps)
 clip_norm: null        # global gradient-norm clip (null: none)
 target_update: soft    # soft (tau) | hard (copy every hard_interval + 1 updates)
 tau: 0.005

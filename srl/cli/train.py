@@ -114,7 +114,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_kwargs)
     trainer = make_offline_trainer(
         train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
-        lr=agent_cfg.lr, clip_norm=agent_cfg.clip_norm, resume=bool(cfg.resume),
+        lr=agent_cfg.lr, lr_schedule=agent_cfg.lr_schedule, clip_norm=agent_cfg.clip_norm, resume=bool(cfg.resume),
         batch_transform=batch_transform,
     )  # fmt: skip
     for stage, hook in extra_hooks:

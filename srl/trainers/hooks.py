@@ -135,6 +135,43 @@ class TargetUpdate(TrainerHookBase):
         trainer.register_module(name, self)
 
 
+class LRSchedule(TrainerHookBase):
+    """``post_optim``: steps a ``torch.optim.lr_scheduler`` once per update; keeps its state.
+
+    ``cosine`` is ``CosineAnnealingLR`` from the optimiser's learning rate to 0 over
+    ``total_steps`` updates; ``constant`` registers nothing
+    (:meth:`make`). The scheduler's state is checkpointed, so a resumed run continues
+    the same curve.
+    """
+
+    def __init__(self, scheduler: torch.optim.lr_scheduler.LRScheduler) -> None:
+        self.scheduler = scheduler
+
+    @classmethod
+    def make(
+        cls, kind: str, optimizer: torch.optim.Optimizer, total_steps: int
+    ) -> LRSchedule | None:
+        """The hook for ``kind`` (``constant``: ``None``, nothing to step)."""
+        if kind == "constant":
+            return None
+        if kind == "cosine":
+            return cls(torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=total_steps))
+        raise ValueError(f"lr_schedule must be 'constant' or 'cosine', got {kind!r}.")
+
+    def __call__(self) -> None:
+        self.scheduler.step()
+
+    def state_dict(self) -> dict[str, Any]:
+        return self.scheduler.state_dict()
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.scheduler.load_state_dict(state_dict)
+
+    def register(self, trainer: Trainer, name: str = "lr_schedule") -> None:
+        trainer.register_op("post_optim", self)
+        trainer.register_module(name, self)
+
+
 class RNGState(TrainerHookBase):
     """Not a hook: a checkpointed component holding the torch, numpy and random states."""
 

@@ -27,6 +27,7 @@ from srl.trainers.hooks import (
     Checkpoint,
     Evaluation,
     FiniteLossStepper,
+    LRSchedule,
     RNGState,
     SampleBatch,
     TargetUpdate,
@@ -149,6 +150,7 @@ def make_offline_trainer(
     make_eval_env: Callable[[], EnvBase] | None,
     run_dir: str | Path,
     lr: float,
+    lr_schedule: str = "constant",
     clip_norm: float | None = None,
     resume: bool = False,
     batch_transform: Callable | None = None,
@@ -170,6 +172,8 @@ def make_offline_trainer(
         make_eval_env: builds the evaluation env; ``None`` skips evaluation.
         run_dir: where logs and ``checkpoints/last.pt`` go.
         lr: Adam's learning rate, shared by all parameters.
+        lr_schedule: ``constant`` or ``cosine`` (to 0 over ``cfg.steps``;
+            :class:`~srl.trainers.hooks.LRSchedule`).
         clip_norm: optional global gradient-norm clip.
         resume: restore ``<run_dir>/checkpoints/last.pt`` if it exists.
         batch_transform: optional ``batch -> batch`` applied to every sample after its
@@ -205,6 +209,9 @@ def make_offline_trainer(
     SampleBatch(dataset, transform=batch_transform).register(trainer)
     if agent.updater is not None:
         TargetUpdate(agent.updater).register(trainer)
+    schedule = LRSchedule.make(lr_schedule, optimizer, cfg.steps)
+    if schedule is not None:
+        schedule.register(trainer)
     RNGState().register(trainer)
     trainer.evaluation = None
     if make_eval_env is not None:

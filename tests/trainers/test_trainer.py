@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -160,6 +161,7 @@ def test_train_config_names_bad_keys():
         ("agent.v_max=-1", "agent.v_min must be < agent.v_max"),
         ("agent.return_weight=2", "agent.return_weight must be in"),
         ("agent.actor_std=0", "agent.actor_std must be > 0"),
+        ("agent.lr_schedule=linear", "agent.lr_schedule='linear' is not allowed"),
     ],
 )
 def test_agent_config_errors_name_the_key(tmp_path, relabelled_dir, override, match):
@@ -246,3 +248,27 @@ def test_the_trainer_keeps_a_bounded_log_history(tmp_path, relabelled_dir, monke
     trainer.train()
     assert trainer._log_dict and all(len(v) <= 5 for v in trainer._log_dict.values())
     assert len(trainer._log_dict["loss_qvalue"]) == 5
+
+
+def test_cosine_lr_schedule_decays_to_zero_and_resumes_on_its_curve(tmp_path, relabelled_dir):
+    overrides = (
+        "train.steps=12", "train.checkpoint_every=6", "train.eval_every=0",
+        "agent.lr_schedule=cosine", "agent.lr=1e-3",
+    )  # fmt: skip
+    straight, _ = build(make_cfg(relabelled_dir, *overrides), tmp_path / "a")
+    lrs = []
+    straight.register_op("post_optim", lambda: lrs.append(straight.optimizer.param_groups[0]["lr"]))
+    straight.train()
+    expected = [1e-3 * (1 + math.cos(math.pi * k / 12)) / 2 for k in range(1, 13)]
+    assert lrs == pytest.approx(expected, abs=1e-12)
+    assert lrs[-1] == pytest.approx(0.0, abs=1e-12)
+
+    first, _ = build(make_cfg(relabelled_dir, *overrides), tmp_path / "b")
+    interrupted_at(first, 8)
+    with pytest.raises(Stop):
+        first.train()
+    resumed, agent = build(make_cfg(relabelled_dir, *overrides, "resume=true"), tmp_path / "b")
+    resumed.train()
+    assert resumed.optimizer.param_groups[0]["lr"] == pytest.approx(0.0, abs=1e-12)
+    for a, b in zip(straight.loss_module.state_dict().values(), agent.loss.state_dict().values()):
+        assert torch.equal(a, b)
