@@ -8,10 +8,10 @@ name: quick
 demo_episodes: 5
 episodes: 300      # dataset size: about 4 minutes to generate here with 2 workers
 workers: 2
-train_steps: 4000        # srl-train updates per method (CRR, features: 1-3 min here)
+train_steps: 10000       # srl-train updates per method (CRR, features: 4-9 min here)
 train_batch: 256
-train_eval_every: 1000
+train_eval_every: 2500
 train_eval_episodes: 10
-train_checkpoint_every: 1000
+train_checkpoint_every: 2500
 reward_steps: 1000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256
