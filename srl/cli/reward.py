@@ -67,6 +67,7 @@ def run_reward(cfg: DictConfig, out_dir: Path) -> dict:
                  "history": r.result.history} if r.result else {})}
             for r in method.reports
         ],
+        "iterations": method.iterations,
         "config": OmegaConf.to_container(cfg.reward, resolve=True),
     }  # fmt: skip
     if reward.relabel:

@@ -236,9 +236,13 @@ class EvaluateStage(Stage):
         return {"final": result["final"]}
 
 
-def reward_iterations(models: list[dict]) -> list[dict] | None:
-    """TGR-i's V scores per refinement iteration: the mean over heads A and B of each
-    head's scores at its selected (best) checkpoint; ``None`` for other methods."""
+def reward_iterations(models: list[dict], combined: list[dict] | None = None) -> list[dict] | None:
+    """TGR-i's V scores per refinement iteration; ``None`` for other methods.
+
+    Each row holds the scores of the model iteration ``i`` gives, ``(R^A_i + R^B_i) / 2``,
+    from srl-reward's ``metrics.json`` ``iterations`` (``combined``), and under
+    ``"heads"`` each head's own scores at its selected (best) checkpoint. Metrics written
+    before ``iterations`` existed fall back to the mean of the two heads' scores."""
     by_iteration: dict[int, dict[str, dict]] = {}
     for model in models:
         name = model["name"]
@@ -250,11 +254,15 @@ def reward_iterations(models: list[dict]) -> list[dict] | None:
             by_iteration.setdefault(iteration, {})[half] = {k: best[k] for k in QUALITY_KEYS}
     if not by_iteration:
         return None
+    combined = {int(row["iteration"]): row for row in combined or []}
     rows = []
     for iteration in sorted(by_iteration):
         heads = by_iteration[iteration]
-        mean = {k: sum(h[k] for h in heads.values()) / len(heads) for k in QUALITY_KEYS}
-        rows.append({"iteration": iteration, **mean, "heads": heads})
+        if iteration in combined:
+            scores = {k: float(combined[iteration][k]) for k in QUALITY_KEYS}
+        else:
+            scores = {k: sum(h[k] for h in heads.values()) / len(heads) for k in QUALITY_KEYS}
+        rows.append({"iteration": iteration, **scores, "heads": heads})
     return rows
 
 
@@ -289,7 +297,9 @@ def method_result(run: MethodRun) -> dict:
         "seed": int(cfg.seed),
         "scale": str(cfg.scale.name),
         "reward_quality": quality,
-        "reward_iterations": reward_iterations(metrics["models"]) if learned else None,
+        "reward_iterations": (
+            reward_iterations(metrics["models"], metrics.get("iterations")) if learned else None
+        ),
         "evaluations": evaluations,
         "final": {k: evaluations[-1][k] for k in ("success_rate", "return")},
         "train_dir": str(train_dir.resolve()),

@@ -6,6 +6,7 @@ it trains; :func:`make_reward_method` builds one from the ``reward`` config.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,6 +75,9 @@ class RewardMethod:
 
     Attributes:
         reports: one :class:`FitReport` per trained head, filled by :meth:`fit`.
+        iterations: TGR-i only: per refinement iteration ``i``, the V scores of the model
+            it would return after ``i`` (the mean of ``R^A_i`` and ``R^B_i``), as
+            ``{"iteration": i, **RewardQuality}``; empty for other methods.
     """
 
     name: ClassVar[str]
@@ -98,6 +102,7 @@ class RewardMethod:
         self.progress, self.preload_bytes = progress, preload_bytes
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.reports: list[FitReport] = []
+        self.iterations: list[dict] = []
         self._cache: RowCache | None = None
 
     # ---------------------------------------------------------------- label scheme
@@ -120,7 +125,7 @@ class RewardMethod:
     def fit(self, annotations: Annotations) -> RewardModel:
         """Fits the reward model of this method to ``annotations``."""
         self.check(annotations)
-        self.reports = []
+        self.reports, self.iterations = [], []
         return self._fit(annotations)
 
     def _fit(self, annotations: Annotations) -> RewardModel:
@@ -329,6 +334,7 @@ class TgrIMethod(TgrMethod):
                 annotations, pools, None, tag=f"tgr_i-{half}0", index=index, labeller="tgr"
             )
         cache = self.cache(annotations)
+        self.score_iteration(0, models, annotations)
         for i in range(1, self.config.iterations + 1):
             new = {}
             for index, (half, (demos, unlabelled)) in enumerate(halves.items()):
@@ -346,7 +352,15 @@ class TgrIMethod(TgrMethod):
                     labeller=f"tgr_i-{other}{i - 1}",
                 )  # fmt: skip
             models = new
+            self.score_iteration(i, models, annotations)
         return MeanReward([models["A"], models["B"]]).eval()
+
+    def score_iteration(self, i: int, models: dict, annotations: Annotations) -> None:
+        """Records V's scores of ``(R^A_i + R^B_i) / 2``, the model iteration ``i`` gives."""
+        cache, rows = self.cache(annotations), annotations.rows(annotations.validation)
+        scores = (score_rows(models["A"], cache, rows) + score_rows(models["B"], cache, rows)) / 2
+        quality = reward_quality(scores, annotations.validation_labels)
+        self.iterations.append({"iteration": i, **dataclasses.asdict(quality)})
 
 
 class SupDemoMethod(RewardMethod):

@@ -9,8 +9,17 @@ import pytest
 import torch
 
 import srl.rewards.methods as methods
-from srl.rewards import NetReward, Pool, RewardConfig, RowCache, TrainSettings, make_reward_method
+from srl.rewards import (
+    NetReward,
+    Pool,
+    RewardConfig,
+    RewardRelabel,
+    RowCache,
+    TrainSettings,
+    make_reward_method,
+)
 from srl.rewards.losses import nnpu_loss, pu_loss, trail_loss, weighted_bce
+from srl.rewards.methods import validation_quality
 from srl.rewards.training import split_by_label, train_reward
 from tests.rewards.toy import FEATURES_DIM
 
@@ -127,7 +136,9 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch):
     cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30)
     method = make_reward_method(cfg, **FAST)
     model = method.fit(toy)
-    assert len(trained) == 6 and len(scored) == 4  # A0 B0, A1 B1, A2 B2
+    v_rows = set(toy.rows(toy.validation).tolist())
+    labelling = [(m, rows) for m, rows in scored if rows != v_rows]  # the rest score V
+    assert len(trained) == 6 and len(labelling) == 4  # A0 B0, A1 B1, A2 B2
     for labeller, rows in scored:
         assert not trained[labeller] & rows  # the labeller never trained on what it labels
     half = {"A": set(toy.rows(torch.cat([toy.demos_a, toy.unlabelled_a])).tolist()),
@@ -140,6 +151,17 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch):
         assert report.labeller == "tgr" or report.labeller.startswith(f"tgr_i-{other}")
     assert [r.name for r in method.reports] == [f"tgr_i-{h}{i}" for i in range(3) for h in "AB"]
     assert type(model).__name__ == "MeanReward" and len(model.members) == 2
+
+
+def test_tgr_i_scores_the_combined_model_of_every_iteration(toy):
+    cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30)
+    method = make_reward_method(cfg, **FAST)
+    model = method.fit(toy)
+    assert [row["iteration"] for row in method.iterations] == [0, 1, 2]
+    final = validation_quality(RewardRelabel(model), toy)
+    for key in ("auc_pr", "roc_auc", "precision", "recall", "f_score"):
+        assert method.iterations[-1][key] == pytest.approx(getattr(final, key), abs=1e-6)
+    assert make_reward_method(RewardConfig(method="tgr", t0=3), **FAST).iterations == []
 
 
 @pytest.mark.parametrize("method", ["oril", "tgr", "sup_demo", "gt"])
