@@ -68,11 +68,23 @@ def episode_ids(path: str) -> list[int]:
     return [int(i) for i in loaded]
 
 
+def training_device(name: str) -> torch.device:
+    """``device`` as a torch device; a CUDA device on a machine without one is refused."""
+    try:
+        device = torch.device(name)
+    except RuntimeError as error:
+        raise ValueError(f"device={name!r} is not a torch device ({error}).") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r}, but torch sees no CUDA device here; use device=cpu.")
+    return device
+
+
 def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     """Validates ``cfg``, opens the data, builds the agent and the trainer (no training)."""
     schemas = validate(cfg)
     task, obs, agent_cfg = schemas["task"], schemas["obs"], schemas["agent"]
     train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train, resolve=True))
+    device = training_device(cfg.device)
     torch.set_num_threads(train_cfg.threads)
     torch.manual_seed(cfg.seed)
 
@@ -108,6 +120,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
         features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,
         normalization=normalization,
     )  # fmt: skip
+    agent.loss.to(device)
     batch_transform = None
     if getattr(agent.loss, "needs_return_to_go", False):
         batch_transform = ReturnToGo(plain.returns_to_go(cfg.gamma))
@@ -115,7 +128,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     trainer = make_offline_trainer(
         train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
         lr=agent_cfg.lr, lr_schedule=agent_cfg.lr_schedule, clip_norm=agent_cfg.clip_norm, resume=bool(cfg.resume),
-        batch_transform=batch_transform,
+        batch_transform=batch_transform, device=device,
     )  # fmt: skip
     for stage, hook in extra_hooks:
         trainer.register_op(stage, hook)

@@ -87,7 +87,7 @@ def evaluate(
     result = EvalResult(success_rate=0.0, return_mean=0.0)
     with set_exploration_type(exploration):
         for _ in range(episodes):
-            td = env.rollout(max_steps, policy, break_when_any_done=True)
+            td = env.rollout(max_steps, policy, break_when_any_done=True, auto_cast_to_device=True)
             nxt = td.get("next")
             if success_key not in nxt.keys(include_nested=True):
                 raise ValueError(f"the env emits no {success_key!r}; cannot count successes.")

@@ -154,6 +154,7 @@ def make_offline_trainer(
     clip_norm: float | None = None,
     resume: bool = False,
     batch_transform: Callable | None = None,
+    device: str | torch.device = "cpu",
 ) -> Trainer:
     """A TorchRL ``Trainer`` that trains ``agent`` on ``dataset`` for ``cfg.steps`` updates.
 
@@ -178,6 +179,8 @@ def make_offline_trainer(
         resume: restore ``<run_dir>/checkpoints/last.pt`` if it exists.
         batch_transform: optional ``batch -> batch`` applied to every sample after its
             ``"index"`` is set (e.g. :class:`~srl.trainers.hooks.ReturnToGo`).
+        device: where batches go; the agent's loss module must already be there. The
+            evaluation env stays on the CPU (its rollouts cast to the policy's device).
 
     Returns:
         The trainer; call ``.train()``. ``trainer.evaluation`` (or ``None``) holds the
@@ -206,7 +209,7 @@ def make_offline_trainer(
     # ~270 kB per CRR update (7 GB after 26k updates here), far beyond the tensors' own
     # size. Keeping the recent values only (what its hooks read) holds memory flat.
     trainer._log_dict = defaultdict(lambda: deque(maxlen=LOG_HISTORY))
-    SampleBatch(dataset, transform=batch_transform).register(trainer)
+    SampleBatch(dataset, transform=batch_transform, device=device).register(trainer)
     if agent.updater is not None:
         TargetUpdate(agent.updater).register(trainer)
     schedule = LRSchedule.make(lr_schedule, optimizer, cfg.steps)

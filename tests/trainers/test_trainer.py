@@ -162,6 +162,12 @@ def test_train_config_names_bad_keys():
         ("agent.return_weight=2", "agent.return_weight must be in"),
         ("agent.actor_std=0", "agent.actor_std must be > 0"),
         ("agent.lr_schedule=linear", "agent.lr_schedule='linear' is not allowed"),
+        ("device=tpu0", "device='tpu0' is not a torch device"),
+        pytest.param(
+            "device=cuda",
+            "torch sees no CUDA device here",
+            marks=pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA"),
+        ),
     ],
 )
 def test_agent_config_errors_name_the_key(tmp_path, relabelled_dir, override, match):
