@@ -6,7 +6,7 @@ defaults:
 
 name: quick
 demo_episodes: 5
-episodes: 300      # dataset size: about 4 minutes to generate here with 2 workers
+episodes: 300      # dataset size: 2.5-4 minutes to generate here with 2 workers
 workers: 2
 train_steps: 10000       # srl-train updates per method (CRR, features: 4-9 min here)
 train_batch: 256
