@@ -22,7 +22,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from srl.cli.train import CONF_DIR, build
-from srl.config import validate
+from srl.config import env_kwargs, validate
 from srl.envs import make_env
 from srl.evaluation import evaluate
 
@@ -40,16 +40,13 @@ def main() -> None:
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         cfg = compose("config", overrides=overrides)
     schemas = validate(cfg)
-    task, obs = schemas["task"], schemas["obs"]
     with tempfile.TemporaryDirectory() as scratch:
         _, agent = build(cfg, Path(scratch))
     weights = args.run_dir / args.weights
     agent.loss.load_state_dict(torch.load(weights, weights_only=True))
     seed = cfg.train.eval_seed if args.seed is None else args.seed
-    env = make_env(
-        task.name, seed=seed, obs=obs.env, image_size=obs.image_size, max_steps=task.max_steps,
-        steps_after_success=task.steps_after_success, success_hold=task.success_hold,
-    )  # fmt: skip
+    task, obs = schemas["task"], schemas["obs"]
+    env = make_env(task.name, seed=seed, **env_kwargs(task, obs))
     result = evaluate(agent.policy, env, args.episodes)
     env.close()
     out = {

@@ -210,4 +210,13 @@ def validate(cfg: DictConfig) -> dict:
     return {group: OmegaConf.to_object(cfg[group]) for group in SCHEMAS if group in cfg}
 
 
+def env_kwargs(task: TaskConfig, obs: ObsConfig) -> dict:
+    """The keyword arguments of :func:`srl.envs.make_env` (after the task's name) that the
+    ``task`` and ``obs`` groups fix: what the env emits and when its episodes end."""
+    return dict(
+        obs=obs.env, image_size=obs.image_size, max_steps=task.max_steps,
+        steps_after_success=task.steps_after_success, success_hold=task.success_hold,
+    )  # fmt: skip
+
+
 register_schemas()

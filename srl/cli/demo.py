@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 from PIL import Image
 from tqdm import tqdm
 
-from srl.config import validate
+from srl.config import env_kwargs, validate
 from srl.envs import PIXEL_KEYS, ExpertPolicy, make_env
 from srl.envs.expert_eval import ExpertResult
 
@@ -39,11 +39,7 @@ def camera_strip(frames: dict[str, torch.Tensor], count: int, zoom: int) -> np.n
 def run_demo(cfg: DictConfig, out_dir: Path) -> ExpertResult:
     schemas = validate(cfg)
     task, obs = schemas["task"], schemas["obs"]
-    env = make_env(
-        task.name, obs=obs.env, seed=cfg.seed, image_size=obs.image_size, expert=True,
-        max_steps=task.max_steps, steps_after_success=task.steps_after_success,
-        success_hold=task.success_hold,
-    )  # fmt: skip
+    env = make_env(task.name, seed=cfg.seed, expert=True, **env_kwargs(task, obs))
     policy = ExpertPolicy(env.action_spec, noise=cfg.demo.noise, seed=cfg.seed)
     solve_steps, steps = [], 0
     bar = tqdm(range(cfg.demo.episodes), desc=f"expert on {task.name}", unit="episode")

@@ -13,7 +13,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from srl.config import validate
+from srl.config import env_kwargs, validate
 from srl.data.behaviour import BehaviourConfig
 from srl.data.generate import GenerateConfig, generate
 
@@ -26,10 +26,8 @@ def generate_config(cfg: DictConfig) -> GenerateConfig:
         for k, v in OmegaConf.to_container(cfg.behaviour).items()
     }
     return GenerateConfig(
-        task=task.name, obs=obs.env, episodes=scale.episodes, seed=cfg.data.seed,
-        workers=scale.workers, image_size=obs.image_size, max_steps=task.max_steps,
-        steps_after_success=task.steps_after_success, success_hold=task.success_hold,
-        behaviour=BehaviourConfig(**behaviour), frames_per_batch=run.frames_per_batch,
+        task=task.name, episodes=scale.episodes, seed=cfg.data.seed, workers=scale.workers,
+        **env_kwargs(task, obs), behaviour=BehaviourConfig(**behaviour), frames_per_batch=run.frames_per_batch,
         shard_steps=run.shard_steps, backend=run.backend, ray=run.ray,
     )  # fmt: skip
 

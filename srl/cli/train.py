@@ -23,7 +23,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from srl.config import validate
+from srl.config import env_kwargs, validate
 from srl.data import TrajectoryDataset
 from srl.envs import make_env
 from srl.nets.encoders import feature_inputs
@@ -88,11 +88,8 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     torch.set_num_threads(train_cfg.threads)
     torch.manual_seed(cfg.seed)
 
-    env_kwargs = dict(
-        obs=obs.env, image_size=obs.image_size, max_steps=task.max_steps,
-        steps_after_success=task.steps_after_success, success_hold=task.success_hold,
-    )  # fmt: skip
-    probe_env = make_env(task.name, seed=train_cfg.eval_seed, **env_kwargs)
+    env_options = env_kwargs(task, obs)
+    probe_env = make_env(task.name, seed=train_cfg.eval_seed, **env_options)
     num_props = probe_env.num_props
     low, high = probe_env.action_spec.space.low, probe_env.action_spec.space.high
     observation_shapes = {
@@ -124,7 +121,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     batch_transform = None
     if getattr(agent.loss, "needs_return_to_go", False):
         batch_transform = ReturnToGo(plain.returns_to_go(cfg.gamma))
-    make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_kwargs)
+    make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_options)
     trainer = make_offline_trainer(
         train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
         lr=agent_cfg.lr, lr_schedule=agent_cfg.lr_schedule, clip_norm=agent_cfg.clip_norm, resume=bool(cfg.resume),
