@@ -85,9 +85,13 @@ def evaluate(
         tracker = getattr(env, "tracker", None)
         max_steps = getattr(tracker, "max_steps", 1000)
     result = EvalResult(success_rate=0.0, return_mean=0.0)
+    # a policy on another device than the env (a GPU-trained agent, a CPU env): TorchRL
+    # casts each step's tensordict there and back; same device: no per-step cast
+    parameter = next(iter(policy.parameters()), None) if hasattr(policy, "parameters") else None
+    cast = parameter is not None and parameter.device != torch.device(env.device or "cpu")
     with set_exploration_type(exploration):
         for _ in range(episodes):
-            td = env.rollout(max_steps, policy, break_when_any_done=True, auto_cast_to_device=True)
+            td = env.rollout(max_steps, policy, break_when_any_done=True, auto_cast_to_device=cast)
             nxt = td.get("next")
             if success_key not in nxt.keys(include_nested=True):
                 raise ValueError(f"the env emits no {success_key!r}; cannot count successes.")

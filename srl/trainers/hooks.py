@@ -139,9 +139,8 @@ class LRSchedule(TrainerHookBase):
     """``post_optim``: steps a ``torch.optim.lr_scheduler`` once per update; keeps its state.
 
     ``cosine`` is ``CosineAnnealingLR`` from the optimiser's learning rate to 0 over
-    ``total_steps`` updates; ``constant`` registers nothing
-    (:meth:`make`). The scheduler's state is checkpointed, so a resumed run continues
-    the same curve.
+    ``total_steps`` updates; for ``constant``, :meth:`make` gives no hook at all. The
+    scheduler's state is checkpointed, so a resumed run continues the same curve.
     """
 
     def __init__(self, scheduler: torch.optim.lr_scheduler.LRScheduler) -> None:
