@@ -33,7 +33,7 @@ from tensordict import TensorDict
 from torch.utils.flop_counter import FlopCounterMode
 from torchrl.objectives import SoftUpdate
 
-from srl.data import ShardWriter, TrajectoryDataset
+from srl.data import ShardWriter, TrajectoryDataset, to_d3rlpy
 from srl.nets import make_actor, make_critic, make_encoder
 from srl.objectives import CRRConfig, CRRLoss
 
@@ -117,13 +117,7 @@ def d3rlpy_update(path: Path, obs: str, batch: int):
         filters = [[32, 3, 2], [32, 3, 1], [32, 3, 1], [32, 3, 1]]
         encoder = d3rlpy.models.PixelEncoderFactory(filters=filters, feature_size=256)
         critic_encoder = encoder
-    dataset = d3rlpy.dataset.MDPDataset(
-        observations=x,
-        actions=rows["action"].numpy(),
-        rewards=rows["next", "reward"].numpy(),
-        terminals=rows["next", "terminated"].reshape(-1).numpy().astype(np.float32),
-        timeouts=rows["next", "truncated"].reshape(-1).numpy().astype(np.float32),
-    )
+    dataset = to_d3rlpy(rows, x)
     crr = d3rlpy.algos.CRRConfig(
         batch_size=batch, actor_encoder_factory=encoder, critic_encoder_factory=critic_encoder,
         weight_type="exp", advantage_type="mean", n_action_samples=4,

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from srl.data import TrajectoryDataset
+from srl.data import TrajectoryDataset, to_d3rlpy
 from srl.envs import make_env
 from srl.nets.encoders import hand_frame_terms
 
@@ -78,13 +78,7 @@ def main() -> None:
     ds = TrajectoryDataset(args.dataset, check_values=False)
     rows = ds.storage[:]
     x = observation(rows, num_props).numpy()
-    dataset = d3rlpy.dataset.MDPDataset(
-        observations=x,
-        actions=rows["action"].numpy(),
-        rewards=rows["next", "reward"].numpy(),
-        terminals=rows["next", "terminated"].reshape(-1).numpy().astype(np.float32),
-        timeouts=rows["next", "truncated"].reshape(-1).numpy().astype(np.float32),
-    )
+    dataset = to_d3rlpy(rows, x)
     hidden = [256, 256]
     crr = d3rlpy.algos.CRRConfig(
         batch_size=args.batch,
