@@ -10,9 +10,12 @@ on s and once on s' per update, d3rlpy a separate conv encoder in actor, critic 
 targets (its observation: both cameras stacked as 6 channels, no proprio; conv widths as
 ours, feature size 256). FLOPs per update are counted with ``torch.utils.flop_counter``
 for each library, and GFLOP/s is reported against a ``torch.mm`` peak measured here.
-Blocks alternate srl, d3rlpy, d3rlpy, srl (ABBA) so that load drifts cancel.
+Blocks alternate srl, d3rlpy, d3rlpy, srl (ABBA) so that load drifts cancel. With features,
+srl is also measured with its loss under ``torch.compile`` (srl-train's ``train.compile=true``),
+in the same ABBA pattern around d3rlpy; its compile time (the first update) is reported apart
+and left out of the rate. ``--no-compile`` skips it.
 
-    python benchmarks/crr_updates.py [--seconds 8] [--threads 1]
+    python benchmarks/crr_updates.py [--seconds 8] [--threads 1] [--no-compile]
 
 CPU only on this machine (no GPU). Writes ``benchmarks/results/crr_updates.json``.
 """
@@ -73,7 +76,7 @@ def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
     return dest
 
 
-def srl_update(path: Path, obs: str, batch: int):
+def srl_update(path: Path, obs: str, batch: int, compile: bool = False):
     ds = TrajectoryDataset(path, batch_size=batch, check_values=False)
     if obs == "features":
         shapes = ds.manifest.keys["steps"]
@@ -90,9 +93,10 @@ def srl_update(path: Path, obs: str, batch: int):
     loss.make_value_estimator(gamma=0.99)
     updater = SoftUpdate(loss, tau=0.005)
     optim = torch.optim.Adam(loss.parameters(), lr=3e-4)
+    forward = torch.compile(loss) if compile else loss  # as srl-train's train.compile=true
 
     def step() -> None:
-        out = loss(ds.sample())
+        out = forward(ds.sample())
         optim.zero_grad()
         (out["loss_actor"] + out["loss_qvalue"]).backward()
         optim.step()
@@ -175,6 +179,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=8.0, help="per timed block")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd srl rows")
     p.add_argument("--out", default="benchmarks/results/crr_updates.json")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -199,11 +204,22 @@ def main() -> None:
         d3 = d3rlpy_update(path, obs, batch) if have_d3rlpy else None
         srl_flops, d3_flops = flops_of(srl), flops_of(d3) if d3 else None
         seconds = args.seconds / (2 if obs == "pixels" and batch == 256 else 1)
-        srl_rates, d3_rates = [rate(srl, seconds / 2)], []
+        compiled, compile_s = None, None
+        if obs == "features" and not args.no_compile:
+            compiled = srl_update(path, obs, batch, compile=True)
+            start = time.perf_counter()
+            compiled()  # compiles the loss's forward and backward
+            compile_s = time.perf_counter() - start
+        srl_rates, c_rates, d3_rates = [rate(srl, seconds / 2)], [], []
+        if compiled:
+            c_rates.append(rate(compiled, seconds / 2))
         if d3:
             d3_rates = [rate(d3, seconds / 2), rate(d3, seconds / 2)]
+        if compiled:
+            c_rates.append(rate(compiled, seconds / 2))
         srl_rates.append(rate(srl, seconds / 2))
         srl_ups, d3_ups = float(np.mean(srl_rates)), float(np.mean(d3_rates)) if d3 else None
+        c_ups = float(np.mean(c_rates)) if compiled else None
         row = {
             "obs": obs, "batch": batch, "srl_updates_per_s": srl_ups,
             "srl_gflop_per_update": srl_flops / 1e9, "srl_gflop_per_s": srl_ups * srl_flops / 1e9,
@@ -211,6 +227,8 @@ def main() -> None:
             "d3rlpy_gflop_per_update": d3_flops / 1e9 if d3 else None,
             "d3rlpy_gflop_per_s": d3_ups * d3_flops / 1e9 if d3 else None,
             "speedup": srl_ups / d3_ups if d3 else None,
+            "srl_compiled_updates_per_s": c_ups, "srl_compile_s": compile_s,
+            "speedup_compiled": c_ups / d3_ups if d3 and compiled else None,
         }  # fmt: skip
         results.append(row)
         print(
@@ -221,6 +239,12 @@ def main() -> None:
                 f"speedup {row['speedup']:.2f}x"
                 if d3
                 else "; d3rlpy not installed"
+            )
+            + (
+                f"; srl compiled {c_ups:7.2f} upd/s (compile {compile_s:.0f} s)"
+                + (f", speedup {row['speedup_compiled']:.2f}x" if d3 else "")
+                if compiled
+                else ""
             ),
             flush=True,
         )

@@ -49,7 +49,7 @@ train:
   log_every: 100        # updates between logged losses
   progress: true        # tqdm bar
   threads: 1            # torch threads
-  compile: false        # torch.compile the loss
+  compile: ${scale.train_compile}   # torch.compile the loss (the cpu scale: on)
 resume: false           # srl-train: continue from the run directory's last checkpoint
 
 # `srl-demo` (what `make run` runs until the full pipeline exists): the scripted expert

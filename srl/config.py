@@ -85,6 +85,7 @@ class ScaleConfig:
     train_eval_every: int = 5000  # srl-train: updates between evaluations (0: final only)
     train_eval_episodes: int = 20  # srl-train: env episodes per evaluation
     train_checkpoint_every: int = 1000  # srl-train: updates between checkpoints
+    train_compile: bool = False  # srl-train: torch.compile the loss (train.compile's default)
     reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
     reward_batch: int = 256  # srl-reward: rows per step
 

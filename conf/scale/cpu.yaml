@@ -12,5 +12,6 @@ train_batch: 512         # CRR-GT on lift: 78, 62, 74% at 512 against 74, 62, 58
 train_eval_every: 5000
 train_eval_episodes: 20
 train_checkpoint_every: 1000
+train_compile: true      # 1.5x the updates/s of eager here (docs/training.md), ~20-60 s to compile
 reward_steps: 3000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256

@@ -12,5 +12,6 @@ train_batch: 1024        # the paper's batch (lr 1e-4: agent.lr=1e-4)
 train_eval_every: 50000
 train_eval_episodes: 50
 train_checkpoint_every: 10000
+train_compile: false     # untested on a GPU (no GPU here)
 reward_steps: 20000   # srl-reward: gradient steps per reward model (at most)
 reward_batch: 1024

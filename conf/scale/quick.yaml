@@ -13,5 +13,6 @@ train_batch: 256
 train_eval_every: 2500
 train_eval_episodes: 10
 train_checkpoint_every: 2500
+train_compile: false     # eager: the figures in docs/pipeline.md were made so
 reward_steps: 1000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256

@@ -12,5 +12,6 @@ train_batch: 32
 train_eval_every: 0       # final evaluation only
 train_eval_episodes: 1
 train_checkpoint_every: 50
+train_compile: false     # tests: compiling costs more than the run
 reward_steps: 40      # srl-reward: gradient steps per reward model (at most)
 reward_batch: 32

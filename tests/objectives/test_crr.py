@@ -679,3 +679,23 @@ def test_actor_loss_alone_equals_the_one_in_forward(advantage):
     together = loss(toy_batch())
     assert alone.item() == pytest.approx(together["loss_actor"].item(), rel=1e-6)
     assert metadata["advantage_mean"].item() == pytest.approx(sum(hand_advantage(advantage)) / 2)
+
+
+def test_compiled_loss_matches_eager():
+    """``train.compile=true`` runs the same maths: equal losses and gradients on one batch."""
+    torch.manual_seed(0)
+    loss = feature_loss("categorical")
+    SoftUpdate(loss, tau=0.1)
+    batch = feature_batch()
+    compiled = torch.compile(loss)
+    results = []
+    with torch._inductor.config.patch(fallback_random=True):  # eager's RNG stream
+        for forward in (loss, compiled):
+            torch.manual_seed(1)
+            loss.zero_grad(set_to_none=True)
+            out = forward(batch.clone())
+            (out["loss_actor"] + out["loss_qvalue"]).backward()
+            grad = torch.cat([p.grad.flatten() for p in loss.parameters() if p.grad is not None])
+            results.append((out["loss_actor"].detach(), out["loss_qvalue"].detach(), grad))
+    for eager, comp in zip(*results):
+        torch.testing.assert_close(comp, eager, rtol=1e-4, atol=1e-5)
