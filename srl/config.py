@@ -88,6 +88,10 @@ class ScaleConfig:
     train_compile: bool = False  # srl-train: torch.compile the loss (train.compile's default)
     reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
     reward_batch: int = 256  # srl-reward: rows per step
+    # srl-reward with pixel reward nets (null: reward_steps / reward_batch): a conv net
+    # costs ~100x a feature MLP per row, so CPU scales train it on less.
+    reward_pixel_steps: Optional[int] = None  # noqa: UP045
+    reward_pixel_batch: Optional[int] = None  # noqa: UP045
 
     def __post_init__(self) -> None:
         _check_choice("scale.name", self.name, SCALES)
@@ -99,6 +103,18 @@ class ScaleConfig:
         _check_positive("scale.workers", self.workers)
         _check_positive("scale.reward_steps", self.reward_steps)
         _check_positive("scale.reward_batch", self.reward_batch)
+        for key in ("reward_pixel_steps", "reward_pixel_batch"):
+            if getattr(self, key) is not None:
+                _check_positive(f"scale.{key}", getattr(self, key))
+
+    def reward_budget(self, obs: str) -> tuple[int, int]:
+        """``(steps, batch)`` of srl-reward's training for a reward net reading ``obs``."""
+        if obs == "pixels":
+            return (
+                self.reward_steps if self.reward_pixel_steps is None else self.reward_pixel_steps,
+                self.reward_batch if self.reward_pixel_batch is None else self.reward_pixel_batch,
+            )
+        return self.reward_steps, self.reward_batch
 
 
 @dataclass
@@ -155,6 +171,11 @@ class AgentConfig:
     hard_interval: int = 100  # hard updates: copy every hard_interval + 1 updates
     policy: str = "actor"  # what acts in evaluation: actor (its mode) | cwp
     cwp_samples: int = 4  # policy=cwp: actor samples ranked by Q
+
+    @property
+    def reads_reward(self) -> bool:
+        """Whether training reads ``("next", "reward")`` (BC does not: it needs no relabelling)."""
+        return self.name != "bc"
 
     def __post_init__(self) -> None:
         choices = {

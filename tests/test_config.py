@@ -64,3 +64,14 @@ def test_invalid_values_fail_validation_naming_the_key(override, match):
     cfg = make(["obs=features", override] if override.startswith("obs.reward") else [override])
     with pytest.raises(ValueError, match=match or "obs.reward='pixels' needs the env to emit it"):
         validate(cfg)
+
+
+def test_reward_budget_takes_the_pixel_settings_for_pixel_nets_only():
+    scale = validate(make(["scale=cpu"]))["scale"]
+    assert scale.reward_pixel_steps is not None  # the cpu scale trains pixel nets on less
+    assert scale.reward_budget("features") == (scale.reward_steps, scale.reward_batch)
+    assert scale.reward_budget("pixels") == (scale.reward_pixel_steps, scale.reward_pixel_batch)
+    paper = validate(make(["scale=paper"]))["scale"]  # null: the same as features
+    assert paper.reward_budget("pixels") == paper.reward_budget("features")
+    with pytest.raises(ValueError, match="scale.reward_pixel_batch must be >= 1"):
+        validate(make(["scale.reward_pixel_batch=0"]))

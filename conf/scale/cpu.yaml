@@ -15,3 +15,5 @@ train_checkpoint_every: 1000
 train_compile: true      # 1.5x the updates/s of eager here (docs/training.md), ~20-60 s to compile
 reward_steps: 3000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256
+reward_pixel_steps: 1500   # pixel reward nets (conv, ~100x a feature MLP per row): less
+reward_pixel_batch: 64     # (about N min per model here: docs/rewards.md)

@@ -46,8 +46,9 @@ def run_reward(cfg: DictConfig, out_dir: Path) -> dict:
     dataset = TrajectoryDataset(Path(cfg.data.root) / cfg.data.name)
     annotations = annotate(dataset, seed=cfg.seed, **supervision.kwargs())
     annotations.save(out / "annotations.json")
+    steps, batch = scale.reward_budget(groups["obs"].reward)
     method = make_reward_method(
-        reward, obs=groups["obs"].reward, steps=scale.reward_steps, batch_size=scale.reward_batch,
+        reward, obs=groups["obs"].reward, steps=steps, batch_size=batch,
         seed=cfg.seed, progress=reward.progress, out_dir=out, device=cfg.device,
     )  # fmt: skip
     model = method.fit(annotations)

@@ -99,7 +99,10 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
 
     sampler = None
     plain = TrajectoryDataset(train_cfg.dataset, check_values=False)
-    check_dataset(plain, action_dim=low.numel(), observation_shapes=observation_shapes)
+    check_dataset(
+        plain, action_dim=low.numel(), observation_shapes=observation_shapes,
+        needs_reward=agent_cfg.reads_reward,
+    )  # fmt: skip
     if train_cfg.episodes is not None:
         sampler = plain.subset_sampler(episode_ids(train_cfg.episodes))  # global RNG: checkpointed
     dataset = TrajectoryDataset(

@@ -152,11 +152,12 @@ class RewardStage(Stage):
     name, upstream = "reward", "annotate"
 
     def config(self, run: MethodRun) -> dict:
+        steps, batch = validate(run.cfg)["scale"].reward_budget(str(run.cfg.obs.reward))
         return {
             "reward": _container(run.cfg.reward, _COSMETIC["reward"]),
             "obs": str(run.cfg.obs.reward),
-            "steps": int(run.cfg.scale.reward_steps),
-            "batch": int(run.cfg.scale.reward_batch),
+            "steps": steps,
+            "batch": batch,
             "device": str(run.cfg.device),
         }
 

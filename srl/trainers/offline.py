@@ -91,22 +91,26 @@ class TrainConfig:
 
 
 def check_dataset(
-    dataset: TrajectoryDataset, *, action_dim: int, observation_shapes: dict | None = None
+    dataset: TrajectoryDataset,
+    *,
+    action_dim: int,
+    observation_shapes: dict | None = None,
+    needs_reward: bool = True,
 ) -> None:
-    """Fails before training if the dataset has no usable reward, or actions or
-    observations of other sizes than the env's (``observation_shapes``: key -> shape).
+    """Fails before training if the dataset has no usable reward (when ``needs_reward``:
+    BC reads none), or actions or observations of other sizes than the env's
+    (``observation_shapes``: key -> shape).
 
     Raises:
         DatasetNotReadyError: naming the dataset and what to do.
     """
     keys = dataset.manifest.keys["steps"]
-    if "next.reward" not in keys:
+    if needs_reward and "next.reward" not in keys:
         raise DatasetNotReadyError(
             f"{dataset.root}: no ('next', 'reward') key: dataset not relabelled; relabel it "
             "(srl-reward, or reward=gt) and pass the relabelled copy as train.dataset."
         )
-    reward = dataset.storage[:].get(("next", "reward"))
-    if not bool(reward.any()):
+    if needs_reward and not bool(dataset.storage[:].get(("next", "reward")).any()):
         raise DatasetNotReadyError(
             f"{dataset.root}: ('next', 'reward') is all zeros: dataset not relabelled; relabel "
             "it (srl-reward, or reward=gt) and pass the relabelled copy as train.dataset."

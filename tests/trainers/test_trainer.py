@@ -55,6 +55,13 @@ def test_unlabelled_dataset_is_refused_before_training(tmp_path, unlabelled_dir)
     assert not (tmp_path / "checkpoints").exists()
 
 
+def test_bc_trains_on_an_unlabelled_dataset(tmp_path, unlabelled_dir):
+    """BC reads no reward, so the logged dataset needs no relabelling for it."""
+    trainer, _ = build(make_cfg(unlabelled_dir, "agent=bc", "train.eval_every=0"), tmp_path)
+    trainer.train()
+    assert (tmp_path / "checkpoints").exists()
+
+
 def test_mismatched_action_dimensions_are_refused(tmp_path, relabelled_dir):
     # slide's arm has the same Jaco but the check compares against the env's action spec;
     # fake a mismatch by pointing the dataset manifest at a different action size
