@@ -46,7 +46,7 @@ def main() -> None:
                 raise SystemExit(f"{path}: a second run of {row} {col} seed {m['seed']}")
             cells[row][col][m["seed"]] = m["quality"][args.metric]
             columns.add(col)
-            if m.get("chosen_regularizer"):
+            if m.get("chosen_regularizer") and m["config"]["regularizer"] == "best":
                 regs[row].append(m["chosen_regularizer"])
     cols = sorted(columns)
     print("| method | supervision, budget | " + " | ".join(f"{t} ({o})" for t, o in cols) + " |")
