@@ -8,6 +8,7 @@ size of one step's observations and action. Targets: ratio >= 0.8; bytes <= 1.1x
 Writes ``benchmarks/results/dataset_sampling.json``.
 
     python benchmarks/dataset_sampling.py [--episodes 60] [--batches 30]
+    python benchmarks/dataset_sampling.py --dataset data/lift-both-cpu-seed0   # a real one
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import torch
 from common import write_result
 from tensordict import TensorDict
 
-from srl.data import ShardWriter, TrajectoryDataset
+from srl.data import Manifest, ShardWriter, TrajectoryDataset
 from srl.data.schema import observation_keys
 
 STEPS_PER_EPISODE = 400
@@ -86,17 +87,24 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=60)
     parser.add_argument("--batches", type=int, default=30)
     parser.add_argument("--batch-size", type=int, default=1024)
+    parser.add_argument("--dataset", default=None, help="a finished pixel dataset instead")
     parser.add_argument("--out", default="benchmarks/results/dataset_sampling.json")
     args = parser.parse_args()
     torch.set_num_threads(1)
     work = Path(tempfile.mkdtemp(prefix="srl-bench-"))
     try:
-        dest = work / "synthetic"
-        writer = ShardWriter(dest, shard_steps=10 * STEPS_PER_EPISODE)
-        rng = torch.Generator().manual_seed(0)
-        for i in range(args.episodes):
-            writer.add(i, synthetic_episode(rng, STEPS_PER_EPISODE))
-        manifest = writer.finalise(task="synthetic", obs="pixels", generator={"synthetic": True})
+        if args.dataset:
+            dest = Path(args.dataset)
+            manifest = Manifest.read(dest)
+        else:
+            dest = work / "synthetic"
+            writer = ShardWriter(dest, shard_steps=10 * STEPS_PER_EPISODE)
+            rng = torch.Generator().manual_seed(0)
+            for i in range(args.episodes):
+                writer.add(i, synthetic_episode(rng, STEPS_PER_EPISODE))
+            manifest = writer.finalise(
+                task="synthetic", obs="pixels", generator={"synthetic": True}
+            )
         ds = TrajectoryDataset(dest, batch_size=args.batch_size)
         raw = raw_sampler(dest, manifest.steps)
         gen = np.random.default_rng(0)
@@ -117,10 +125,13 @@ def main() -> None:
         assert batch.get(("next", "pixels_front")).shape == (args.batch_size, 64, 64, 3)
         ds_rate, raw_rate = args.batches / t_ds, args.batches / t_raw
         disk = sum(p.stat().st_size for p in (dest).rglob("*") if p.is_file())
-        step_bytes = 2 * 64 * 64 * 3 + 36 * 4 + 9 * 4  # two cameras, proprio, action
+        features = manifest.keys["steps"].get("features")
+        features_dim = features.shape[-1] if features is not None else 0
+        step_bytes = 2 * 64 * 64 * 3 + (36 + features_dim) * 4 + 9 * 4  # cameras, proprio, action
         per_step = disk / manifest.steps
         result = {
             "benchmark": "dataset_sampling",
+            "dataset": str(args.dataset) if args.dataset else "synthetic",
             "steps": manifest.steps,
             "batch_size": args.batch_size,
             "dataset_batches_per_s": ds_rate,
