@@ -79,7 +79,16 @@ def raw_sampler(root: Path, n: int):
         out.update({f"next_{k}": torch.from_numpy(a[nxt]) for k, a in arrays.items()})
         return out
 
+    sample.arrays = [*arrays.values(), *others.values()]
     return sample
+
+
+def prefault(td: TensorDict, arrays, chunk: int = 4096) -> None:
+    """Reads every row of every memmap leaf of ``td`` and every numpy memmap in ``arrays``."""
+    leaves = list(td.values(include_nested=True, leaves_only=True))
+    for values in [*leaves, *(torch.from_numpy(np.asarray(a)) for a in arrays)]:
+        for begin in range(0, values.shape[0], chunk):
+            values[begin : begin + chunk].reshape(-1)[::1024].sum()
 
 
 def main() -> None:
@@ -111,6 +120,12 @@ def main() -> None:
         indices = [
             gen.integers(0, manifest.steps, args.batch_size) for _ in range(2 * args.batches)
         ]
+        if args.dataset:
+            # A real dataset's pages may be cold, or cached from an earlier run for one side
+            # only; touch every page through both mappings, the steady state of training.
+            start = time.perf_counter()
+            prefault(ds.storage._storage, raw.arrays)
+            print(f"pre-faulted both mappings in {time.perf_counter() - start:.1f} s")
         for idx in indices[:3]:  # warm the page cache for both
             ds.sample()
             raw(idx)

@@ -11,6 +11,7 @@ import math
 from collections.abc import Iterable
 from pathlib import Path
 
+import numpy as np
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
 from torchrl.data.replay_buffers import TensorStorage
@@ -132,13 +133,19 @@ def content_hash(tds: Iterable[tuple[str, TensorDictBase]], chunk: int = 16384) 
 def gather(td: TensorDictBase, index: torch.Tensor) -> TensorDict:
     """Rows ``index`` of every leaf of ``td``, as a new TensorDict in RAM.
 
-    Uses ``index_select`` on each leaf viewed as ``(N, -1)``: for image rows that is ~5x
-    faster than advanced indexing, whose uint8 kernel copies element by element.
+    CPU leaves (the memmaps) go through ``numpy.take`` along rows, a row-wise memcpy: on the
+    lift pixel dataset a batch of 1024 takes half the time of ``torch.index_select`` (and
+    advanced indexing is slower still: its uint8 kernel copies element by element). Other
+    devices use ``index_select``.
     """
     out = {}
+    rows = index.numpy() if index.device.type == "cpu" else None
     for key, leaf in td.items(include_nested=True, leaves_only=True):
-        flat = torch.index_select(leaf.reshape(leaf.shape[0], -1), 0, index)  # (B, prod(shape))
-        out[key] = flat.reshape(index.shape[0], *leaf.shape[1:])
+        if rows is not None and leaf.device.type == "cpu":
+            out[key] = torch.from_numpy(np.take(leaf.numpy(), rows, axis=0))
+        else:
+            flat = torch.index_select(leaf.reshape(leaf.shape[0], -1), 0, index)
+            out[key] = flat.reshape(index.shape[0], *leaf.shape[1:])
     td = TensorDict(batch_size=index.shape)
     for key, value in out.items():
         td.set(key, value)
