@@ -12,7 +12,7 @@ train_batch: 512         # CRR-GT on lift: 78, 62, 74% at 512 against 74, 62, 58
 train_eval_every: 5000
 train_eval_episodes: 20
 train_checkpoint_every: 1000
-train_compile: true      # 1.5x the updates/s of eager here (docs/training.md), ~20-60 s to compile
+train_compile: true      # 1.2-1.6x the updates/s of eager here (docs/training.md), 7-60 s to compile
 reward_steps: 3000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256
 reward_pixel_steps: 1500   # pixel reward nets (conv, ~100x a feature MLP per row): less
