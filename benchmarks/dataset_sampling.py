@@ -140,9 +140,11 @@ def main() -> None:
         assert batch.get(("next", "pixels_front")).shape == (args.batch_size, 64, 64, 3)
         ds_rate, raw_rate = args.batches / t_ds, args.batches / t_raw
         disk = sum(p.stat().st_size for p in (dest).rglob("*") if p.is_file())
-        features = manifest.keys["steps"].get("features")
-        features_dim = features.shape[-1] if features is not None else 0
-        step_bytes = 2 * 64 * 64 * 3 + (36 + features_dim) * 4 + 9 * 4  # cameras, proprio, action
+        specs = manifest.keys["steps"]
+        step_bytes = sum(  # one step's observations and action, as the manifest stores them
+            math.prod(specs[k].shape) * np.dtype(specs[k].dtype).itemsize
+            for k in (*observation_keys(manifest.obs), "action")
+        )
         per_step = disk / manifest.steps
         result = {
             "benchmark": "dataset_sampling",
@@ -155,7 +157,7 @@ def main() -> None:
             "bytes_on_disk_per_step": per_step,
             "raw_bytes_per_step": step_bytes,
             "bytes_ratio": per_step / step_bytes,
-            "keys": sorted(observation_keys("pixels")),
+            "keys": sorted(observation_keys(manifest.obs)),
         }
         print(
             f"pixel batches of {args.batch_size}: TrajectoryDataset {ds_rate:.1f}/s, raw numpy memmap "

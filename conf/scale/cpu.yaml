@@ -16,4 +16,4 @@ train_compile: true      # 1.2-1.6x the updates/s of eager here (docs/training.m
 reward_steps: 3000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256
 reward_pixel_steps: 1500   # pixel reward nets (conv, ~100x a feature MLP per row): less
-reward_pixel_batch: 64     # (about N min per model here: docs/rewards.md)
+reward_pixel_batch: 64     # (5-9 min per model here with other jobs: docs/rewards.md)

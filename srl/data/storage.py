@@ -133,19 +133,15 @@ def content_hash(tds: Iterable[tuple[str, TensorDictBase]], chunk: int = 16384) 
 def gather(td: TensorDictBase, index: torch.Tensor) -> TensorDict:
     """Rows ``index`` of every leaf of ``td``, as a new TensorDict in RAM.
 
-    CPU leaves (the memmaps) go through ``numpy.take`` along rows, a row-wise memcpy: on the
-    lift pixel dataset a batch of 1024 takes half the time of ``torch.index_select`` (and
-    advanced indexing is slower still: its uint8 kernel copies element by element). Other
-    devices use ``index_select``.
+    The leaves are the dataset's CPU memmaps; each goes through ``numpy.take`` along rows, a
+    row-wise memcpy: on the lift pixel dataset a batch of 1024 takes half the time of
+    ``torch.index_select`` (and advanced indexing is slower still: its uint8 kernel copies
+    element by element).
     """
     out = {}
-    rows = index.numpy() if index.device.type == "cpu" else None
+    rows = index.numpy()
     for key, leaf in td.items(include_nested=True, leaves_only=True):
-        if rows is not None and leaf.device.type == "cpu":
-            out[key] = torch.from_numpy(np.take(leaf.numpy(), rows, axis=0))
-        else:
-            flat = torch.index_select(leaf.reshape(leaf.shape[0], -1), 0, index)
-            out[key] = flat.reshape(index.shape[0], *leaf.shape[1:])
+        out[key] = torch.from_numpy(np.take(leaf.numpy(), rows, axis=0))
     td = TensorDict(batch_size=index.shape)
     for key, value in out.items():
         td.set(key, value)
