@@ -13,9 +13,11 @@ for each library, and GFLOP/s is reported against a ``torch.mm`` peak measured h
 Blocks alternate srl, d3rlpy, d3rlpy, srl (ABBA) so that load drifts cancel. With features,
 srl is also measured with its loss under ``torch.compile`` (srl-train's ``train.compile=true``),
 in the same ABBA pattern around d3rlpy; its compile time (the first update) is reported apart
-and left out of the rate. ``--no-compile`` skips it.
+and left out of the rate. ``--no-compile`` skips it. With pixels, srl is also measured with
+its conv trunk in bfloat16 autocast (``agent.pixel_precision=bf16``; the fp32 row stays the
+like-for-like comparison, d3rlpy has no such option), against a bf16 ``torch.mm`` peak.
 
-    python benchmarks/crr_updates.py [--seconds 8] [--threads 1] [--no-compile]
+    python benchmarks/crr_updates.py [--seconds 8] [--threads 1] [--no-compile] [--obs pixels]
 
 CPU only on this machine (no GPU). Writes ``benchmarks/results/crr_updates.json``.
 """
@@ -76,7 +78,7 @@ def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
     return dest
 
 
-def srl_update(path: Path, obs: str, batch: int, compile: bool = False):
+def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precision: str = "fp32"):
     ds = TrajectoryDataset(path, batch_size=batch, check_values=False)
     if obs == "features":
         shapes = ds.manifest.keys["steps"]
@@ -85,7 +87,7 @@ def srl_update(path: Path, obs: str, batch: int, compile: bool = False):
             proprio_dim=shapes["proprio"].shape[-1], embed_dim=None,
         )  # fmt: skip
     else:
-        encoder = make_encoder("pixels")
+        encoder = make_encoder("pixels", precision=precision)
     dim = encoder.module.out_dim
     actor = make_actor(dim, -torch.ones(9), torch.ones(9), hidden_dims=HIDDEN)
     critic = make_critic(dim, 9, hidden_dims=HIDDEN)
@@ -170,8 +172,8 @@ def rate(step, seconds: float, min_iters: int = 3) -> float:
     return n / (time.perf_counter() - start)
 
 
-def mm_peak(seconds: float = 2.0, n: int = 1024) -> float:
-    a, b = torch.randn(n, n), torch.randn(n, n)
+def mm_peak(seconds: float = 2.0, n: int = 1024, dtype: torch.dtype = torch.float32) -> float:
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
     return rate(lambda: torch.mm(a, b), seconds) * 2 * n**3 / 1e9
 
 
@@ -180,6 +182,8 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=8.0, help="per timed block")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd srl rows")
+    p.add_argument("--obs", choices=("features", "pixels"), action="append",
+                   help="only these cases (repeatable; default: both)")  # fmt: skip
     p.add_argument("--out", default="benchmarks/results/crr_updates.json")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -196,7 +200,8 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="crr_bench_"))
     pixels = pixel_dataset(tmp / "pixels")
     cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256)]
-    peak_before = mm_peak()
+    cases = [case for case in cases if args.obs is None or case[0] in args.obs]
+    peak_before, bf16_peak_before = mm_peak(), mm_peak(dtype=torch.bfloat16)
     results = []
     for obs, batch in cases:
         path = features if obs == "features" else pixels
@@ -204,22 +209,25 @@ def main() -> None:
         d3 = d3rlpy_update(path, obs, batch) if have_d3rlpy else None
         srl_flops, d3_flops = flops_of(srl), flops_of(d3) if d3 else None
         seconds = args.seconds / (2 if obs == "pixels" and batch == 256 else 1)
-        compiled, compile_s = None, None
+        compiled, compile_s, bf16 = None, None, None
         if obs == "features" and not args.no_compile:
             compiled = srl_update(path, obs, batch, compile=True)
             start = time.perf_counter()
             compiled()  # compiles the loss's forward and backward
             compile_s = time.perf_counter() - start
-        srl_rates, c_rates, d3_rates = [rate(srl, seconds / 2)], [], []
-        if compiled:
-            c_rates.append(rate(compiled, seconds / 2))
+        if obs == "pixels":
+            bf16 = srl_update(path, obs, batch, precision="bf16")
+        variants = [v for v in (compiled, bf16) if v is not None]
+        srl_rates, v_rates, d3_rates = [rate(srl, seconds / 2)], [], []
+        v_rates += [rate(v, seconds / 2) for v in variants]
         if d3:
             d3_rates = [rate(d3, seconds / 2), rate(d3, seconds / 2)]
-        if compiled:
-            c_rates.append(rate(compiled, seconds / 2))
+        v_rates += [rate(v, seconds / 2) for v in variants]
         srl_rates.append(rate(srl, seconds / 2))
         srl_ups, d3_ups = float(np.mean(srl_rates)), float(np.mean(d3_rates)) if d3 else None
-        c_ups = float(np.mean(c_rates)) if compiled else None
+        v_ups = float(np.mean(v_rates)) if variants else None
+        c_ups = v_ups if compiled else None
+        b_ups = v_ups if bf16 else None
         row = {
             "obs": obs, "batch": batch, "srl_updates_per_s": srl_ups,
             "srl_gflop_per_update": srl_flops / 1e9, "srl_gflop_per_s": srl_ups * srl_flops / 1e9,
@@ -229,6 +237,9 @@ def main() -> None:
             "speedup": srl_ups / d3_ups if d3 else None,
             "srl_compiled_updates_per_s": c_ups, "srl_compile_s": compile_s,
             "speedup_compiled": c_ups / d3_ups if d3 and compiled else None,
+            "srl_bf16_updates_per_s": b_ups,
+            "srl_bf16_gflop_per_s": b_ups * srl_flops / 1e9 if bf16 else None,
+            "speedup_bf16": b_ups / d3_ups if d3 and bf16 else None,
         }  # fmt: skip
         results.append(row)
         print(
@@ -245,19 +256,31 @@ def main() -> None:
                 + (f", speedup {row['speedup_compiled']:.2f}x" if d3 else "")
                 if compiled
                 else ""
+            )
+            + (
+                f"; srl bf16 {b_ups:7.2f} upd/s"
+                + (f", speedup {row['speedup_bf16']:.2f}x" if d3 else "")
+                if bf16
+                else ""
             ),
             flush=True,
         )
     peak = (peak_before + mm_peak()) / 2
+    bf16_peak = (bf16_peak_before + mm_peak(dtype=torch.bfloat16)) / 2
     for row in results:
         row["srl_fraction_of_mm_peak"] = row["srl_gflop_per_s"] / peak
+        if row["srl_bf16_gflop_per_s"] is not None:
+            row["srl_bf16_fraction_of_bf16_mm_peak"] = row["srl_bf16_gflop_per_s"] / bf16_peak
         if row["d3rlpy_gflop_per_s"] is not None:
             row["d3rlpy_fraction_of_mm_peak"] = row["d3rlpy_gflop_per_s"] / peak
-    print(f"torch.mm peak (1024x1024 fp32, {args.threads} thread(s)): {peak:.1f} GFLOP/s")
+    print(
+        f"torch.mm peak (1024x1024, {args.threads} thread(s)): fp32 {peak:.1f} GFLOP/s, "
+        f"bf16 {bf16_peak:.1f} GFLOP/s"
+    )
     write_result(
         {
             "benchmark": "crr_updates", "device": "cpu", "threads": args.threads,
-            "mm_peak_gflop_per_s": peak, "cases": results,
+            "mm_peak_gflop_per_s": peak, "bf16_mm_peak_gflop_per_s": bf16_peak, "cases": results,
             "note": "CPU only (no GPU on this machine); the 2 cores are shared with other jobs",
         },
         args.out,

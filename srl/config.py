@@ -8,7 +8,7 @@ ConfigStore), so a wrong type fails at composition, and :func:`validate` runs th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Optional, get_args
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
@@ -17,6 +17,7 @@ from srl.data.annotate import SupervisionConfig
 from srl.data.generate import BACKENDS
 from srl.envs.jaco_env import OBS_TYPES
 from srl.envs.tasks import TASKS
+from srl.nets.encoders import ConvPrecision
 from srl.pipeline.config import PipelineConfig
 from srl.rewards.config import RewardConfig
 
@@ -163,6 +164,7 @@ class AgentConfig:
     # None: tanh-Gaussian with learned σ; a float: fixed-σ Gaussian (BC with it is MSE)
     actor_std: Optional[float] = None  # noqa: UP045
     hand_frame: bool = True  # features: append the object terms in the hand's frame
+    pixel_precision: str = "fp32"  # pixels: the conv trunk's arithmetic, fp32 | bf16 (autocast)
     lr: float = 3e-4  # Adam's learning rate
     lr_schedule: str = "constant"  # constant | cosine (to 0 over train.steps)
     clip_norm: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
@@ -189,6 +191,7 @@ class AgentConfig:
             "target_update": ("soft", "hard"),
             "policy": ("actor", "cwp"),
             "lr_schedule": LR_SCHEDULES,
+            "pixel_precision": get_args(ConvPrecision),
         }
         for key, allowed in choices.items():
             _check_choice(f"agent.{key}", getattr(self, key), allowed)

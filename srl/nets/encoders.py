@@ -6,11 +6,11 @@ reads ``features`` and ``proprio``. Both map any leading batch shape to one vect
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Sequence
-from typing import Literal
+from typing import Literal, get_args
 
 import torch
-import torch.nn.functional as F
 from tensordict.nn import TensorDictModule
 from torch import Tensor, nn
 
@@ -28,6 +28,9 @@ PROP_FEATURES, GOAL_FEATURES = 16, 6
 
 EncoderObs = Literal["pixels", "features"]
 ENCODER_OBS = ("pixels", "features")
+#: The conv trunk's arithmetic: ``fp32``, or ``bf16`` autocast (weights, gradients and
+#: everything after the trunk stay float32).
+ConvPrecision = Literal["fp32", "bf16"]
 
 
 class RandomShift(nn.Module):
@@ -54,17 +57,22 @@ class RandomShift(nn.Module):
         self.pad = pad
 
     def forward(self, images: Tensor) -> Tensor:
-        """Shifts a float ``(N, C, H, W)`` batch; returns the same shape."""
+        """Shifts an ``(N, C, H, W)`` batch of any dtype and strides; returns the same shape.
+
+        The crop reads the unpadded images at clamped indices, which is what cropping a
+        replicate-padded copy reads, without building that copy: the encoder shifts its
+        uint8 frames before the float conversion, a quarter of the bytes.
+        """
         if not self.training or self.pad == 0:
             return images
         n, _, height, width = images.shape
-        padded = F.pad(images, (self.pad,) * 4, mode="replicate")  # (N, C, H+2p, W+2p)
-        offsets = torch.randint(0, 2 * self.pad + 1, (n, 2), device=images.device)
-        rows = torch.arange(height, device=images.device) + offsets[:, :1]  # (N, H)
-        cols = torch.arange(width, device=images.device) + offsets[:, 1:]  # (N, W)
-        batch = torch.arange(n, device=images.device)[:, None, None]
+        device = images.device
+        offsets = torch.randint(-self.pad, self.pad + 1, (n, 2), device=device)
+        rows = (torch.arange(height, device=device) + offsets[:, :1]).clamp_(0, height - 1)
+        cols = (torch.arange(width, device=device) + offsets[:, 1:]).clamp_(0, width - 1)
+        batch = torch.arange(n, device=device)[:, None, None]
         # Advanced indices around a slice put their dims first: (N, H, W, C).
-        crops = padded[batch, :, rows[:, :, None], cols[:, None, :]]
+        crops = images[batch, :, rows[:, :, None], cols[:, None, :]]
         return crops.permute(0, 3, 1, 2)  # (N, H, W, C) -> (N, C, H, W)
 
 
@@ -87,6 +95,10 @@ class PixelEncoder(nn.Module):
         proprio_embed_dim: size of the proprio embedding.
         augment: apply :class:`RandomShift` in training mode.
         pad: the shift's padding.
+        precision: ``"bf16"`` runs the conv trunk under ``torch.autocast`` in bfloat16
+            (2.5-3x faster on CPUs with AMX and on recent GPUs, docs/benchmarks.md); its
+            output is cast back to float32 before the projection. ``"fp32"`` (default)
+            leaves any autocast of the caller's in force.
 
     Attributes:
         out_dim: ``feature_dim + proprio_embed_dim``.
@@ -110,17 +122,25 @@ class PixelEncoder(nn.Module):
         proprio_embed_dim: int = 64,
         augment: bool = True,
         pad: int = 4,
+        precision: ConvPrecision = "fp32",
     ) -> None:
         super().__init__()
         if num_layers < 1:
             raise ValueError(f"num_layers must be >= 1, got {num_layers}.")
+        if precision not in get_args(ConvPrecision):
+            raise ValueError(
+                f"precision must be one of {get_args(ConvPrecision)}, got {precision!r}."
+            )
+        self.precision = precision
         self.num_cameras = num_cameras
         self.image_size = image_size
         self.proprio_dim = proprio_dim
         self.shift = RandomShift(pad) if augment else nn.Identity()
-        layers: list[nn.Module] = [nn.Conv2d(3, channels, 3, stride=2), nn.ReLU()]
+        # In-place ReLUs: a conv's backward reads its input, not its output, so the
+        # activations need no second copy (a tenth of a pixel update's time, profiled).
+        layers: list[nn.Module] = [nn.Conv2d(3, channels, 3, stride=2), nn.ReLU(inplace=True)]
         for _ in range(num_layers - 1):
-            layers += [nn.Conv2d(channels, channels, 3, stride=1), nn.ReLU()]
+            layers += [nn.Conv2d(channels, channels, 3, stride=1), nn.ReLU(inplace=True)]
         self.trunk = nn.Sequential(*layers, nn.Flatten())
         with torch.no_grad():
             flat = self.trunk(torch.zeros(1, 3, image_size, image_size)).shape[-1]
@@ -151,6 +171,11 @@ class PixelEncoder(nn.Module):
                 f"got {tuple(proprio.shape)}."
             )
 
+    def _autocast(self, device_type: str) -> contextlib.AbstractContextManager:
+        if self.precision == "bf16":
+            return torch.autocast(device_type, dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
     def forward(self, *inputs: Tensor) -> Tensor:
         """Encodes ``(*images, proprio)``, each with leading shape ``batch``.
 
@@ -163,8 +188,9 @@ class PixelEncoder(nn.Module):
         size = self.image_size
         stacked = torch.stack(images, dim=len(batch))  # (*batch, K, H, W, 3)
         x = stacked.reshape(-1, size, size, 3)  # (*batch, K, H, W, 3) -> (N*K, H, W, 3)
-        x = x.permute(0, 3, 1, 2).float().div(255.0)  # (N*K, H, W, 3) -> (N*K, 3, H, W)
-        maps = self.trunk(self.shift(x))  # (N*K, flat)
+        x = self.shift(x.permute(0, 3, 1, 2))  # (N*K, H, W, 3) -> (N*K, 3, H, W), uint8
+        with self._autocast(x.device.type):
+            maps = self.trunk(x.float().div_(255.0)).float()  # (N*K, flat)
         maps = maps.reshape(*batch, -1)  # (N*K, flat) -> (*batch, K*flat)
         return torch.cat([self.projection(maps), self.proprio_mlp(proprio)], dim=-1)
 

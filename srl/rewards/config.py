@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Optional, get_args
 
 from srl.metrics import METRICS
+from srl.nets.encoders import ConvPrecision
 
 METHODS = ("tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt")
 REGULARIZERS = ("best", "none", "pu", "nnpu", "trail")
@@ -56,6 +57,8 @@ class RewardConfig:
         hidden_dims: the reward head's MLP widths.
         augment: random shifts of the images while training (pixels).
         pixel_channels: the conv encoder's width (pixels).
+        pixel_precision: the conv encoder's arithmetic, ``fp32`` or ``bf16`` (autocast;
+            2.5-3x faster on CPUs with AMX, docs/benchmarks.md).
         threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
         relabel: ``srl-reward`` also writes a relabelled copy of the whole dataset D'.
         progress: tqdm bars.
@@ -86,6 +89,7 @@ class RewardConfig:
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     augment: bool = True
     pixel_channels: int = 32
+    pixel_precision: str = "fp32"
     threshold: Optional[float] = None  # noqa: UP045
     relabel: bool = True
     progress: bool = True
@@ -106,6 +110,7 @@ class RewardConfig:
             raise ValueError(f"reward.nnpu_beta must be >= 0, got {self.nnpu_beta}.")
         _choice("t0_mode", self.t0_mode, T0_MODES)
         _choice("metric", self.metric, METRICS)
+        _choice("pixel_precision", self.pixel_precision, get_args(ConvPrecision))
         for key, low in (("t0", 0), ("iterations", 0), ("trail_frames", 1), ("eval_every", 1),
                          ("patience", 0), ("threads", 1), ("pixel_channels", 1)):  # fmt: skip
             if getattr(self, key) < low:

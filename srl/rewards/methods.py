@@ -150,6 +150,7 @@ class RewardMethod:
         if self.obs == "pixels":
             kwargs["augment"] = self.config.augment
             kwargs["channels"] = self.config.pixel_channels
+            kwargs["precision"] = self.config.pixel_precision
             image_size = specs["pixels_front"].shape[0] if "pixels_front" in specs else 64
         else:
             image_size = 64

@@ -40,6 +40,7 @@ class RewardHead(nn.Module):
         hidden_dims: widths of the MLP after the encoder.
         augment: random shifts of the images in training mode (pixels only).
         channels, feature_dim: the pixel encoder's width and image-feature size.
+        precision: the pixel encoder's conv arithmetic (:class:`~srl.nets.PixelEncoder`).
 
     Examples:
         >>> head = RewardHead("features", features_dim=4)
@@ -57,6 +58,7 @@ class RewardHead(nn.Module):
         augment: bool = True,
         channels: int = 32,
         feature_dim: int = 50,
+        precision: str = "fp32",
     ) -> None:
         super().__init__()
         self.obs = obs
@@ -72,7 +74,7 @@ class RewardHead(nn.Module):
         else:
             self.encoder = PixelEncoder(
                 proprio_dim=proprio_dim, augment=augment, channels=channels,
-                feature_dim=feature_dim,
+                feature_dim=feature_dim, precision=precision,
             )  # fmt: skip
         self.mlp = make_mlp(
             self.encoder.out_dim, 1, hidden_dims=tuple(hidden_dims), layer_norm=True

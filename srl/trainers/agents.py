@@ -79,7 +79,7 @@ def make_agent(
         if normalization is not None:
             encoder.module.set_normalization(*normalization)
     else:
-        encoder = make_encoder("pixels", proprio_dim=proprio_dim)
+        encoder = make_encoder("pixels", proprio_dim=proprio_dim, precision=cfg.pixel_precision)
     dim, hidden = encoder.module.out_dim, tuple(cfg.hidden_dims)
     actor = make_actor(dim, action_low, action_high, hidden_dims=hidden, std=cfg.actor_std)
     if cfg.name == "bc":

@@ -122,6 +122,36 @@ def test_random_shift_crops_a_padded_copy():
     assert torch.equal(shift.eval()(x), x)
 
 
+def test_random_shift_of_uint8_frames_is_the_shift_of_their_floats():
+    # The encoder shifts its uint8 frames before the float conversion: same crops.
+    frames = images(8).permute(0, 3, 1, 2)  # the encoder's channels-last uint8 view
+    shift = RandomShift(pad=4).train()
+    torch.manual_seed(1)
+    shifted = shift(frames)
+    torch.manual_seed(1)
+    assert shifted.dtype == torch.uint8
+    assert torch.equal(shifted.float(), shift(frames.float()))
+
+
+def test_bf16_encoder_matches_fp32_and_trains_in_fp32():
+    torch.manual_seed(0)
+    fp32 = small_pixel_encoder(augment=False)
+    bf16 = small_pixel_encoder(augment=False, precision="bf16")
+    bf16.load_state_dict(fp32.state_dict())
+    front, hand, proprio = images(16), images(16), torch.randn(16, 36)
+    exact, approx = fp32(front, hand, proprio), bf16(front, hand, proprio)
+    assert approx.dtype == torch.float32
+    # bfloat16 keeps 8 mantissa bits: close to fp32, and not bit-equal (it did run in bf16).
+    assert torch.allclose(approx, exact, atol=0.05)
+    assert not torch.equal(approx, exact)
+    approx.square().sum().backward()
+    for name, param in bf16.named_parameters():
+        assert param.dtype == torch.float32 and param.grad is not None, name
+        assert param.grad.dtype == torch.float32 and param.grad.abs().sum() > 0, name
+    with pytest.raises(ValueError, match="precision must be one of"):
+        small_pixel_encoder(precision="fp16")
+
+
 def test_augmentation_only_in_training_mode():
     torch.manual_seed(0)
     enc = small_pixel_encoder()
