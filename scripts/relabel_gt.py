@@ -1,8 +1,9 @@
 """Experiment helper: a copy of a dataset with ``("next", "reward")`` = the hidden ``gt_success``.
 
-Until ``srl.rewards``'s ``gt`` method and ``srl-reward`` write relabelled copies, this
-makes one for the CRR-GT experiments (it reads the hidden key, so it lives in scripts/,
-not in the library; the trainer only ever sees the relabelled reward).
+It made the copies of the CRR-GT experiments in docs/training.md. ``srl-train reward=gt``
+now makes the same copy itself (``srl.rewards.relabel.ground_truth_relabelled``, the same
+content hash); this script stays for ``--solved-episodes`` (the ids of the solved episodes,
+for BC on successes).
 
     python scripts/relabel_gt.py data/lift-features-cpu-seed0 runs/relabelled/lift-features-cpu-seed0-gt
     python scripts/relabel_gt.py data/exp/lift-features-cpu-seed0 runs/relabelled/exp-lift-gt \

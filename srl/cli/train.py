@@ -5,13 +5,18 @@
     srl-train ... resume=true          # continue from the run directory's last checkpoint
 
 The reward comes from the dataset (``("next", "reward")``, written by a relabelling
-step); a dataset that was never relabelled is refused before training starts. The run
+step); a dataset that was never relabelled is refused before training starts. With
+``reward=gt`` the trainer relabels it with the ground truth itself (CRR-GT, the paper's upper
+bound), once, into ``<dataset's parent>/relabelled/<name>-gt``:
+
+    srl-train task=lift reward=gt obs=features The run
 directory gets ``logs/`` (TorchRL CSV logger by default), ``eval.jsonl``,
 ``checkpoints/last.pt`` and ``summary.json``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import logging
@@ -27,6 +32,7 @@ from srl.config import env_kwargs, validate
 from srl.data import TrajectoryDataset
 from srl.envs import make_env
 from srl.nets.encoders import feature_inputs
+from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
     DatasetNotReadyError,
     NonFiniteLossError,
@@ -79,11 +85,28 @@ def training_device(name: str) -> torch.device:
     return device
 
 
+def training_dataset(cfg: DictConfig) -> str:
+    """``train.dataset``, or with ``reward=gt`` (and an agent that reads rewards) its
+    ground-truth copy (:func:`~srl.rewards.relabel.ground_truth_relabelled`)."""
+    schemas = validate(cfg)
+    if schemas["reward"].method != "gt" or not schemas["agent"].reads_reward:
+        return str(cfg.train.dataset)
+    gt = ground_truth_relabelled(cfg.train.dataset)
+    if not gt.storage.get(slice(None)).get(("next", "reward")).any():
+        raise DatasetNotReadyError(
+            f"reward=gt: {cfg.train.dataset} has no successful step, so its ground-truth "
+            "reward is all zeros; generate more episodes or use a dataset with successes."
+        )
+    log.info("reward=gt: training on %s", gt.root)
+    return str(gt.root)
+
+
 def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     """Validates ``cfg``, opens the data, builds the agent and the trainer (no training)."""
     schemas = validate(cfg)
     task, obs, agent_cfg = schemas["task"], schemas["obs"], schemas["agent"]
     train_cfg = TrainConfig(**OmegaConf.to_container(cfg.train, resolve=True))
+    train_cfg = dataclasses.replace(train_cfg, dataset=training_dataset(cfg))
     device = training_device(cfg.device)
     torch.set_num_threads(train_cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -141,7 +164,7 @@ def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
     trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
     return write_summary(
-        trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=cfg.train.dataset
+        trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=training_dataset(cfg)
     )
 
 

@@ -19,7 +19,7 @@ from srl.data.storage import content_hash, load_part
 from srl.rewards.ground_truth import GroundTruthReward, ground_truth_dataset
 from srl.rewards.transform import RewardRelabel
 
-__all__ = ["relabel_dataset", "source_for"]
+__all__ = ["ground_truth_relabelled", "relabel_dataset", "source_for"]
 
 
 def source_for(transform: RewardRelabel, dataset: TrajectoryDataset) -> TrajectoryDataset:
@@ -90,3 +90,25 @@ def relabel_dataset(
     if not torch.allclose(check, rewards[: len(check)]):
         raise RuntimeError(f"{dest}: the written rewards do not read back.")
     return relabelled
+
+
+def ground_truth_relabelled(
+    source: str | Path | TrajectoryDataset, dest: str | Path | None = None
+) -> TrajectoryDataset:
+    """``source`` with ``("next", "reward")`` = its hidden ``gt_success`` (CRR-GT's data).
+
+    ``source`` itself when its rewards already are the ground truth; otherwise a relabelled
+    copy at ``dest`` (default ``<source's parent>/relabelled/<source's name>-gt``), made
+    once and reused while it records ``source``'s content hash.
+    """
+    dataset = source if isinstance(source, TrajectoryDataset) else TrajectoryDataset(source)
+    rows = ground_truth_dataset(dataset).storage.get(slice(None))
+    if torch.equal(rows.get(("next", "reward")), rows.get("gt_success").float()):
+        return dataset
+    root = dataset.root
+    dest = Path(dest) if dest is not None else root.parent / "relabelled" / f"{root.name}-gt"
+    note = f"gt of {dataset.manifest.content_hash}"
+    if (dest / MANIFEST).exists() and Manifest.read(dest).generator.get("relabelled") == note:
+        return TrajectoryDataset(dest, check_values=False)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    return relabel_dataset(RewardRelabel(GroundTruthReward()), dataset, dest, note=note)

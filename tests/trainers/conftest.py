@@ -12,7 +12,7 @@ from srl.envs import ExpertPolicy, make_env
 LENGTHS = (30, 40, 25, 35)
 
 
-def write_dataset(dest, *, relabel: bool):
+def write_dataset(dest, *, relabel: bool, success_tail: int = 0):
     env = make_env("lift", obs="features", seed=0, expert=True)
     policy = ExpertPolicy(env.action_spec, noise=0.2)
     writer = ShardWriter(dest, shard_steps=80)
@@ -23,6 +23,10 @@ def write_dataset(dest, *, relabel: bool):
             # a stand-in for a reward model's relabelling: progress through the episode
             steps = record["steps"]
             steps.set(("next", "reward"), (steps.get("step_count").float() / length)[:, None])
+        if success_tail:
+            # a stand-in for solved episodes (the noisy expert solves none in 40 steps)
+            success = record["steps"].get("gt_success")
+            success[-success_tail:] = True
         writer.add(index, record)
     writer.finalise(task="lift", obs="features", generator={"test": True})
     env.close()
@@ -37,6 +41,13 @@ def relabelled_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def unlabelled_dir(tmp_path_factory):
     return write_dataset(tmp_path_factory.mktemp("ds") / "lift-unlabelled", relabel=False)
+
+
+@pytest.fixture(scope="session")
+def solved_unlabelled_dir(tmp_path_factory):
+    """Not relabelled; each episode's last 5 steps are marked solved (gt_success)."""
+    dest = tmp_path_factory.mktemp("ds") / "lift-solved-unlabelled"
+    return write_dataset(dest, relabel=False, success_tail=5)
 
 
 @pytest.fixture

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import pytest
@@ -15,8 +16,11 @@ from torchrl.objectives import HardUpdate
 import srl.config  # noqa: F401  (registers the schemas)
 import srl.trainers.offline
 from srl.cli.train import build, run_train
+from srl.data import TrajectoryDataset
 from srl.nets import make_actor, make_critic
 from srl.objectives import CRRLoss
+from srl.rewards.ground_truth import ground_truth_dataset
+from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
     DatasetNotReadyError,
     NonFiniteLossError,
@@ -60,6 +64,39 @@ def test_bc_trains_on_an_unlabelled_dataset(tmp_path, unlabelled_dir):
     trainer, _ = build(make_cfg(unlabelled_dir, "agent=bc", "train.eval_every=0"), tmp_path)
     trainer.train()
     assert (tmp_path / "checkpoints").exists()
+
+
+def test_reward_gt_trains_on_a_ground_truth_copy_made_once(tmp_path, solved_unlabelled_dir):
+    """``srl-train reward=gt`` relabels the logged dataset with gt_success itself."""
+    source = tmp_path / "data" / "lift-unlabelled"
+    shutil.copytree(solved_unlabelled_dir, source)
+    cfg = make_cfg(source, "reward=gt", "train.steps=2", "train.eval_every=0")
+    summary = run_train(cfg, tmp_path / "run")
+    copy = tmp_path / "data" / "relabelled" / "lift-unlabelled-gt"
+    assert summary["dataset"] == str(copy) and summary["steps"] == 2
+    rows = ground_truth_dataset(TrajectoryDataset(copy)).storage.get(slice(None))
+    reward, success = rows.get(("next", "reward")), rows.get("gt_success").float()
+    assert torch.equal(reward, success) and reward.sum() > 0
+    # the source is untouched, and a second run reuses the copy
+    assert (
+        TrajectoryDataset(source, check_values=False)
+        .storage.get(slice(None))
+        .get(("next", "reward"))
+        .sum()
+        == 0
+    )
+    stamp = (copy / "manifest.json").stat().st_mtime_ns
+    run_train(cfg, tmp_path / "run2")
+    assert (copy / "manifest.json").stat().st_mtime_ns == stamp
+    # a dataset whose rewards already are the ground truth is used as it is
+    assert ground_truth_relabelled(copy).root == copy
+
+
+def test_reward_gt_without_a_solved_step_is_refused(tmp_path, unlabelled_dir):
+    source = tmp_path / "data" / "lift-unlabelled"
+    shutil.copytree(unlabelled_dir, source)
+    with pytest.raises(DatasetNotReadyError, match="no successful step"):
+        build(make_cfg(source, "reward=gt"), tmp_path / "run")
 
 
 def test_mismatched_action_dimensions_are_refused(tmp_path, relabelled_dir):
