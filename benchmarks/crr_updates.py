@@ -10,14 +10,15 @@ on s and once on s' per update, d3rlpy a separate conv encoder in actor, critic 
 targets (its observation: both cameras stacked as 6 channels, no proprio; conv widths as
 ours, feature size 256). FLOPs per update are counted with ``torch.utils.flop_counter``
 for each library, and GFLOP/s is reported against a ``torch.mm`` peak measured here.
-Blocks alternate srl, d3rlpy, d3rlpy, srl (ABBA) so that load drifts cancel. With features,
+Blocks alternate srl, d3rlpy, d3rlpy, srl (ABBA) so that load drifts cancel, in ``--rounds``
+rounds; a speedup is the median of the rounds' ratios, each listed in the JSON. With features,
 srl is also measured with its loss under ``torch.compile`` (srl-train's ``train.compile=true``),
 in the same ABBA pattern around d3rlpy; its compile time (the first update) is reported apart
 and left out of the rate. ``--no-compile`` skips it. With pixels, srl is also measured with
 its conv trunk in bfloat16 autocast (``agent.pixel_precision=bf16``; the fp32 row stays the
 like-for-like comparison, d3rlpy has no such option), against a bf16 ``torch.mm`` peak.
 
-    python benchmarks/crr_updates.py [--seconds 8] [--threads 1] [--no-compile] [--obs pixels]
+    python benchmarks/crr_updates.py [--seconds 8] [--rounds 3] [--threads 1] [--no-compile] [--obs pixels]
 
 CPU only on this machine (no GPU). Writes ``benchmarks/results/crr_updates.json``.
 """
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import tempfile
 import time
 import warnings
@@ -172,6 +174,18 @@ def rate(step, seconds: float, min_iters: int = 3) -> float:
     return n / (time.perf_counter() - start)
 
 
+def mean_of(rounds: list[dict], key: str) -> float | None:
+    values = [r[key] for r in rounds if r[key] is not None]
+    return float(np.mean(values)) if values else None
+
+
+def speedups(rounds: list[dict], key: str) -> list[float] | None:
+    """Each round's ``key`` rate over its d3rlpy rate (``None`` without either)."""
+    if rounds[0]["d3rlpy"] is None or rounds[0][key] is None:
+        return None
+    return [r[key] / r["d3rlpy"] for r in rounds]
+
+
 def mm_peak(seconds: float = 2.0, n: int = 1024, dtype: torch.dtype = torch.float32) -> float:
     a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
     return rate(lambda: torch.mm(a, b), seconds) * 2 * n**3 / 1e9
@@ -181,6 +195,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=8.0, help="per timed block")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--rounds", type=int, default=3, help="ABBA rounds per case (median speedup)")
     p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd srl rows")
     p.add_argument("--obs", choices=("features", "pixels"), action="append",
                    help="only these cases (repeatable; default: both)")  # fmt: skip
@@ -201,6 +216,7 @@ def main() -> None:
     pixels = pixel_dataset(tmp / "pixels")
     cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256)]
     cases = [case for case in cases if args.obs is None or case[0] in args.obs]
+    load_before = os.getloadavg()[0]
     peak_before, bf16_peak_before = mm_peak(), mm_peak(dtype=torch.bfloat16)
     results = []
     for obs, batch in cases:
@@ -217,29 +233,38 @@ def main() -> None:
             compile_s = time.perf_counter() - start
         if obs == "pixels":
             bf16 = srl_update(path, obs, batch, precision="bf16")
-        variants = [v for v in (compiled, bf16) if v is not None]
-        srl_rates, v_rates, d3_rates = [rate(srl, seconds / 2)], [], []
-        v_rates += [rate(v, seconds / 2) for v in variants]
-        if d3:
-            d3_rates = [rate(d3, seconds / 2), rate(d3, seconds / 2)]
-        v_rates += [rate(v, seconds / 2) for v in variants]
-        srl_rates.append(rate(srl, seconds / 2))
-        srl_ups, d3_ups = float(np.mean(srl_rates)), float(np.mean(d3_rates)) if d3 else None
-        v_ups = float(np.mean(v_rates)) if variants else None
+        variant = compiled or bf16  # features: the compiled loss; pixels: the bf16 encoder
+        rounds = []
+        for _ in range(args.rounds):  # each round ABBA: srl, variant, d3rlpy, d3rlpy, variant, srl
+            r = {"srl": [rate(srl, seconds / 2)], "variant": [], "d3rlpy": []}
+            if variant:
+                r["variant"].append(rate(variant, seconds / 2))
+            if d3:
+                r["d3rlpy"] += [rate(d3, seconds / 2), rate(d3, seconds / 2)]
+            if variant:
+                r["variant"].append(rate(variant, seconds / 2))
+            r["srl"].append(rate(srl, seconds / 2))
+            rounds.append({k: float(np.mean(v)) if v else None for k, v in r.items()})
+        srl_ups, d3_ups = mean_of(rounds, "srl"), mean_of(rounds, "d3rlpy")
+        v_ups = mean_of(rounds, "variant")
         c_ups = v_ups if compiled else None
         b_ups = v_ups if bf16 else None
+        eager_rounds, variant_rounds = speedups(rounds, "srl"), speedups(rounds, "variant")
         row = {
             "obs": obs, "batch": batch, "srl_updates_per_s": srl_ups,
             "srl_gflop_per_update": srl_flops / 1e9, "srl_gflop_per_s": srl_ups * srl_flops / 1e9,
             "d3rlpy_updates_per_s": d3_ups,
             "d3rlpy_gflop_per_update": d3_flops / 1e9 if d3 else None,
             "d3rlpy_gflop_per_s": d3_ups * d3_flops / 1e9 if d3 else None,
-            "speedup": srl_ups / d3_ups if d3 else None,
+            # the median of the rounds' speedups (each round's rates share its load)
+            "speedup": float(np.median(eager_rounds)) if d3 else None,
+            "speedup_rounds": eager_rounds,
             "srl_compiled_updates_per_s": c_ups, "srl_compile_s": compile_s,
-            "speedup_compiled": c_ups / d3_ups if d3 and compiled else None,
+            "speedup_compiled": float(np.median(variant_rounds)) if d3 and compiled else None,
             "srl_bf16_updates_per_s": b_ups,
             "srl_bf16_gflop_per_s": b_ups * srl_flops / 1e9 if bf16 else None,
-            "speedup_bf16": b_ups / d3_ups if d3 and bf16 else None,
+            "speedup_bf16": float(np.median(variant_rounds)) if d3 and bf16 else None,
+            "speedup_variant_rounds": variant_rounds,
         }  # fmt: skip
         results.append(row)
         print(
@@ -281,6 +306,7 @@ def main() -> None:
         {
             "benchmark": "crr_updates", "device": "cpu", "threads": args.threads,
             "mm_peak_gflop_per_s": peak, "bf16_mm_peak_gflop_per_s": bf16_peak, "cases": results,
+            "load_average_1min": [load_before, os.getloadavg()[0]],  # at start and end
             "note": "CPU only (no GPU on this machine); the 2 cores are shared with other jobs",
         },
         args.out,
