@@ -15,8 +15,9 @@ rounds; a speedup is the median of the rounds' ratios, each listed in the JSON. 
 srl is also measured with its loss under ``torch.compile`` (srl-train's ``train.compile=true``),
 in the same ABBA pattern around d3rlpy; its compile time (the first update) is reported apart
 and left out of the rate. ``--no-compile`` skips it. With pixels, srl is also measured with
-its conv trunk in bfloat16 autocast (``agent.pixel_precision=bf16``; the fp32 row stays the
-like-for-like comparison, d3rlpy has no such option), against a bf16 ``torch.mm`` peak.
+its conv trunk in bfloat16 autocast (``agent.pixel_precision=bf16``), against d3rlpy's whole
+update under the same autocast (d3rlpy has no precision option; the wrapper is ours) and
+against d3rlpy in fp32, with GFLOP/s against a bf16 ``torch.mm`` peak.
 
     python benchmarks/crr_updates.py [--seconds 8] [--rounds 3] [--threads 1] [--no-compile] [--obs pixels]
 
@@ -43,6 +44,7 @@ from torchrl.objectives import SoftUpdate
 from srl.data import ShardWriter, TrajectoryDataset, to_d3rlpy
 from srl.nets import make_actor, make_critic, make_encoder
 from srl.objectives import CRRConfig, CRRLoss
+from srl.optim import adam
 
 FEATURES = Path("runs/relabelled/lift36-gt")  # scripts/relabel_gt.py of the fallback
 FEATURES_FALLBACK = Path("data/lift-features-cpu-seed0")
@@ -96,7 +98,7 @@ def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precisio
     loss = CRRLoss(actor, critic, encoder_network=encoder, config=CRRConfig())
     loss.make_value_estimator(gamma=0.99)
     updater = SoftUpdate(loss, tau=0.005)
-    optim = torch.optim.Adam(loss.parameters(), lr=3e-4)
+    optim = adam(loss.parameters(), lr=3e-4)  # srl-train's optimiser
     forward = torch.compile(loss) if compile else loss  # as srl-train's train.compile=true
 
     def step() -> None:
@@ -174,16 +176,25 @@ def rate(step, seconds: float, min_iters: int = 3) -> float:
     return n / (time.perf_counter() - start)
 
 
-def mean_of(rounds: list[dict], key: str) -> float | None:
-    values = [r[key] for r in rounds if r[key] is not None]
-    return float(np.mean(values)) if values else None
-
-
-def speedups(rounds: list[dict], key: str) -> list[float] | None:
-    """Each round's ``key`` rate over its d3rlpy rate (``None`` without either)."""
-    if rounds[0]["d3rlpy"] is None or rounds[0][key] is None:
+def ratios(rounds: list[dict], num: str, den: str) -> list[float] | None:
+    """Each round's ``num`` rate over its ``den`` rate (``None`` if either was not timed)."""
+    if num not in rounds[0] or den not in rounds[0]:
         return None
-    return [r[key] / r["d3rlpy"] for r in rounds]
+    return [r[num] / r[den] for r in rounds]
+
+
+def median(values: list[float] | None) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def autocast_bf16(step):
+    """``step`` under ``torch.autocast("cpu", bfloat16)`` (d3rlpy's whole update)."""
+
+    def wrapped() -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            step()
+
+    return wrapped
 
 
 def mm_peak(seconds: float = 2.0, n: int = 1024, dtype: torch.dtype = torch.float32) -> float:
@@ -233,63 +244,47 @@ def main() -> None:
             compile_s = time.perf_counter() - start
         if obs == "pixels":
             bf16 = srl_update(path, obs, batch, precision="bf16")
-        variant = compiled or bf16  # features: the compiled loss; pixels: the bf16 encoder
+        steps = {"srl": srl, "srl_compiled": compiled, "srl_bf16": bf16, "d3rlpy": d3,
+                 "d3rlpy_bf16": autocast_bf16(d3) if d3 and bf16 else None}  # fmt: skip
+        steps = {name: step for name, step in steps.items() if step is not None}
         rounds = []
-        for _ in range(args.rounds):  # each round ABBA: srl, variant, d3rlpy, d3rlpy, variant, srl
-            r = {"srl": [rate(srl, seconds / 2)], "variant": [], "d3rlpy": []}
-            if variant:
-                r["variant"].append(rate(variant, seconds / 2))
-            if d3:
-                r["d3rlpy"] += [rate(d3, seconds / 2), rate(d3, seconds / 2)]
-            if variant:
-                r["variant"].append(rate(variant, seconds / 2))
-            r["srl"].append(rate(srl, seconds / 2))
-            rounds.append({k: float(np.mean(v)) if v else None for k, v in r.items()})
-        srl_ups, d3_ups = mean_of(rounds, "srl"), mean_of(rounds, "d3rlpy")
-        v_ups = mean_of(rounds, "variant")
-        c_ups = v_ups if compiled else None
-        b_ups = v_ups if bf16 else None
-        eager_rounds, variant_rounds = speedups(rounds, "srl"), speedups(rounds, "variant")
+        for _ in range(args.rounds):  # each round ABBA over every variant: a, b, .., b, a
+            order = [*steps, *reversed(steps)]
+            r = {name: [] for name in steps}
+            for name in order:
+                r[name].append(rate(steps[name], seconds / 2))
+            rounds.append({name: float(np.mean(v)) for name, v in r.items()})
+        ups = {name: float(np.mean([r[name] for r in rounds])) for name in steps}
+        eager, comp = ratios(rounds, "srl", "d3rlpy"), ratios(rounds, "srl_compiled", "d3rlpy")
+        half = ratios(rounds, "srl_bf16", "d3rlpy_bf16")
+        half_fp32 = ratios(rounds, "srl_bf16", "d3rlpy")
+        srl_ups, d3_ups = ups["srl"], ups.get("d3rlpy")
         row = {
             "obs": obs, "batch": batch, "srl_updates_per_s": srl_ups,
             "srl_gflop_per_update": srl_flops / 1e9, "srl_gflop_per_s": srl_ups * srl_flops / 1e9,
             "d3rlpy_updates_per_s": d3_ups,
             "d3rlpy_gflop_per_update": d3_flops / 1e9 if d3 else None,
             "d3rlpy_gflop_per_s": d3_ups * d3_flops / 1e9 if d3 else None,
-            # the median of the rounds' speedups (each round's rates share its load)
-            "speedup": float(np.median(eager_rounds)) if d3 else None,
-            "speedup_rounds": eager_rounds,
-            "srl_compiled_updates_per_s": c_ups, "srl_compile_s": compile_s,
-            "speedup_compiled": float(np.median(variant_rounds)) if d3 and compiled else None,
-            "srl_bf16_updates_per_s": b_ups,
-            "srl_bf16_gflop_per_s": b_ups * srl_flops / 1e9 if bf16 else None,
-            "speedup_bf16": float(np.median(variant_rounds)) if d3 and bf16 else None,
-            "speedup_variant_rounds": variant_rounds,
+            # speedups: the median of the rounds' ratios (each round's rates share its load)
+            "speedup": median(eager), "speedup_rounds": eager,
+            "srl_compiled_updates_per_s": ups.get("srl_compiled"), "srl_compile_s": compile_s,
+            "speedup_compiled": median(comp), "speedup_compiled_rounds": comp,
+            "srl_bf16_updates_per_s": ups.get("srl_bf16"),
+            "srl_bf16_gflop_per_s": ups["srl_bf16"] * srl_flops / 1e9 if bf16 else None,
+            "d3rlpy_bf16_updates_per_s": ups.get("d3rlpy_bf16"),
+            # bf16 against bf16 (d3rlpy's whole update under the same autocast), and against
+            # d3rlpy's default fp32
+            "speedup_bf16": median(half), "speedup_bf16_rounds": half,
+            "speedup_bf16_vs_fp32_d3rlpy": median(half_fp32),
         }  # fmt: skip
         results.append(row)
-        print(
-            f"{obs:8s} batch {batch:5d}: srl {srl_ups:7.2f} upd/s ({row['srl_gflop_per_s']:.1f} "
-            f"GFLOP/s)"
-            + (
-                f"; d3rlpy {d3_ups:7.2f} upd/s ({row['d3rlpy_gflop_per_s']:.1f} GFLOP/s); "
-                f"speedup {row['speedup']:.2f}x"
-                if d3
-                else "; d3rlpy not installed"
-            )
-            + (
-                f"; srl compiled {c_ups:7.2f} upd/s (compile {compile_s:.0f} s)"
-                + (f", speedup {row['speedup_compiled']:.2f}x" if d3 else "")
-                if compiled
-                else ""
-            )
-            + (
-                f"; srl bf16 {b_ups:7.2f} upd/s"
-                + (f", speedup {row['speedup_bf16']:.2f}x" if d3 else "")
-                if bf16
-                else ""
-            ),
-            flush=True,
-        )
+        print(f"{obs:8s} batch {batch:5d}: " + ", ".join(
+            f"{name} {value:.2f} upd/s" for name, value in ups.items()
+        ) + "".join(
+            f"; {key} {row[key]:.2f}x" for key in
+            ("speedup", "speedup_compiled", "speedup_bf16", "speedup_bf16_vs_fp32_d3rlpy")
+            if row[key] is not None
+        ) + (f" (compile {compile_s:.0f} s)" if compile_s else ""), flush=True)  # fmt: skip
     peak = (peak_before + mm_peak()) / 2
     bf16_peak = (bf16_peak_before + mm_peak(dtype=torch.bfloat16)) / 2
     for row in results:

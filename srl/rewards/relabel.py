@@ -16,7 +16,7 @@ import torch
 from srl.data import TrajectoryDataset
 from srl.data.schema import MANIFEST, Manifest
 from srl.data.storage import content_hash, load_part
-from srl.rewards.ground_truth import GroundTruthReward, ground_truth_dataset
+from srl.rewards.ground_truth import GT_KEY, GroundTruthReward, ground_truth_dataset
 from srl.rewards.transform import RewardRelabel
 
 __all__ = ["ground_truth_relabelled", "relabel_dataset", "source_for"]
@@ -95,7 +95,7 @@ def relabel_dataset(
 def ground_truth_relabelled(
     source: str | Path | TrajectoryDataset, dest: str | Path | None = None
 ) -> TrajectoryDataset:
-    """``source`` with ``("next", "reward")`` = its hidden ``gt_success`` (CRR-GT's data).
+    """``source`` with ``("next", "reward")`` = the gt model's reward (CRR-GT's data).
 
     ``source`` itself when its rewards already are the ground truth; otherwise a relabelled
     copy at ``dest`` (default ``<source's parent>/relabelled/<source's name>-gt``), made
@@ -103,7 +103,7 @@ def ground_truth_relabelled(
     """
     dataset = source if isinstance(source, TrajectoryDataset) else TrajectoryDataset(source)
     rows = ground_truth_dataset(dataset).storage.get(slice(None))
-    if torch.equal(rows.get(("next", "reward")), rows.get("gt_success").float()):
+    if torch.equal(rows.get(("next", "reward")), rows.get(GT_KEY).float()):
         return dataset
     root = dataset.root
     dest = Path(dest) if dest is not None else root.parent / "relabelled" / f"{root.name}-gt"

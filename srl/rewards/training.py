@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 
 from srl.data import TrajectoryDataset
 from srl.metrics import reward_quality
+from srl.optim import adam
 from srl.rewards.losses import LossFn, weighted_bce
 from srl.rewards.models import NetReward
 
@@ -259,9 +260,7 @@ def train_reward(
     slot_weight = slot_weight.to(device)
     all_positions = cache.positions(torch.cat([p.rows for p in pools]).to(device))
     all_targets = torch.cat([p.targets for p in pools]).to(device)
-    optimizer = torch.optim.Adam(
-        model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay
-    )
+    optimizer = adam(model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     generator = torch.Generator().manual_seed(settings.seed)
     step, best_value, best_step, history, since_best = 0, -math.inf, 0, [], 0
     best_state = copy.deepcopy(model.state_dict())

@@ -21,6 +21,7 @@ from torchrl.envs import EnvBase
 from torchrl.trainers import Trainer
 
 from srl.data import TrajectoryDataset
+from srl.optim import adam
 from srl.trainers.agents import Agent
 from srl.trainers.collector import OfflineCollector
 from srl.trainers.hooks import (
@@ -193,7 +194,7 @@ def make_offline_trainer(
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     loss_module = torch.compile(agent.loss) if cfg.compile else agent.loss
-    optimizer = torch.optim.Adam(agent.loss.parameters(), lr=lr)
+    optimizer = adam(agent.loss.parameters(), lr=lr)
     trainer = Trainer(
         collector=OfflineCollector(cfg.steps),
         total_frames=cfg.steps,

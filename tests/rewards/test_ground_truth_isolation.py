@@ -26,8 +26,8 @@ ALLOWED = {
     "rewards/ground_truth.py": (TOKENS, "the gt method's model and labels"),
     "rewards/methods.py": (("row_labels", "GroundTruthReward"), "GroundTruthMethod (gt)"),
     "rewards/relabel.py": (
-        ("ground_truth_dataset", "GroundTruthReward"),
-        "relabelling with the gt model",
+        ("ground_truth_dataset", "GroundTruthReward", "GT_KEY"),
+        "relabelling with the gt model (and whether a dataset's reward already is it)",
     ),
     "rewards/__init__.py": (("GroundTruthReward",), "re-exports the gt model"),
 }
