@@ -96,7 +96,8 @@ class PixelEncoder(nn.Module):
         augment: apply :class:`RandomShift` in training mode.
         pad: the shift's padding.
         precision: ``"bf16"`` runs the conv trunk under ``torch.autocast`` in bfloat16
-            (2.5-3x faster on CPUs with AMX and on recent GPUs, docs/benchmarks.md); its
+            (on this machine's AMX CPU: 2.7-3x the fp32 encoder, 1.9-2.3x a whole CRR update,
+            docs/training.md; not measured on a GPU); its
             output is cast back to float32 before the projection. ``"fp32"`` (default)
             leaves any autocast of the caller's in force.
 

@@ -58,7 +58,7 @@ class RewardConfig:
         augment: random shifts of the images while training (pixels).
         pixel_channels: the conv encoder's width (pixels).
         pixel_precision: the conv encoder's arithmetic, ``fp32`` or ``bf16`` (autocast;
-            2.5-3x faster on CPUs with AMX, docs/benchmarks.md).
+            about 2x faster on CPUs with AMX, docs/rewards.md).
         threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
         relabel: ``srl-reward`` also writes a relabelled copy of the whole dataset D'.
         progress: tqdm bars.
