@@ -36,6 +36,8 @@ from srl.envs import make_env
 from srl.nets.encoders import hand_frame_terms
 
 OBS = ("proprio", "features")
+
+
 def inputs(td, props: int, hand_frame: bool) -> torch.Tensor:
     """The probe's input: proprio and features, optionally with hand-frame terms."""
     proprio, features = td["proprio"].float(), td["features"].float()

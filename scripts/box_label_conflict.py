@@ -49,7 +49,9 @@ def main():
         if n == 0:
             continue
         up, down = int((dz[m] > 0.002).sum()), int((dz[m] < -0.002).sum())
-        print(f"{100 * lo:.0f}-{100 * hi:.0f} | {n} | {up / n:.0%} | {(n - up - down) / n:.0%} | {down / n:.0%}")
+        print(
+            f"{100 * lo:.0f}-{100 * hi:.0f} | {n} | {up / n:.0%} | {(n - up - down) / n:.0%} | {down / n:.0%}"
+        )
 
 
 if __name__ == "__main__":
