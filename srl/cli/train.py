@@ -9,8 +9,9 @@ step); a dataset that was never relabelled is refused before training starts. Wi
 ``reward=gt`` the trainer relabels it with the ground truth itself (CRR-GT, the paper's upper
 bound), once, into ``<dataset's parent>/relabelled/<name>-gt``:
 
-    srl-train task=lift reward=gt obs=features The run
-directory gets ``logs/`` (TorchRL CSV logger by default), ``eval.jsonl``,
+    srl-train task=lift reward=gt obs=features
+
+The run directory gets ``logs/`` (TorchRL CSV logger by default), ``eval.jsonl``,
 ``checkpoints/last.pt`` and ``summary.json``.
 """
 
@@ -164,7 +165,7 @@ def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
     trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
     return write_summary(
-        trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=training_dataset(cfg)
+        trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=str(trainer.dataset.root)
     )
 
 

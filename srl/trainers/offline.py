@@ -189,7 +189,8 @@ def make_offline_trainer(
 
     Returns:
         The trainer; call ``.train()``. ``trainer.evaluation`` (or ``None``) holds the
-        evaluation history, ``trainer.checkpoint`` the checkpoint hook.
+        evaluation history, ``trainer.checkpoint`` the checkpoint hook, ``trainer.dataset``
+        the dataset it samples.
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -221,6 +222,7 @@ def make_offline_trainer(
     if schedule is not None:
         schedule.register(trainer)
     RNGState().register(trainer)
+    trainer.dataset = dataset
     trainer.evaluation = None
     if make_eval_env is not None:
         every = cfg.eval_every if cfg.eval_every > 0 else cfg.steps
