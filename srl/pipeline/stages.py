@@ -12,6 +12,7 @@ from __future__ import annotations
 import fcntl
 import json
 import logging
+import re
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -243,13 +244,15 @@ def reward_iterations(models: list[dict], combined: list[dict] | None = None) ->
     Each row holds the scores of the model iteration ``i`` gives, ``(R^A_i + R^B_i) / 2``,
     from srl-reward's ``metrics.json`` ``iterations`` (``combined``), and under
     ``"heads"`` each head's own scores at its selected (best) checkpoint. Metrics written
-    before ``iterations`` existed fall back to the mean of the two heads' scores."""
+    before ``iterations`` existed fall back to the mean of the two heads' scores.
+    ``combine=distill``'s last model (``tgr_i-distilled``) is no iteration's head: its
+    scores are ``reward_quality``."""
     by_iteration: dict[int, dict[str, dict]] = {}
     for model in models:
-        name = model["name"]
-        if not name.startswith("tgr_i-") or "history" not in model:
+        match = re.fullmatch(r"tgr_i-([AB])(\d+)", model["name"])
+        if match is None or "history" not in model:
             continue
-        half, iteration = name[len("tgr_i-")], int(name[len("tgr_i-") + 1 :])
+        half, iteration = match[1], int(match[2])
         best = next((h for h in model["history"] if h["step"] == model["best_step"]), None)
         if best is not None and all(k in best for k in QUALITY_KEYS):
             by_iteration.setdefault(iteration, {})[half] = {k: best[k] for k in QUALITY_KEYS}

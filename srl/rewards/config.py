@@ -15,8 +15,9 @@ from srl.nets.encoders import ConvPrecision
 METHODS = ("tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt")
 REGULARIZERS = ("best", "none", "pu", "nnpu", "trail")
 T0_MODES = ("step", "end")
+COMBINES = ("mean", "distill")
 
-__all__ = ["METHODS", "REGULARIZERS", "T0_MODES", "RewardConfig"]
+__all__ = ["COMBINES", "METHODS", "REGULARIZERS", "T0_MODES", "RewardConfig"]
 
 
 def _choice(key: str, value, allowed) -> None:
@@ -45,6 +46,9 @@ class RewardConfig:
         t0_mode: ``step``: rows ``t >= t0`` of a demonstration are positive (the paper's
             wording); ``end``: its last ``t0`` rows are.
         iterations: tgr_i: refinement iterations i (eq. 6-7); 0 is TGR on halves.
+        combine: tgr_i: the final model. ``mean``: (R^A_i + R^B_i) / 2; ``distill``: one
+            fresh model trained on all of D with the cross-applied labels, D^A's rows
+            scored by R^B_i and D^B's by R^A_i (docs/rewards.md, "TGR-i").
         learned: gt: train a classifier on the true labels of D instead of reading them.
         flat_weight: sup_and_flat: the weight of eq. 9's flat term E_{D_U}[-log(1 - R)].
         balance: sample positives and negatives equally where a loss term mixes them.
@@ -75,6 +79,7 @@ class RewardConfig:
     t0: int = 150
     t0_mode: str = "step"
     iterations: int = 2
+    combine: str = "mean"
     learned: bool = False
     flat_weight: float = 1.0
     balance: bool = True
@@ -109,6 +114,7 @@ class RewardConfig:
         if not self.nnpu_beta >= 0.0:
             raise ValueError(f"reward.nnpu_beta must be >= 0, got {self.nnpu_beta}.")
         _choice("t0_mode", self.t0_mode, T0_MODES)
+        _choice("combine", self.combine, COMBINES)
         _choice("metric", self.metric, METRICS)
         _choice("pixel_precision", self.pixel_precision, get_args(ConvPrecision))
         for key, low in (("t0", 0), ("iterations", 0), ("trail_frames", 1), ("eval_every", 1),

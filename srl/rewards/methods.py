@@ -77,7 +77,8 @@ class RewardMethod:
         reports: one :class:`FitReport` per trained head, filled by :meth:`fit`.
         iterations: TGR-i only: per refinement iteration ``i``, the V scores of the model
             it would return after ``i`` (the mean of ``R^A_i`` and ``R^B_i``), as
-            ``{"iteration": i, **RewardQuality}``; empty for other methods.
+            ``{"iteration": i, **RewardQuality}`` (with ``combine=distill`` too, whose
+            own score is the returned model's); empty for other methods.
     """
 
     name: ClassVar[str]
@@ -309,7 +310,8 @@ class TgrIMethod(TgrMethod):
     R^A_0 and R^B_0 are TGR on their halves; at each iteration every model is retrained
     from scratch on its own half, labelled (softly) by the other half's previous model,
     so no model ever trains on labels it produced. The result is the mean of
-    R^A_i and R^B_i.
+    R^A_i and R^B_i (``combine=mean``), or one fresh model trained on all of D with
+    the cross-applied labels of R^A_i and R^B_i (``combine=distill``).
     """
 
     name = "tgr_i"
@@ -334,27 +336,49 @@ class TgrIMethod(TgrMethod):
             models[half], _ = self.train_head(
                 annotations, pools, None, tag=f"tgr_i-{half}0", index=index, labeller="tgr"
             )
-        cache = self.cache(annotations)
         self.score_iteration(0, models, annotations)
         for i in range(1, self.config.iterations + 1):
             new = {}
-            for index, (half, (demos, unlabelled)) in enumerate(halves.items()):
+            for index, half in enumerate(halves):
+                rows, targets = self.cross_labels(annotations, halves, models, [half])
                 other = "B" if half == "A" else "A"
-                rows = annotations.rows(torch.cat([demos, unlabelled]))
-                targets = score_rows(models[other], cache, rows)  # eq. 6: R^other_(i-1)
-                pools = self.balanced(f"D{half}", rows, targets)
-                if self.config.balance and len(pools) < 2:
-                    log.warning(
-                        "tgr_i: R^%s_%d scores every row of D^%s on one side of 0.5; "
-                        "R^%s_%d trains on one unbalanced pool", other, i - 1, half, half, i,
-                    )  # fmt: skip
                 new[half], _ = self.train_head(
-                    annotations, pools, None, tag=f"tgr_i-{half}{i}", index=2 * i + index,
+                    annotations, self.refinement_pools(f"D{half}", rows, targets, f"{half}{i}"),
+                    None, tag=f"tgr_i-{half}{i}", index=2 * i + index,
                     labeller=f"tgr_i-{other}{i - 1}",
                 )  # fmt: skip
             models = new
             self.score_iteration(i, models, annotations)
-        return MeanReward([models["A"], models["B"]]).eval()
+        if self.config.combine == "mean":
+            return MeanReward([models["A"], models["B"]]).eval()
+        i = self.config.iterations
+        rows, targets = self.cross_labels(annotations, halves, models, ["A", "B"])
+        model, _ = self.train_head(
+            annotations, self.refinement_pools("D", rows, targets, "distilled"), None,
+            tag="tgr_i-distilled", index=2 * i + 2, labeller=f"tgr_i-A{i},tgr_i-B{i}",
+        )  # fmt: skip
+        return model
+
+    def cross_labels(
+        self, annotations, halves: dict, models: dict, which: list[str]
+    ) -> tuple[Tensor, Tensor]:
+        """The rows of the halves ``which``, each scored by the other half's model (eq. 6)."""
+        cache, rows, targets = self.cache(annotations), [], []
+        for half in which:
+            demos, unlabelled = halves[half]
+            half_rows = annotations.rows(torch.cat([demos, unlabelled]))
+            rows.append(half_rows)
+            targets.append(score_rows(models["B" if half == "A" else "A"], cache, half_rows))
+        return torch.cat(rows), torch.cat(targets)
+
+    def refinement_pools(self, name: str, rows: Tensor, targets: Tensor, model: str) -> list[Pool]:
+        pools = self.balanced(name, rows, targets)
+        if self.config.balance and len(pools) < 2:
+            log.warning(
+                "tgr_i: the labels of %s lie on one side of 0.5; model %s trains on one "
+                "unbalanced pool", name, model,
+            )  # fmt: skip
+        return pools
 
     def score_iteration(self, i: int, models: dict, annotations: Annotations) -> None:
         """Records V's scores of ``(R^A_i + R^B_i) / 2``, the model iteration ``i`` gives."""

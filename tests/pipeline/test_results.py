@@ -16,7 +16,7 @@ def head(name: str, value: float) -> dict:
 
 def test_iterations_take_the_combined_models_scores_and_keep_the_heads():
     models = [head("tgr_i-A0", 0.2), head("tgr_i-B0", 0.4), head("tgr_i-A1", 0.6),
-              head("tgr_i-B1", 0.8), {"name": "other"}]  # fmt: skip
+              head("tgr_i-B1", 0.8), head("tgr_i-distilled", 0.7), {"name": "other"}]  # fmt: skip
     combined = [
         {"iteration": 0, **{k: 0.9 for k in KEYS}},
         {"iteration": 1, **{k: 0.1 for k in KEYS}},

@@ -123,6 +123,7 @@ def test_timestep_methods_refuse_episode_supervision(toy, method):
         ({"eta": 0.0}, r"reward.eta must lie in \(0, 1\)"),
         ({"method": "gail"}, "reward.method='gail' is not allowed; choose one of: tgr_i"),
         ({"t0_mode": "time"}, "reward.t0_mode='time' is not allowed"),
+        ({"combine": "max"}, "reward.combine='max' is not allowed; choose one of: mean, distill"),
         ({"regularizer": "l2"}, "reward.regularizer='l2' is not allowed"),
         ({"metric": "accuracy"}, "reward.metric='accuracy' is not allowed"),
     ],

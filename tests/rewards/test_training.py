@@ -118,7 +118,8 @@ def test_early_stopping_and_resume(toy, tmp_path):
     assert continued.history[:3] == result.history and continued.steps_done == 50
 
 
-def test_tgr_i_halves_never_leak(toy, monkeypatch):
+@pytest.mark.parametrize("combine", ["mean", "distill"])
+def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
     trained, scored, alive = {}, [], []  # alive: no id() is reused by a freed model
     real_train, real_score = methods.train_reward, methods.score_rows
 
@@ -133,24 +134,37 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch):
 
     monkeypatch.setattr(methods, "train_reward", spy_train)
     monkeypatch.setattr(methods, "score_rows", spy_score)
-    cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30)
+    cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30, combine=combine)
     method = make_reward_method(cfg, **FAST)
     model = method.fit(toy)
     v_rows = set(toy.rows(toy.validation).tolist())
     labelling = [(m, rows) for m, rows in scored if rows != v_rows]  # the rest score V
-    assert len(trained) == 6 and len(labelling) == 4  # A0 B0, A1 B1, A2 B2
+    distill = combine == "distill"
+    # A0 B0, A1 B1, A2 B2 (and the distilled model, whose labels come from A2 and B2)
+    assert len(trained) == 6 + distill and len(labelling) == 4 + 2 * distill
     for labeller, rows in scored:
         assert not trained[labeller] & rows  # the labeller never trained on what it labels
     half = {"A": set(toy.rows(torch.cat([toy.demos_a, toy.unlabelled_a])).tolist()),
             "B": set(toy.rows(torch.cat([toy.demos_b, toy.unlabelled_b])).tolist())}  # fmt: skip
-    for report in method.reports:
+    *halves, last = method.reports
+    for report in halves if distill else method.reports:
         own = report.name[len("tgr_i-")]
         other = "B" if own == "A" else "A"
         rows = set(toy.rows(torch.tensor(report.train_episodes)).tolist())
         assert rows <= half[own] and not rows & half[other]
         assert report.labeller == "tgr" or report.labeller.startswith(f"tgr_i-{other}")
-    assert [r.name for r in method.reports] == [f"tgr_i-{h}{i}" for i in range(3) for h in "AB"]
-    assert type(model).__name__ == "MeanReward" and len(model.members) == 2
+    names = [f"tgr_i-{h}{i}" for i in range(3) for h in "AB"]
+    if distill:
+        assert [r.name for r in method.reports] == [*names, "tgr_i-distilled"]
+        rows = set(toy.rows(torch.tensor(last.train_episodes)).tolist())
+        assert rows == half["A"] | half["B"] and last.labeller == "tgr_i-A2,tgr_i-B2"
+        assert trained[id(model)] == rows and type(model).__name__ == "NetReward"
+        # D^A's rows were labelled by B2 (trained on D^B only), D^B's by A2
+        final = labelling[-2:]
+        assert {frozenset(r) for _, r in final} == {frozenset(half["A"]), frozenset(half["B"])}
+    else:
+        assert [r.name for r in method.reports] == names
+        assert type(model).__name__ == "MeanReward" and len(model.members) == 2
 
 
 def test_tgr_i_scores_the_combined_model_of_every_iteration(toy):
@@ -162,6 +176,11 @@ def test_tgr_i_scores_the_combined_model_of_every_iteration(toy):
     for key in ("auc_pr", "roc_auc", "precision", "recall", "f_score"):
         assert method.iterations[-1][key] == pytest.approx(getattr(final, key), abs=1e-6)
     assert make_reward_method(RewardConfig(method="tgr", t0=3), **FAST).iterations == []
+    cfg = RewardConfig(method="tgr_i", t0=3, iterations=1, eval_every=30, combine="distill")
+    method = make_reward_method(cfg, **FAST)
+    distilled = method.fit(toy)
+    assert [row["iteration"] for row in method.iterations] == [0, 1]  # the means A_i, B_i
+    assert isinstance(distilled, NetReward)
 
 
 @pytest.mark.parametrize("method", ["oril", "tgr", "sup_demo", "gt"])
