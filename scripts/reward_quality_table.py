@@ -21,6 +21,8 @@ def row_key(m: dict) -> tuple:
     label = method
     if method in ("tgr", "tgr_i"):
         label += f" ({cfg['t0_mode']}, t0={cfg['t0']})"
+    if method == "tgr_i" and cfg.get("combine", "mean") != "mean":
+        label += f" [{cfg['combine']}]"
     if method == "oril":
         label += f" [{cfg['regularizer']}]"
     if method == "sup_and_flat" and cfg.get("flat_weight", 1.0) != 1.0:
