@@ -3,7 +3,10 @@
 Builds a synthetic features dataset (the real schema and writer), then, in one run and in
 alternating blocks (so load drifts hit both alike), times ``srl.rewards.train_reward`` on
 TGR's three pools against a hand-written loop: the same ``RewardHead`` on the same rows
-preloaded as tensors, uniform indices, BCE, Adam. Target: ratio >= 0.95.
+preloaded as tensors, uniform indices, BCE, Adam. srl steps a fused Adam
+(``srl.optim.adam``); the plain loop is timed twice, with ``torch.optim.Adam``'s default
+and with ``fused=True``, so the ratio against the second is the loop alone.
+Target: ratio >= 0.95.
 Writes ``benchmarks/results/reward_training.json``.
 
     python benchmarks/reward_training.py [--steps 300] [--blocks 4] [--obs features|pixels]
@@ -90,47 +93,55 @@ def main() -> None:
         features_dim = 22 if args.obs == "features" else None
         torch.manual_seed(0)
         srl_model = NetReward(args.obs, features_dim=features_dim)
-        torch.manual_seed(0)
-        plain_model = NetReward(args.obs, features_dim=features_dim)
-        plain_opt = torch.optim.Adam(plain_model.parameters(), lr=3e-4)
         tensors = cache.tensors  # the same preloaded next observations
         settings = TrainSettings(steps=args.steps, batch_size=args.batch_size, eval_every=10**9,
                                  patience=0, progress=False)  # fmt: skip
 
-        def plain_block() -> None:
-            plain_model.train()
-            for _ in range(args.steps):
-                idx = torch.randint(n, (args.batch_size,))
-                logits = plain_model.logits(*(t[idx] for t in tensors)).reshape(-1)
-                loss = F.binary_cross_entropy_with_logits(logits, labels[idx])
-                plain_opt.zero_grad(set_to_none=True)
-                loss.backward()
-                plain_opt.step()
+        def plain_loop(fused: bool):
+            torch.manual_seed(0)
+            model = NetReward(args.obs, features_dim=features_dim)
+            opt = torch.optim.Adam(model.parameters(), lr=3e-4, fused=fused or None)
 
-        def srl_block() -> None:
-            train_reward(srl_model, pools, cache=cache, settings=settings)
+            def block() -> None:
+                model.train()
+                for _ in range(args.steps):
+                    idx = torch.randint(n, (args.batch_size,))
+                    logits = model.logits(*(t[idx] for t in tensors)).reshape(-1)
+                    loss = F.binary_cross_entropy_with_logits(logits, labels[idx])
+                    opt.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
 
-        srl_block(), plain_block()  # warm-up
-        t_srl = t_plain = 0.0
+            return block
+
+        sides = {
+            "srl": lambda: train_reward(srl_model, pools, cache=cache, settings=settings),
+            "plain": plain_loop(fused=False),
+            "plain_fused": plain_loop(fused=True),
+        }
+        for block in sides.values():  # warm-up
+            block()
+        seconds = dict.fromkeys(sides, 0.0)
         for _ in range(args.blocks):
-            start = time.perf_counter()
-            srl_block()
-            t_srl += time.perf_counter() - start
-            start = time.perf_counter()
-            plain_block()
-            t_plain += time.perf_counter() - start
+            for name, block in sides.items():
+                start = time.perf_counter()
+                block()
+                seconds[name] += time.perf_counter() - start
         samples = args.blocks * args.steps * args.batch_size
-        srl_rate, plain_rate = samples / t_srl, samples / t_plain
+        rate = {name: samples / t for name, t in seconds.items()}
         result = {
             "benchmark": "reward_training", "obs": args.obs, "rows": n,
             "batch_size": args.batch_size, "steps_per_block": args.steps, "blocks": args.blocks,
-            "srl_samples_per_s": srl_rate, "plain_samples_per_s": plain_rate,
-            "ratio": srl_rate / plain_rate, "target": 0.95, "threads": 1,
+            "srl_samples_per_s": rate["srl"], "plain_samples_per_s": rate["plain"],
+            "plain_fused_samples_per_s": rate["plain_fused"],
+            "ratio": rate["srl"] / rate["plain"],
+            "ratio_fused": rate["srl"] / rate["plain_fused"], "target": 0.95, "threads": 1,
         }  # fmt: skip
         print(
             f"reward training ({args.obs}, batch {args.batch_size}): srl.train_reward "
-            f"{srl_rate:,.0f} samples/s, plain PyTorch loop {plain_rate:,.0f} samples/s, "
-            f"ratio {result['ratio']:.3f} (target >= 0.95)"
+            f"{rate['srl']:,.0f} samples/s; plain PyTorch loop {rate['plain']:,.0f} "
+            f"(ratio {result['ratio']:.3f}), with fused Adam {rate['plain_fused']:,.0f} "
+            f"(ratio {result['ratio_fused']:.3f}); target >= 0.95"
         )
         write_result(result, out)
     finally:
