@@ -46,9 +46,9 @@ class RewardConfig:
         t0_mode: ``step``: rows ``t >= t0`` of a demonstration are positive (the paper's
             wording); ``end``: its last ``t0`` rows are.
         iterations: tgr_i: refinement iterations i (eq. 6-7); 0 is TGR on halves.
-        combine: tgr_i: the final model. ``mean``: (R^A_i + R^B_i) / 2; ``distill``: one
-            fresh model trained on all of D with the cross-applied labels, D^A's rows
-            scored by R^B_i and D^B's by R^A_i (docs/rewards.md, "TGR-i").
+        combine: tgr_i: the final model. ``distill``: one fresh model trained on all of D
+            with the cross-applied labels, D^A's rows scored by R^B_i and D^B's by R^A_i;
+            ``mean``: (R^A_i + R^B_i) / 2 (docs/rewards.md, "TGR-i's final model").
         learned: gt: train a classifier on the true labels of D instead of reading them.
         flat_weight: sup_and_flat: the weight of eq. 9's flat term E_{D_U}[-log(1 - R)].
         balance: sample positives and negatives equally where a loss term mixes them.
@@ -79,7 +79,7 @@ class RewardConfig:
     t0: int = 150
     t0_mode: str = "step"
     iterations: int = 2
-    combine: str = "mean"
+    combine: str = "distill"
     learned: bool = False
     flat_weight: float = 1.0
     balance: bool = True

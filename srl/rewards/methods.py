@@ -309,9 +309,9 @@ class TgrIMethod(TgrMethod):
 
     R^A_0 and R^B_0 are TGR on their halves; at each iteration every model is retrained
     from scratch on its own half, labelled (softly) by the other half's previous model,
-    so no model ever trains on labels it produced. The result is the mean of
-    R^A_i and R^B_i (``combine=mean``), or one fresh model trained on all of D with
-    the cross-applied labels of R^A_i and R^B_i (``combine=distill``).
+    so no model ever trains on labels it produced. The result is one fresh model
+    trained on all of D with the cross-applied labels of R^A_i and R^B_i
+    (``combine=distill``, the default), or their mean (``combine=mean``).
     """
 
     name = "tgr_i"

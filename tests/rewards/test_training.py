@@ -168,7 +168,8 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
 
 
 def test_tgr_i_scores_the_combined_model_of_every_iteration(toy):
-    cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30)
+    assert RewardConfig(method="tgr_i").combine == "distill"  # the default
+    cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30, combine="mean")
     method = make_reward_method(cfg, **FAST)
     model = method.fit(toy)
     assert [row["iteration"] for row in method.iterations] == [0, 1, 2]
