@@ -77,8 +77,9 @@ class RewardMethod:
         reports: one :class:`FitReport` per trained head, filled by :meth:`fit`.
         iterations: TGR-i only: per refinement iteration ``i``, the V scores of the model
             it would return after ``i`` (the mean of ``R^A_i`` and ``R^B_i``), as
-            ``{"iteration": i, **RewardQuality}`` (with ``combine=distill`` too, whose
-            own score is the returned model's); empty for other methods.
+            ``{"iteration": i, **RewardQuality}``; with ``combine=distill`` as well (the
+            distilled model's own scores are in its :class:`FitReport`); empty for other
+            methods.
     """
 
     name: ClassVar[str]
@@ -372,6 +373,7 @@ class TgrIMethod(TgrMethod):
         return torch.cat(rows), torch.cat(targets)
 
     def refinement_pools(self, name: str, rows: Tensor, targets: Tensor, model: str) -> list[Pool]:
+        """Soft-label pools of one refinement term, with a warning when they cannot balance."""
         pools = self.balanced(name, rows, targets)
         if self.config.balance and len(pools) < 2:
             log.warning(
