@@ -316,6 +316,7 @@ class TgrIMethod(TgrMethod):
     """
 
     name = "tgr_i"
+    other = {"A": "B", "B": "A"}  # each half's labeller is the other half's model
 
     def halves(self, annotations):
         return {
@@ -342,11 +343,10 @@ class TgrIMethod(TgrMethod):
             new = {}
             for index, half in enumerate(halves):
                 rows, targets = self.cross_labels(annotations, halves, models, [half])
-                other = "B" if half == "A" else "A"
                 new[half], _ = self.train_head(
                     annotations, self.refinement_pools(f"D{half}", rows, targets, f"{half}{i}"),
                     None, tag=f"tgr_i-{half}{i}", index=2 * i + index,
-                    labeller=f"tgr_i-{other}{i - 1}",
+                    labeller=f"tgr_i-{self.other[half]}{i - 1}",
                 )  # fmt: skip
             models = new
             self.score_iteration(i, models, annotations)
@@ -369,7 +369,7 @@ class TgrIMethod(TgrMethod):
             demos, unlabelled = halves[half]
             half_rows = annotations.rows(torch.cat([demos, unlabelled]))
             rows.append(half_rows)
-            targets.append(score_rows(models["B" if half == "A" else "A"], cache, half_rows))
+            targets.append(score_rows(models[self.other[half]], cache, half_rows))
         return torch.cat(rows), torch.cat(targets)
 
     def refinement_pools(self, name: str, rows: Tensor, targets: Tensor, model: str) -> list[Pool]:
