@@ -19,7 +19,7 @@ from srl.data.annotate import Annotations
 from srl.metrics import RewardQuality, reward_quality, select_best
 from srl.rewards.config import RewardConfig
 from srl.rewards.ground_truth import GroundTruthReward, row_labels
-from srl.rewards.labels import flat_labels, tgr_labels
+from srl.rewards.labels import T0Error, flat_labels, tgr_labels
 from srl.rewards.losses import LossFn, nnpu_loss, pu_loss, trail_loss
 from srl.rewards.models import DemoLookupReward, MeanReward, NetReward, RewardModel
 from srl.rewards.nets import input_keys
@@ -332,12 +332,21 @@ class TgrIMethod(TgrMethod):
                     f"tgr_i: half {half} of D_E is empty ({len(annotations.demos)} "
                     "demonstrations); it needs at least 2; raise supervision.budget."
                 )
+        pools = {}  # both halves' TGR labels first: a t0 that fails one fails before training
+        for half, (demos, unlabelled) in halves.items():
+            try:
+                pools[half] = self.tgr_pools(annotations, demos, unlabelled)
+            except T0Error as error:
+                raise T0Error(
+                    f"tgr_i: half {half} of D_E ({len(demos)} of {len(annotations.demos)} "
+                    f"demonstrations): {error}"
+                ) from None
         models: dict[str, NetReward] = {}
-        for index, (half, (demos, unlabelled)) in enumerate(halves.items()):
-            pools = self.tgr_pools(annotations, demos, unlabelled)
+        for index, half in enumerate(halves):
             models[half], _ = self.train_head(
-                annotations, pools, None, tag=f"tgr_i-{half}0", index=index, labeller="tgr"
-            )
+                annotations, pools[half], None, tag=f"tgr_i-{half}0", index=index,
+                labeller="tgr",
+            )  # fmt: skip
         self.score_iteration(0, models, annotations)
         for i in range(1, self.config.iterations + 1):
             new = {}

@@ -3,6 +3,7 @@ and TGR-i's halves never leaking (a model never trains on labels it produced).""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -15,6 +16,7 @@ from srl.rewards import (
     RewardConfig,
     RewardRelabel,
     RowCache,
+    T0Error,
     TrainSettings,
     make_reward_method,
 )
@@ -165,6 +167,21 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
     else:
         assert [r.name for r in method.reports] == names
         assert type(model).__name__ == "MeanReward" and len(model.members) == 2
+
+
+def test_tgr_i_t0_beyond_one_half_fails_before_training(toy, monkeypatch):
+    lengths = {int(e): len(toy.rows(torch.tensor([int(e)]))) for e in toy.demos}
+    short = torch.tensor([e for e, n in lengths.items() if n == min(lengths.values())])
+    long = torch.tensor([e for e, n in lengths.items() if n > min(lengths.values())])
+    halves = dataclasses.replace(toy, demos_a=short, demos_b=long)  # A's longest: 8 rows
+    trained = []
+    monkeypatch.setattr(methods, "train_reward", lambda *a, **kw: trained.append(a))
+    method = make_reward_method(RewardConfig(method="tgr_i", t0=10), **FAST)
+    with pytest.raises(T0Error, match=rf"tgr_i: half A of D_E \({len(short)} of 7 demonstrations\)"
+                       r": t0=10 .* the longest has 8 steps"):  # fmt: skip
+        method.fit(halves)
+    assert trained == []  # half B's model was not trained first
+    make_reward_method(RewardConfig(method="tgr", t0=10), **FAST).pools(halves)  # D_E is fine
 
 
 def test_tgr_i_scores_the_combined_model_of_every_iteration(toy):
