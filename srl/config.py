@@ -43,12 +43,14 @@ class TaskConfig:
     max_steps: int = 400  # episode cap (truncation)
     steps_after_success: int = 20  # steps kept after the episode is solved, then terminated
     success_hold: int = 5  # consecutive success steps that make the episode solved
+    tgr_t0: int = 150  # this task's default reward.t0 for tgr and tgr_i (step mode)
 
     def __post_init__(self) -> None:
         _check_choice("task.name", self.name, tuple(TASKS))
         _check_positive("task.max_steps", self.max_steps)
         _check_positive("task.steps_after_success", self.steps_after_success, 0)
         _check_positive("task.success_hold", self.success_hold)
+        _check_positive("task.tgr_t0", self.tgr_t0, 0)
 
 
 @dataclass

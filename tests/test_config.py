@@ -75,3 +75,16 @@ def test_reward_budget_takes_the_pixel_settings_for_pixel_nets_only():
     assert paper.reward_budget("pixels") == paper.reward_budget("features")
     with pytest.raises(ValueError, match="scale.reward_pixel_batch must be >= 1"):
         validate(make(["scale.reward_pixel_batch=0"]))
+
+
+@pytest.mark.parametrize("method", ["tgr", "tgr_i"])
+def test_tgr_t0_defaults_to_the_tasks_and_an_override_wins(method):
+    t0 = {
+        task: validate(make([f"task={task}", f"reward={method}"]))["reward"].t0
+        for task in options("task")
+    }
+    assert t0 == {task: validate(make([f"task={task}"]))["task"].tgr_t0 for task in options("task")}
+    assert t0["slide"] == 100 and t0["insertion"] == 250 and t0["box"] == 150
+    assert validate(make(["task=slide", f"reward={method}", "reward.t0=30"]))["reward"].t0 == 30
+    with pytest.raises(ValueError, match="task.tgr_t0 must be >= 0"):
+        validate(make(["task.tgr_t0=-1"]))

@@ -6,7 +6,7 @@ defaults:
   - _self_
 
 method: tgr_i
-t0: 150
+t0: ${task.tgr_t0}  # shared by all episodes; each task sets its own (conf/task)
 t0_mode: step
 iterations: 2
 combine: distill

@@ -42,7 +42,8 @@ class RewardConfig:
         nnpu_beta: oril nnPU: the slack beta >= 0 of Kiryo et al. (2017).
         trail_frames: oril TRAIL: the first rows of every episode in the constraining set.
         trail_weight: oril TRAIL: the weight of the constraint.
-        t0: tgr, tgr_i: the shared time (eq. 3), read as ``t0_mode`` says.
+        t0: tgr, tgr_i: the shared time (eq. 3), read as ``t0_mode`` says. The Hydra
+            options ``reward=tgr`` and ``reward=tgr_i`` take the task's ``task.tgr_t0``.
         t0_mode: ``step``: rows ``t >= t0`` of a demonstration are positive (the paper's
             wording); ``end``: its last ``t0`` rows are.
         iterations: tgr_i: refinement iterations i (eq. 6-7); 0 is TGR on halves.
