@@ -173,14 +173,14 @@ def test_tgr_i_t0_beyond_one_half_fails_before_training(toy, monkeypatch):
     lengths = {int(e): len(toy.rows(torch.tensor([int(e)]))) for e in toy.demos}
     short = torch.tensor([e for e, n in lengths.items() if n == min(lengths.values())])
     long = torch.tensor([e for e, n in lengths.items() if n > min(lengths.values())])
-    halves = dataclasses.replace(toy, demos_a=short, demos_b=long)  # A's longest: 8 rows
+    halves = dataclasses.replace(toy, demos_a=long, demos_b=short)  # B's longest: 8 rows
     trained = []
     monkeypatch.setattr(methods, "train_reward", lambda *a, **kw: trained.append(a))
     method = make_reward_method(RewardConfig(method="tgr_i", t0=10), **FAST)
-    with pytest.raises(T0Error, match=rf"tgr_i: half A of D_E \({len(short)} of 7 demonstrations\)"
+    with pytest.raises(T0Error, match=rf"tgr_i: half B of D_E \({len(short)} of 7 demonstrations\)"
                        r": t0=10 .* the longest has 8 steps"):  # fmt: skip
         method.fit(halves)
-    assert trained == []  # half B's model was not trained first
+    assert trained == []  # half A's model, first in line, was not trained before B failed
     make_reward_method(RewardConfig(method="tgr", t0=10), **FAST).pools(halves)  # D_E is fine
 
 
