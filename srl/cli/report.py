@@ -2,6 +2,7 @@
 
 srl-report multirun/2026-12-12/10-00-00            # writes report.md, report.csv, figures/ there
 srl-report runs/pipeline/box --out reports/box --metric precision
+srl-report --rewards runs/quality/pixels runs/quality/features   # srl-reward runs: V table
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import logging
 import sys
 from pathlib import Path
 
-from srl.report import ResultError, build_report
+from srl.report import ResultError, build_report, reward_table
 from srl.report.results import QUALITY_METRICS
 
 
@@ -20,10 +21,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "root",
         type=Path,
+        nargs="?",
         metavar="MULTIRUN_DIR",
         help="directory searched recursively for result.json",
     )
-    parser.add_argument("--out", type=Path, help="output directory (default: MULTIRUN_DIR)")
+    parser.add_argument(
+        "--rewards",
+        type=Path,
+        nargs="+",
+        metavar="ROOT",
+        help="instead: print a markdown table of reward quality on V from the srl-reward "
+        "runs (metrics.json) under these directories",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="output directory (default: MULTIRUN_DIR); with --rewards, a markdown file "
+        "(default: print the table)",
+    )
     parser.add_argument(
         "--metric",
         default="auc_pr",
@@ -39,7 +54,13 @@ def main(argv: list[str] | None = None) -> int:
         "--note", help='a line put first in report.md and every figure title, e.g. "SYNTHETIC DATA"'
     )
     args = parser.parse_args(argv)
+    if (args.root is None) == (args.rewards is None):
+        parser.error("give MULTIRUN_DIR or --rewards ROOT..., one of the two, not both")
+    if args.rewards and args.skip_invalid:
+        parser.error("--skip-invalid reads result.json files, not --rewards' metrics.json")
     logging.basicConfig(level=logging.WARNING, format="srl-report: %(levelname)s: %(message)s")
+    if args.rewards:
+        return _rewards(args)
     try:
         report = build_report(
             args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid, note=args.note
@@ -54,6 +75,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"figure:  {path}")
     for note in report["notes"]:
         print(f"note:    {note}")
+    return 0
+
+
+def _rewards(args: argparse.Namespace) -> int:
+    try:
+        table = reward_table(args.rewards, metric=args.metric)
+    except ResultError as error:
+        print(f"srl-report: {error}", file=sys.stderr)
+        return 2
+    if args.note:
+        table = f"**{args.note}**\n\n{table}"
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(table)
+        print(f"table:   {args.out}")
+    else:
+        print(table, end="")
     return 0
 
 

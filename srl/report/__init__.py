@@ -1,9 +1,16 @@
 """``srl-report``: a multirun's ``result.json`` files into a table (mean, 95% CI over seeds)
-and the paper's figures (curves, reward metric against return, TGR-i over iterations).
+and the paper's figures (curves, reward metric against return, TGR-i over iterations); and
+``srl-reward`` runs' ``metrics.json`` into a table of reward quality on V.
 """
 
 from srl.report.build import build_report, load_runs
 from srl.report.results import ResultError, RunResult, find_results, load_result, parse_result
+from srl.report.rewards import (
+    RewardTable,
+    collect_reward_runs,
+    reward_label,
+    reward_table,
+)
 from srl.report.stats import Interval, mean_ci, student_t_quantile
 from srl.report.table import Row, group_runs
 
@@ -11,13 +18,17 @@ __all__ = [
     "Interval",
     "ResultError",
     "Row",
+    "RewardTable",
     "RunResult",
     "build_report",
+    "collect_reward_runs",
     "find_results",
     "group_runs",
     "load_result",
     "load_runs",
     "mean_ci",
     "parse_result",
+    "reward_label",
+    "reward_table",
     "student_t_quantile",
 ]

@@ -110,6 +110,48 @@ def write(root: Path, job: str, data: dict) -> Path:
     return path
 
 
+def reward_metrics(
+    *,
+    task: str = "lift",
+    obs: str = "pixels",
+    method: str = "tgr",
+    seed: int = 0,
+    supervision: str = "episode",
+    budget: int = 1,
+    auc_pr: float = 0.5,
+    config: dict | None = None,
+    chosen_regularizer: str | None = None,
+) -> dict:
+    """The keys of an ``srl-reward`` ``metrics.json`` that the reward-quality table reads."""
+    defaults = {
+        "tgr": {"t0_mode": "step", "t0": 150},
+        "tgr_i": {"t0_mode": "step", "t0": 150, "combine": "distill"},
+        "oril": {"regularizer": "nnpu"},
+    }
+    quality = {m: auc_pr for m in ("precision", "recall", "f_score", "roc_auc")}
+    return {
+        "task": task,
+        "dataset": f"data/{task}-{obs}",
+        "method": method,
+        "obs": obs,
+        "supervision": supervision,
+        "budget": budget,
+        "seed": seed,
+        "quality": {**quality, "auc_pr": auc_pr, "precision": auc_pr / 2},
+        "chosen_regularizer": chosen_regularizer,
+        "config": {"method": method, **defaults.get(method, {}), **(config or {})},
+    }
+
+
+def write_reward(root: Path, name: str, data: dict) -> Path:
+    """Writes ``data`` as ``root/name/<srl-reward's run dir>/metrics.json``."""
+    run = f"reward={data['method']},supervision={data['supervision']},budget={data['budget']}"
+    path = Path(root) / name / run / "metrics.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1))
+    return path
+
+
 def write_multirun(
     root: Path,
     *,
