@@ -2,6 +2,7 @@
 
 srl-dataset-info data/box-cpu              # prints stats, writes data/box-cpu/montage.png
 srl-dataset-info data/box-cpu --out m.png --json stats.json
+srl-dataset-info --behaviour data/lift-features-cpu-seed0 data/box-features-cpu-seed0
 """
 
 from __future__ import annotations
@@ -12,18 +13,35 @@ import sys
 from pathlib import Path
 
 from srl.data import DatasetError, TrajectoryDataset
-from srl.data.info import montage, statistics
+from srl.data.info import behaviour_table, montage, statistics
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="srl-dataset-info", description=__doc__.split("\n")[0])
-    parser.add_argument("path", type=Path)
+    parser.add_argument("path", type=Path, nargs="?")
+    parser.add_argument(
+        "--behaviour",
+        type=Path,
+        nargs="+",
+        metavar="PATH",
+        help="instead: print a markdown table of each behaviour variant's solved/episodes "
+        "in these datasets",
+    )
     parser.add_argument("--out", type=Path, help="montage PNG (default: PATH/montage.png)")
     parser.add_argument("--json", type=Path, help="also write the statistics here")
     parser.add_argument("--verify", action="store_true", help="recompute the content hash")
     args = parser.parse_args(argv)
+    if (args.path is None) == (args.behaviour is None):
+        parser.error("give PATH or --behaviour PATH..., one of the two, not both")
+    if args.behaviour and (args.out or args.json):
+        parser.error("--out and --json go with PATH, not --behaviour")
     try:
-        ds = TrajectoryDataset(args.path, with_ground_truth=True, verify_hash=args.verify)
+        if args.behaviour:
+            # The table reads no observation: skip the scan of (maybe gigabytes of) pixels.
+            datasets = [_open(path, args.verify, check_values=False) for path in args.behaviour]
+            print(behaviour_table(datasets), end="")
+            return 0
+        ds = _open(args.path, args.verify)
     except DatasetError as error:
         print(f"srl-dataset-info: {error}", file=sys.stderr)
         return 2
@@ -40,6 +58,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.write_text(json.dumps(stats, indent=2))
     return 0
+
+
+def _open(path: Path, verify: bool, *, check_values: bool = True) -> TrajectoryDataset:
+    return TrajectoryDataset(
+        path, with_ground_truth=True, verify_hash=verify, check_values=check_values
+    )
 
 
 if __name__ == "__main__":

@@ -1,11 +1,14 @@
-"""Statistics of a dataset and a PNG montage: frames of successful and failed episodes.
+"""Statistics of a dataset, a PNG montage of successful and failed episodes, and a table of
+each behaviour variant's episodes and success.
 
-The montage reads the hidden ground truth (``gt_solved``) to sort episodes, which is what
-a dataset inspection is for; nothing that learns may do so.
+The montage and the variant table read the hidden ground truth (``gt_solved``), which is
+what a dataset inspection is for; nothing that learns may do so.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -15,8 +18,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from srl.data.behaviour import VARIANTS  # noqa: E402
 from srl.data.dataset import TrajectoryDataset  # noqa: E402
 from srl.data.schema import PIXEL_KEYS  # noqa: E402
+from srl.data.storage import DatasetError  # noqa: E402
+
+__all__ = ["VariantCount", "behaviour_table", "montage", "statistics", "variant_counts"]
 
 
 def statistics(ds: TrajectoryDataset) -> dict:
@@ -90,3 +97,86 @@ def montage(
     )
     fig.savefig(path, dpi=80)
     plt.close(fig)
+
+
+@dataclass(frozen=True)
+class VariantCount:
+    """One behaviour variant's episodes in a dataset.
+
+    Attributes:
+        solved: episodes that end solved (the hidden ``gt_solved``).
+        episodes: episodes the variant ran.
+        solved_steps: steps in its solved episodes (what a success-filtered BC trains on).
+    """
+
+    solved: int
+    episodes: int
+    solved_steps: int
+
+
+def variant_counts(ds: TrajectoryDataset) -> dict[str, VariantCount]:
+    """Per behaviour variant that ran in ``ds``, in :data:`~srl.data.behaviour.VARIANTS` order.
+
+    An episode's variant is its first step's ``behaviour_variant`` (an index into
+    ``VARIANTS``; all steps of an episode share it).
+
+    Raises:
+        DatasetError: ``ds`` has no ``behaviour_variant`` (it was not made with a
+            ``BehaviourMix``).
+    """
+    if "behaviour_variant" not in ds._steps.keys():
+        raise DatasetError(f"{ds.root}: no behaviour_variant (not made with a BehaviourMix).")
+    episodes = ds._episodes
+    starts = episodes.get("start").reshape(-1)
+    variant = torch.as_tensor(ds._steps.get("behaviour_variant")[starts]).reshape(-1)
+    solved = episodes.get("gt_solved").reshape(-1).bool()
+    length = episodes.get("length").reshape(-1)
+    out = {}
+    for i, name in enumerate(VARIANTS):
+        mask = variant == i
+        if mask.any():
+            out[name] = VariantCount(
+                solved=int(solved[mask].sum()),
+                episodes=int(mask.sum()),
+                solved_steps=int(length[mask & solved].sum()),
+            )
+    return out
+
+
+def behaviour_table(datasets: Sequence[TrajectoryDataset]) -> str:
+    """A markdown table: a row per variant (and its group), a column per dataset.
+
+    Each cell is ``solved/episodes (share)``, the share being the variant's part of the
+    dataset's steps in solved episodes (left out when none of its episodes is solved); ``-``
+    where the variant did not run. Columns are named by task, or by directory where two
+    datasets share a task.
+
+    Raises:
+        DatasetError: a dataset made without a ``BehaviourMix``.
+    """
+    counts = [variant_counts(ds) for ds in datasets]
+    tasks = [ds.manifest.task for ds in datasets]
+    names = [
+        ds.root.name if tasks.count(ds.manifest.task) > 1 else ds.manifest.task for ds in datasets
+    ]
+    lines = [
+        "| variant | group | "
+        + " | ".join(f"{name}: solved/episodes (share)" for name in names)
+        + " |",
+        "| --- | --- |" + " --- |" * len(datasets),
+    ]
+    for variant in VARIANTS.values():
+        if not any(variant.name in table for table in counts):
+            continue
+        cells = []
+        for table in counts:
+            count = table.get(variant.name)
+            total = sum(c.solved_steps for c in table.values())
+            if count is None:
+                cells.append("-")
+            elif count.solved:
+                cells.append(f"{count.solved}/{count.episodes} ({count.solved_steps / total:.1%})")
+            else:
+                cells.append(f"0/{count.episodes}")
+        lines.append(f"| `{variant.name}` | {variant.group} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
