@@ -46,7 +46,7 @@ from srl.nets import make_actor, make_critic, make_encoder
 from srl.objectives import CRRConfig, CRRLoss
 from srl.optim import adam
 
-FEATURES = Path("runs/relabelled/lift36-gt")  # scripts/relabel_gt.py of the fallback
+FEATURES = Path("runs/relabelled/lift36-gt")  # studies/relabel_gt.py of the fallback
 FEATURES_FALLBACK = Path("data/lift-features-cpu-seed0")
 HIDDEN = (256, 256)
 
