@@ -3,10 +3,10 @@
 The datasets issue's bar: BC trained on all successful episodes of a ``cpu`` dataset, with
 their executed actions, must reach >= 70% success on lift and >= 50% on box (features).
 
-    python scripts/bc_probe.py data/lift-features-cpu-seed0
-    python scripts/bc_probe.py data/lift-features-cpu-seed0 --select-every 10000  # as run
-    python scripts/bc_probe.py data/box-features-cpu-seed0 --labels expert_action  # diagnosis
-    python scripts/bc_probe.py data/lift-features-cpu-seed0 --drop-codes 1,2,3,5  # diagnosis
+    python studies/bc_probe.py data/lift-features-cpu-seed0
+    python studies/bc_probe.py data/lift-features-cpu-seed0 --select-every 10000  # as run
+    python studies/bc_probe.py data/box-features-cpu-seed0 --labels expert_action  # diagnosis
+    python studies/bc_probe.py data/lift-features-cpu-seed0 --drop-codes 1,2,3,5  # diagnosis
 
 Episodes are picked by the hidden ``gt_solved`` (the issue's definition of "successful").
 Inputs: ``proprio`` + ``features``, standardised; targets: ``action`` (what ran) or
@@ -30,10 +30,9 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from srl.data import TrajectoryDataset
-from srl.data.dataset import EpisodeSubsetSampler
+from srl.data import EpisodeSubsetSampler, TrajectoryDataset
 from srl.envs import make_env
-from srl.nets.encoders import hand_frame_terms
+from srl.nets import hand_frame_terms
 
 OBS = ("proprio", "features")
 
@@ -135,7 +134,7 @@ def make_net(dim: int, actions: int, args) -> Ensemble:
 def evaluate(net, norm, env, episodes: int, hand_frame: bool) -> tuple[float, list[int]]:
     """Success rate of the deterministic policy, and each episode's length."""
     mean, std, low, high = norm
-    props = len(env._prop_qpos)
+    props = env.num_props
 
     def act(td):
         x = (inputs(td, props, hand_frame) - mean) / std
@@ -161,16 +160,16 @@ def main():
     rows = ds.episode_rows(ids)
     sampler = ds.subset_sampler(ids, seed=args.seed)
     if args.drop_codes:
-        codes = ds._storage.get(rows)["behaviour_code"].reshape(-1)
+        codes = ds.storage.get(rows)["behaviour_code"].reshape(-1)
         drop = torch.tensor([int(c) for c in args.drop_codes.split(",")])
         rows = rows[~torch.isin(codes, drop)]
         sampler = EpisodeSubsetSampler(rows, torch.Generator().manual_seed(args.seed))
     print(f"{task}: {len(ids)}/{n} episodes ({len(rows)} steps) for BC on {args.labels!r}")
 
     # Standardisation from the training rows; action scaling from the env's bounds.
-    data = ds._storage.get(rows)
+    data = ds.storage.get(rows)
     env = make_env(task, obs="features", seed=args.eval_seed)
-    props = len(env._prop_qpos)
+    props = env.num_props
     x_all = inputs(data, props, args.hand_frame)
     mean, std = x_all.mean(0), x_all.std(0).clamp_min(1e-3)
     low, high = env.action_spec.space.low, env.action_spec.space.high

@@ -1,7 +1,7 @@
 """Where a box BC policy goes wrong: per-episode failure classes beside a shadow expert.
 
-    python scripts/box_diagnose.py runs/bc_probe/final-box-s0.pt --episodes 20
-    python scripts/box_diagnose.py expert --episodes 20   # the expert itself, same classes
+    python studies/box_diagnose.py runs/bc_probe/final-box-s0.pt --episodes 20
+    python studies/box_diagnose.py expert --episodes 20   # the expert itself, same classes
 
 Rolls the policy out on ``make_env("box", obs="features", seed=1000, expert=True)`` (the
 probe's evaluation episodes); the expert runs in the env as a shadow, planning from the
@@ -19,18 +19,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import torch
+from bc_probe import inputs, make_net  # studies/ is on sys.path when run as a script
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bc_probe import inputs, make_net  # noqa: E402
-
-from srl.envs import make_env  # noqa: E402
-from srl.envs.control import yaw_of  # noqa: E402
+from srl.envs import make_env
+from srl.envs.control import yaw_of
 
 
 def load_policy(path: str, props: int):

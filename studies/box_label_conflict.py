@@ -1,6 +1,6 @@
 """Same state, opposite labels: what the box data does with the open hand over the brick.
 
-    python scripts/box_label_conflict.py data/box-features-cpu-seed0
+    python studies/box_label_conflict.py data/box-features-cpu-seed0
 
 Takes the steps of the ``gt_solved`` episodes where the brick rests on the table, the
 fingers are open (mean joint position < 0.9), the grip point is within 1 cm of the brick
@@ -30,7 +30,7 @@ def main():
     args = p.parse_args()
     ds = TrajectoryDataset(args.dataset, with_ground_truth=True)
     solved = ds.episodes["gt_solved"].reshape(-1).bool()
-    data = ds._storage.get(ds.episode_rows(torch.arange(ds.num_episodes)[solved]))
+    data = ds.storage.get(ds.episode_rows(torch.arange(ds.num_episodes)[solved]))
     proprio, features = data["proprio"].numpy(), data["features"].numpy()
     rel = features[:, _BRICK_MINUS_GRIP]
     height = -rel[:, 2]

@@ -4,8 +4,8 @@ An experiment script, not library code: it reads the hidden ``gt_success`` to re
 ``("next", "reward")`` (the ``gt`` reward method of srl.rewards does this in the
 pipeline) and, for ``--method bc-success``, ``gt_solved`` to pick BC's episodes.
 
-    python scripts/crr_probe.py data/lift-features-cpu-seed0 --weight exp --steps 30000
-    python scripts/crr_probe.py data/lift-features-cpu-seed0 --method bc-success
+    python studies/crr_probe.py data/lift-features-cpu-seed0 --weight exp --steps 30000
+    python studies/crr_probe.py data/lift-features-cpu-seed0 --method bc-success
 
 Every ``--eval-every`` steps the deterministic actor (and CWP) is evaluated on
 ``--eval-episodes`` episodes of ``make_env(task, seed=1000)``. JSON goes to ``--out``.
@@ -71,7 +71,7 @@ def main():
         check_values=False,
         sampler=sampler,
     )
-    stats = ds._storage.get(torch.randint(len(ds), (50_000,)))
+    stats = ds.storage.get(torch.randint(len(ds), (50_000,)))
     x = torch.cat([stats["features"], stats["proprio"]], -1)
     env = make_env(task, obs="features", seed=args.eval_seed)
     low, high = env.action_spec.space.low, env.action_spec.space.high

@@ -1,6 +1,6 @@
 """Plots evaluation curves (success rate vs updates) of srl-train run directories.
 
-    python scripts/crr_probe_plot.py --out docs/_static/training/lift_gt.png \
+    python studies/crr_probe_plot.py --out docs/_static/training/lift_gt.png \
         runs/srl-train/lift-gt-crr_binary_hard-s0 runs/srl-train/lift-gt-bc_success-s0
 
 Each run directory's ``eval.jsonl`` gives one line, labelled by the directory name.

@@ -4,7 +4,7 @@ Loads an ``srl-train`` run's ``final.pt``, samples transitions, and reports the 
 advantage and weight ``f`` separately on steps of solved and of failed episodes (read
 from the hidden ``gt_solved``: an experiment script, not library code).
 
-    python scripts/crr_probe_weights.py runs/srl-train/lift-gt-crr_binary_hard-s0 \
+    python studies/crr_probe_weights.py runs/srl-train/lift-gt-crr_binary_hard-s0 \
         --dataset runs/relabelled/lift-features-cpu-seed0-gt
 """
 

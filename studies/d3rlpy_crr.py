@@ -8,7 +8,7 @@ proprio)`` plus the hand-frame terms, standardised by d3rlpy's
 obs="features", seed=1000)`` every ``--eval-every`` updates, like ``srl-train``'s
 evaluation. Writes a JSON with the evaluations and the updates/s.
 
-    python scripts/d3rlpy_crr.py runs/relabelled/lift36-gt --steps 30000 --out runs/d3rlpy/crr-s0.json
+    python studies/d3rlpy_crr.py runs/relabelled/lift36-gt --steps 30000 --out runs/d3rlpy/crr-s0.json
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import torch
 
 from srl.data import TrajectoryDataset, to_d3rlpy
 from srl.envs import make_env
-from srl.nets.encoders import hand_frame_terms
+from srl.nets import hand_frame_terms
 
 
 def observation(td, num_props: int) -> torch.Tensor:

@@ -1,12 +1,12 @@
 """Experiment helper: a copy of a dataset with ``("next", "reward")`` = the hidden ``gt_success``.
 
 It made the copies of the CRR-GT experiments in docs/training.md. ``srl-train reward=gt``
-now makes the same copy itself (``srl.rewards.relabel.ground_truth_relabelled``, the same
-content hash); this script stays for ``--solved-episodes`` (the ids of the solved episodes,
-for BC on successes).
+makes the same copy itself (``srl.rewards.relabel.ground_truth_relabelled``, which this
+script now calls: the same content hash); this script stays for ``--solved-episodes`` (the
+ids of the solved episodes, for BC on successes).
 
-    python scripts/relabel_gt.py data/lift-features-cpu-seed0 runs/relabelled/lift-features-cpu-seed0-gt
-    python scripts/relabel_gt.py data/exp/lift-features-cpu-seed0 runs/relabelled/exp-lift-gt \
+    python studies/relabel_gt.py data/lift-features-cpu-seed0 runs/relabelled/lift-features-cpu-seed0-gt
+    python studies/relabel_gt.py data/exp/lift-features-cpu-seed0 runs/relabelled/exp-lift-gt \
         --solved-episodes runs/relabelled/exp-lift-solved.json
 """
 
@@ -14,14 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 
 from srl.data import TrajectoryDataset
-from srl.data.schema import Manifest
-from srl.data.storage import content_hash, load_part
+from srl.rewards.relabel import ground_truth_relabelled
 
 
 def main() -> None:
@@ -34,40 +32,18 @@ def main() -> None:
         "(JSON), for BC on successes via srl-train train.episodes=...",
     )
     args = p.parse_args()
-    src, dest = Path(args.source), Path(args.dest)
-    TrajectoryDataset(src, check_values=False)  # validates the source first
-    if dest.exists():
-        shutil.rmtree(dest)
-    shutil.copytree(src, dest)
-    manifest = Manifest.read(dest)
-    n = manifest.steps
-    success = np.memmap(
-        dest / "steps" / "gt_success.memmap", dtype=np.bool_, mode="r", shape=(n, 1)
+    # The source itself when its rewards already are the ground truth; else a copy at dest.
+    relabelled = ground_truth_relabelled(
+        TrajectoryDataset(args.source, check_values=False), args.dest
     )
-    reward = np.memmap(
-        dest / "steps" / "next" / "reward.memmap", dtype=np.float32, mode="r+", shape=(n, 1)
-    )
-    reward[:] = success.astype(np.float32)
-    reward.flush()
-    keys = manifest.keys
-    parts = [
-        (
-            part,
-            load_part(
-                dest, part, keys[part], manifest.steps if part == "steps" else manifest.episodes
-            ),
-        )
-        for part in ("steps", "final", "episodes")
-    ]
-    manifest.content_hash = content_hash(parts)
-    manifest.generator = {**manifest.generator, "relabelled": "gt (next-state gt_success)"}
-    manifest.write(dest)
-    ds = TrajectoryDataset(dest, verify_hash=True, with_ground_truth=True)
+    ds = TrajectoryDataset(relabelled.root, verify_hash=True, with_ground_truth=True)
     if args.solved_episodes:
         solved = ds.episodes.get("gt_solved").reshape(-1).nonzero().squeeze(-1).tolist()
         Path(args.solved_episodes).write_text(json.dumps(solved))
         print(f"{args.solved_episodes}: {len(solved)} solved episodes")
-    print(f"{dest}: reward mean {float(reward.mean()):.4f} over {len(ds)} steps")
+    # The column alone, from its memmap (docs/datasets.md's layout): no observation is read.
+    reward = np.fromfile(ds.root / "steps" / "next" / "reward.memmap", dtype=np.float32)
+    print(f"{ds.root}: reward mean {float(reward.mean()):.4f} over {len(ds)} steps")
 
 
 if __name__ == "__main__":
