@@ -17,8 +17,9 @@ from srl.rewards.models import (
     load_reward_model,
 )
 from srl.rewards.nets import RewardHead
+from srl.rewards.pools import Pool, RowCache
 from srl.rewards.sweep import best_run, sweep_qualities
-from srl.rewards.training import Pool, RowCache, TrainResult, TrainSettings, train_reward
+from srl.rewards.training import TrainResult, TrainSettings, train_reward
 from srl.rewards.transform import RewardRelabel
 
 __all__ = [

@@ -1,12 +1,14 @@
-"""Reward-classifier losses over named pools of rows (paper eq. 2, 4, 6, 8, 9; ORIL's PU).
+"""Reward-classifier losses over named pools of rows (paper eq. 2, 4, 5-6, 7, 8; ORIL's PU).
 
-Each loss gets ``{pool name: (logits (n,), targets (n,))}`` for one batch and returns
+:func:`pooled_bce` is the one implementation of the paper's cross-entropy losses: the
+trainer calls it on a whole batch, :func:`weighted_bce` on a batch split by pool. The
+other losses get ``{pool name: (logits (n,), targets (n,))}`` for one batch and return
 ``(loss, logs)``. Every expectation of a paper loss is the mean over its own pool.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -15,7 +17,15 @@ from torch import Tensor
 Batch = Mapping[str, tuple[Tensor, Tensor]]
 LossFn = Callable[[Batch], tuple[Tensor, dict]]
 
-__all__ = ["LossFn", "nnpu_loss", "pu_loss", "trail_loss", "weighted_bce"]
+__all__ = [
+    "LossFn",
+    "nnpu_loss",
+    "pooled_bce",
+    "pu_loss",
+    "row_weights",
+    "trail_loss",
+    "weighted_bce",
+]
 
 
 def _bce(logits: Tensor, target: float | Tensor) -> Tensor:
@@ -24,13 +34,49 @@ def _bce(logits: Tensor, target: float | Tensor) -> Tensor:
     return F.binary_cross_entropy_with_logits(logits, target)
 
 
+def row_weights(weights: Sequence[float], sizes: Sequence[int]) -> Tensor:
+    """``(sum(sizes),)``: each of the ``sizes[k]`` rows of pool ``k`` weighs ``weights[k] / sizes[k]``.
+
+    With these weights :func:`pooled_bce` is ``sum_k weights[k] * mean over pool k``.
+
+    Examples:
+        >>> row_weights([1.0, 0.5], [2, 1]).tolist()
+        [0.5, 0.5, 0.5]
+    """
+    per_pool = torch.tensor([w / n for w, n in zip(weights, sizes)])
+    return torch.repeat_interleave(per_pool, torch.tensor(list(sizes)))
+
+
+def pooled_bce(logits: Tensor, targets: Tensor, weights: Tensor) -> Tensor:
+    """``sum_j weights_j [-r̄_j log R_j - (1 - r̄_j) log(1 - R_j)]``, ``R = sigmoid(logits)``.
+
+    With :func:`row_weights` this is ``sum_k w_k E_{pool k}[...]``, the paper's eq. 2
+    (ORIL), 4 (TGR), 5-6 (TGR-i, soft targets r̄ = R^B_(i-1)), 7 (sup-demo) and 8
+    (sup-and-flat), each expectation the mean over its own pool. One fused
+    cross-entropy over the whole batch: the trainer's default loss.
+
+    Args:
+        logits: ``(B,)`` the batch's logits.
+        targets: ``(B,)`` its labels r̄ in [0, 1].
+        weights: ``(B,)`` each row's weight.
+    """
+    bce = F.binary_cross_entropy_with_logits(logits, targets, reduction="none")
+    return (bce * weights).sum()
+
+
 def weighted_bce(weights: Mapping[str, float]) -> LossFn:
-    """``sum_k w_k E_{pool k}[-r̄ log R - (1 - r̄) log(1 - R)]``: eq. 2, 4, 6, 8 and 9."""
+    """:func:`pooled_bce` as a :data:`LossFn`: ``sum_k w_k E_{pool k}[BCE]``, pool ``k`` weighing ``weights[k]``.
+
+    Eq. 2, 4, 5-6, 7 and 8 on a batch given pool by pool; it logs nothing.
+    """
 
     def loss(batch: Batch) -> tuple[Tensor, dict]:
-        terms = {name: _bce(logits, targets) for name, (logits, targets) in batch.items()}
-        total = sum(weights[name] * term for name, term in terms.items())
-        return total, {f"loss_{name}": term.detach() for name, term in terms.items()}
+        names = list(batch)
+        logits = torch.cat([batch[name][0] for name in names])
+        targets = torch.cat([batch[name][1] for name in names])
+        sizes = [len(batch[name][0]) for name in names]
+        per_row = row_weights([weights[name] for name in names], sizes).to(logits.device)
+        return pooled_bce(logits, targets, per_row), {}
 
     return loss
 

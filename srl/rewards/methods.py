@@ -1,14 +1,15 @@
 """The seven reward-learning methods behind one interface: ``fit(annotations) -> RewardModel``.
 
-Each method is its label scheme (``pools``: rows, synthetic labels, loss terms) plus how
-it trains; :func:`make_reward_method` builds one from the ``reward`` config.
+Each method is its label scheme: ``pools`` (which rows, which synthetic labels, which
+loss terms, and the paper's equation they make) and ``loss``; how a head trains on
+them is :class:`~srl.rewards.training.HeadTrainer`'s. :func:`make_reward_method`
+builds one from the ``reward`` config.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
@@ -22,22 +23,18 @@ from srl.rewards.ground_truth import GroundTruthReward, row_labels
 from srl.rewards.labels import T0Error, flat_labels, tgr_labels
 from srl.rewards.losses import LossFn, nnpu_loss, pu_loss, trail_loss
 from srl.rewards.models import DemoLookupReward, MeanReward, NetReward, RewardModel
-from srl.rewards.nets import input_keys
+from srl.rewards.pools import Pool, split_by_label
 from srl.rewards.relabel import source_for
-from srl.rewards.training import (
-    Pool,
-    RowCache,
-    TrainResult,
-    TrainSettings,
-    score_rows,
-    split_by_label,
-    train_reward,
-)
+from srl.rewards.training import FitReport, HeadTrainer, TrainResult
 
 log = logging.getLogger(__name__)
 
+#: The V scores of every row of :meth:`RewardMethod.iteration_report`, in its order.
+QUALITY_KEYS = ("auc_pr", "precision", "recall", "f_score", "roc_auc")
+
 __all__ = [
     "METHOD_CLASSES",
+    "QUALITY_KEYS",
     "GroundTruthMethod",
     "OrilMethod",
     "RewardMethod",
@@ -47,39 +44,31 @@ __all__ = [
     "TgrIMethod",
     "TgrMethod",
     "make_reward_method",
+    "validation_quality",
 ]
 
 
-@dataclass
-class FitReport:
-    """One trained head: its name, training rows, who made its labels, and V's scores."""
-
-    name: str
-    train_episodes: list[int]
-    labeller: str
-    result: TrainResult | None = None
-
-
 class RewardMethod:
-    """A reward-learning method: a label scheme and how a reward model is fit to it.
+    """A reward-learning method: a label scheme, fit by a :class:`~srl.rewards.training.HeadTrainer`.
 
     Args:
         config: the ``reward`` options.
         obs: ``"features"`` or ``"pixels"``: what a learned model reads.
-        steps, batch_size: training size per model.
+        steps, batch_size: training size per model (``config.steps`` and
+            ``config.batch_size`` win when set).
         seed: initialisation and batches.
         progress: show tqdm bars.
         out_dir: where checkpoints go (``<out_dir>/checkpoints/<model>.pt``), if given.
-        preload_bytes: :class:`~srl.rewards.training.RowCache`'s RAM limit.
+        preload_bytes: :class:`~srl.rewards.pools.RowCache`'s RAM limit.
         device: where models train (``"cuda"`` for pixels at scale); models come back there.
 
     Attributes:
-        reports: one :class:`FitReport` per trained head, filled by :meth:`fit`.
+        trainer: builds and trains the heads.
         iterations: TGR-i only: per refinement iteration ``i``, the V scores of the model
             it would return after ``i`` (the mean of ``R^A_i`` and ``R^B_i``), as
             ``{"iteration": i, **RewardQuality}``; with ``combine=distill`` as well (the
             distilled model's own scores are in its :class:`FitReport`); empty for other
-            methods.
+            methods. :meth:`iteration_report` adds each head's scores.
     """
 
     name: ClassVar[str]
@@ -98,14 +87,18 @@ class RewardMethod:
         preload_bytes: int = 2 * 1024**3,
         device: str = "cpu",
     ) -> None:
-        self.config, self.obs, self.seed, self.device = config, obs, seed, device
-        self.steps = config.steps or steps
-        self.batch_size = config.batch_size or batch_size
-        self.progress, self.preload_bytes = progress, preload_bytes
-        self.out_dir = Path(out_dir) if out_dir is not None else None
-        self.reports: list[FitReport] = []
+        self.config = config
+        self.trainer = HeadTrainer(
+            config, obs=obs, steps=config.steps or steps,
+            batch_size=config.batch_size or batch_size, seed=seed, progress=progress,
+            out_dir=out_dir, preload_bytes=preload_bytes, device=device,
+        )  # fmt: skip
         self.iterations: list[dict] = []
-        self._cache: RowCache | None = None
+
+    @property
+    def reports(self) -> list[FitReport]:
+        """One :class:`FitReport` per trained head, filled by :meth:`fit`."""
+        return self.trainer.reports
 
     # ---------------------------------------------------------------- label scheme
     def pools(self, annotations: Annotations) -> list[Pool]:
@@ -116,8 +109,21 @@ class RewardMethod:
         """The loss over the pools (``None``: the weighted sum of cross-entropies)."""
         return None
 
+    def balanced(self, name: str, rows: Tensor, targets: Tensor) -> list[Pool]:
+        """One loss term; split into positives and negatives when ``balance`` is on.
+
+        Departure from the paper: with ``reward.balance`` (the default) a term whose
+        labels mix both classes (sup-demo's and sup-and-flat's E_{D_0}, eq. 7-8; TGR-i's
+        soft-labelled E_{D^A}, eq. 5) samples its positives and negatives equally, as two
+        expectations of the same weight, instead of one expectation over the set.
+        """
+        if self.config.balance:
+            return split_by_label(name, rows, targets)
+        return [Pool(name, rows, targets)]
+
     # ---------------------------------------------------------------- fitting
     def check(self, annotations: Annotations) -> None:
+        """Raises ``ValueError`` when ``annotations``' supervision is not one this method reads."""
         if annotations.supervision not in self.supervisions:
             raise ValueError(
                 f"reward={self.name} needs supervision={' or '.join(self.supervisions)} "
@@ -127,80 +133,20 @@ class RewardMethod:
     def fit(self, annotations: Annotations) -> RewardModel:
         """Fits the reward model of this method to ``annotations``."""
         self.check(annotations)
-        self.reports, self.iterations = [], []
+        self.trainer.reports, self.iterations = [], []
         return self._fit(annotations)
 
     def _fit(self, annotations: Annotations) -> RewardModel:
         pools = self.pools(annotations)
-        model, _ = self.train_head(annotations, pools, self.loss(), tag=self.name)
+        model, _ = self.trainer.train(annotations, pools, self.loss(), tag=self.name)
         return model
 
-    def cache(self, annotations: Annotations) -> RowCache:
-        if self._cache is None or self._cache.dataset is not annotations.dataset:
-            rows = annotations.rows(annotations.reward)
-            self._cache = RowCache(
-                annotations.dataset, rows, input_keys(self.obs), preload_bytes=self.preload_bytes,
-                device=self.device,
-            )  # fmt: skip
-        return self._cache
+    def iteration_report(self) -> list[dict] | None:
+        """TGR-i's V scores per refinement iteration (:meth:`TgrIMethod.iteration_report`).
 
-    def new_model(self, annotations: Annotations, index: int = 0) -> NetReward:
-        torch.manual_seed(self.seed + 1000 * index)
-        specs = annotations.dataset.manifest.keys["steps"]
-        features_dim = specs["features"].shape[0] if "features" in specs else None
-        kwargs = {"hidden_dims": list(self.config.hidden_dims)}
-        if self.obs == "pixels":
-            kwargs["augment"] = self.config.augment
-            kwargs["channels"] = self.config.pixel_channels
-            kwargs["precision"] = self.config.pixel_precision
-            image_size = specs["pixels_front"].shape[0] if "pixels_front" in specs else 64
-        else:
-            image_size = 64
-        model = NetReward(self.obs, features_dim=features_dim, image_size=image_size, **kwargs)
-        return model.to(self.device)
-
-    def settings(self, tag: str, index: int = 0) -> TrainSettings:
-        cfg = self.config
-        checkpoint = None
-        if self.out_dir is not None:
-            (self.out_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
-            checkpoint = self.out_dir / "checkpoints" / f"{tag}.pt"
-        return TrainSettings(
-            steps=self.steps, batch_size=self.batch_size, lr=cfg.lr,
-            weight_decay=cfg.weight_decay, eval_every=cfg.eval_every, patience=cfg.patience,
-            metric=cfg.metric, seed=self.seed + index, progress=self.progress, desc=tag,
-            checkpoint=checkpoint,
-        )  # fmt: skip
-
-    def train_head(
-        self,
-        annotations: Annotations,
-        pools: list[Pool],
-        loss: LossFn | None,
-        *,
-        tag: str,
-        index: int = 0,
-        labeller: str = "annotations",
-    ) -> tuple[NetReward, TrainResult]:
-        cache = self.cache(annotations)
-        model = self.new_model(annotations, index)
-        train_rows = torch.cat([p.rows for p in pools])
-        model.head.set_normalization(cache.normalization(train_rows))
-        validation = (annotations.rows(annotations.validation), annotations.validation_labels)
-        result = train_reward(
-            model, pools, cache=cache, settings=self.settings(tag, index), loss_fn=loss,
-            validation=validation,
-        )  # fmt: skip
-        starts = annotations.dataset.episodes.get("start").reshape(-1)
-        episodes = torch.unique(torch.searchsorted(starts, train_rows, right=True) - 1)
-        self.reports.append(FitReport(tag, episodes.tolist(), labeller, result))
-        return model, result
-
-    def balanced(self, name: str, rows: Tensor, targets: Tensor) -> list[Pool]:
-        """One loss term; split into positives and negatives when ``balance`` is on."""
-        if self.config.balance:
-            return split_by_label(name, rows, targets)
-        return [Pool(name, rows, targets)]
+        ``None``: this method has no iterations.
+        """
+        return None
 
 
 # -------------------------------------------------------------------- episode level
@@ -268,7 +214,7 @@ class OrilMethod(RewardMethod):
         models, qualities = {}, {}
         for index, regularizer in enumerate(candidates):
             tag = f"oril-{regularizer}"
-            model, result = self.train_head(
+            model, result = self.trainer.train(
                 annotations, self.pools(annotations, regularizer),
                 self.regularizer_loss(regularizer), tag=tag, index=index,
             )  # fmt: skip
@@ -283,7 +229,11 @@ class OrilMethod(RewardMethod):
 
 
 class TgrMethod(RewardMethod):
-    """TGR (eq. 3-4): D_E rows 0 up to t0 and 1 after, D_U rows 0; three loss terms."""
+    """TGR (eq. 3-4): D_E rows 0 up to t0 and 1 after, D_U rows 0; three loss terms.
+
+    The labels are eq. 3's (:func:`~srl.rewards.labels.tgr_labels`, which also holds the
+    ``t0_mode=end`` departure); the pools are eq. 4's three expectations.
+    """
 
     name = "tgr"
 
@@ -306,17 +256,27 @@ class TgrMethod(RewardMethod):
 
 
 class TgrIMethod(TgrMethod):
-    """TGR-i (eq. 5-7): A/B co-training; R^A_i learns on D^A from R^B_(i-1)'s labels.
+    """TGR-i (eq. 5-6): A/B co-training; R^A_i learns on D^A from R^B_(i-1)'s labels.
 
-    R^A_0 and R^B_0 are TGR on their halves; at each iteration every model is retrained
-    from scratch on its own half, labelled (softly) by the other half's previous model,
-    so no model ever trains on labels it produced. The result is one fresh model
-    trained on all of D with the cross-applied labels of R^A_i and R^B_i
-    (``combine=distill``, the default), or their mean (``combine=mean``).
+    R^A_0 and R^B_0 are TGR (eq. 4) on their halves; at each iteration every model is
+    retrained from scratch on its own half, labelled (softly) by the other half's previous
+    model (eq. 5's L_i(D^A), and L_i(D^B) likewise; their sum is eq. 6), so no model ever
+    trains on labels it produced. The result is one fresh model trained on all of D with
+    the cross-applied labels of R^A_i and R^B_i (``combine=distill``, the default), or
+    their mean (``combine=mean``).
+
+    Departure from the paper: the paper does not say how R^A_i and R^B_i make one reward;
+    ``combine=distill`` trains one more model on their cross-applied labels, ``mean``
+    averages them. With ``balance`` each refinement term is also split at 0.5
+    (:meth:`RewardMethod.balanced`).
     """
 
     name = "tgr_i"
     other = {"A": "B", "B": "A"}  # each half's labeller is the other half's model
+
+    def __init__(self, config: RewardConfig, **kwargs) -> None:
+        super().__init__(config, **kwargs)
+        self._heads: dict[int, dict[str, TrainResult]] = {}  # iteration -> half -> result
 
     def halves(self, annotations):
         return {
@@ -341,18 +301,19 @@ class TgrIMethod(TgrMethod):
                     f"tgr_i: half {half} of D_E ({len(demos)} of {len(annotations.demos)} "
                     f"demonstrations): {error}"
                 ) from None
+        self._heads = {0: {}}
         models: dict[str, NetReward] = {}
         for index, half in enumerate(halves):
-            models[half], _ = self.train_head(
+            models[half], self._heads[0][half] = self.trainer.train(
                 annotations, pools[half], None, tag=f"tgr_i-{half}0", index=index,
                 labeller="tgr",
             )  # fmt: skip
         self.score_iteration(0, models, annotations)
         for i in range(1, self.config.iterations + 1):
-            new = {}
+            new, self._heads[i] = {}, {}
             for index, half in enumerate(halves):
                 rows, targets = self.cross_labels(annotations, halves, models, [half])
-                new[half], _ = self.train_head(
+                new[half], self._heads[i][half] = self.trainer.train(
                     annotations, self.refinement_pools(f"D{half}", rows, targets, f"{half}{i}"),
                     None, tag=f"tgr_i-{half}{i}", index=2 * i + index,
                     labeller=f"tgr_i-{self.other[half]}{i - 1}",
@@ -363,7 +324,7 @@ class TgrIMethod(TgrMethod):
             return MeanReward([models["A"], models["B"]]).eval()
         i = self.config.iterations
         rows, targets = self.cross_labels(annotations, halves, models, ["A", "B"])
-        model, _ = self.train_head(
+        model, _ = self.trainer.train(
             annotations, self.refinement_pools("D", rows, targets, "distilled"), None,
             tag="tgr_i-distilled", index=2 * i + 2, labeller=f"tgr_i-A{i},tgr_i-B{i}",
         )  # fmt: skip
@@ -372,13 +333,16 @@ class TgrIMethod(TgrMethod):
     def cross_labels(
         self, annotations, halves: dict, models: dict, which: list[str]
     ) -> tuple[Tensor, Tensor]:
-        """The rows of the halves ``which``, each scored by the other half's model (eq. 6)."""
-        cache, rows, targets = self.cache(annotations), [], []
+        """The rows of the halves ``which``, each scored by the other half's model.
+
+        These are eq. 5's soft targets: D^A's rows labelled R^B_(i-1)(s), D^B's R^A_(i-1)(s).
+        """
+        rows, targets = [], []
         for half in which:
             demos, unlabelled = halves[half]
             half_rows = annotations.rows(torch.cat([demos, unlabelled]))
             rows.append(half_rows)
-            targets.append(score_rows(models[self.other[half]], cache, half_rows))
+            targets.append(self.trainer.score(models[self.other[half]], annotations, half_rows))
         return torch.cat(rows), torch.cat(targets)
 
     def refinement_pools(self, name: str, rows: Tensor, targets: Tensor, model: str) -> list[Pool]:
@@ -393,14 +357,41 @@ class TgrIMethod(TgrMethod):
 
     def score_iteration(self, i: int, models: dict, annotations: Annotations) -> None:
         """Records V's scores of ``(R^A_i + R^B_i) / 2``, the model iteration ``i`` gives."""
-        cache, rows = self.cache(annotations), annotations.rows(annotations.validation)
-        scores = (score_rows(models["A"], cache, rows) + score_rows(models["B"], cache, rows)) / 2
+        rows, score = annotations.rows(annotations.validation), self.trainer.score
+        scores = (score(models["A"], annotations, rows) + score(models["B"], annotations, rows)) / 2
         quality = reward_quality(scores, annotations.validation_labels)
         self.iterations.append({"iteration": i, **dataclasses.asdict(quality)})
 
+    def iteration_report(self) -> list[dict]:
+        """V's scores per refinement iteration ``i`` of the last :meth:`fit`, in order.
+
+        Each row is ``{"iteration": i, "auc_pr", "precision", "recall", "f_score",
+        "roc_auc", "heads": {"A": {...}, "B": {...}}}``: at the top level the scores of
+        the model iteration ``i`` gives, ``(R^A_i + R^B_i) / 2`` (:attr:`iterations`),
+        under ``"heads"`` those of R^A_i and R^B_i at their selected (best on V)
+        checkpoints, each with the same five keys (:data:`QUALITY_KEYS`).
+        ``combine=distill``'s final model is no iteration's: its scores are its own
+        :class:`FitReport`'s. Empty before :meth:`fit`.
+        """
+        return [
+            {
+                "iteration": row["iteration"],
+                **{k: float(row[k]) for k in QUALITY_KEYS},
+                "heads": {
+                    half: {k: float(result.best[k]) for k in QUALITY_KEYS}
+                    for half, result in self._heads[row["iteration"]].items()
+                },
+            }
+            for row in self.iterations
+        ]
+
 
 class SupDemoMethod(RewardMethod):
-    """sup-demo (eq. 8): supervised on D_0's per-step labels only (timestep supervision)."""
+    """sup-demo (eq. 7): L_sup on D_0 = D_E's per-step labels only (timestep supervision).
+
+    With ``balance`` (the default) D_0's positives and negatives are two pools
+    (:meth:`RewardMethod.balanced`'s departure).
+    """
 
     name = "sup_demo"
     supervisions = ("timestep",)
@@ -411,7 +402,12 @@ class SupDemoMethod(RewardMethod):
 
 
 class SupAndFlatMethod(SupDemoMethod):
-    """sup-and-flat (eq. 9): D_0's per-step labels plus flat 0 labels on D_U."""
+    """sup-and-flat (eq. 8): D_0's per-step labels plus flat 0 labels on D_U.
+
+    The flat term weighs ``flat_weight``; the paper's eq. 8 is ``flat_weight=1`` (the
+    default). With ``balance`` (the default) D_0's positives and negatives are two pools
+    (:meth:`RewardMethod.balanced`'s departure).
+    """
 
     name = "sup_and_flat"
 

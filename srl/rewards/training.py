@@ -1,7 +1,11 @@
-"""Training a reward head on pools of labelled rows, selected and stopped early on V.
+"""Training reward heads on pools of labelled rows, selected and stopped early on V.
 
-Each batch draws equally from every pool (a pool is one expectation of the paper's
-loss); V is scored every ``eval_every`` steps and the best state is kept and checkpointed.
+:func:`train_reward` trains one head: :class:`~srl.rewards.pools.PoolSampler` draws each
+batch equally from every pool (a pool is one expectation of the paper's loss),
+:func:`train_step` takes one gradient step, :func:`evaluate` scores V every
+``eval_every`` steps, and the best state is kept and checkpointed. :class:`HeadTrainer`
+is what a :class:`~srl.rewards.methods.RewardMethod` trains with: it builds each head
+from the ``reward`` config, trains it on the method's pools and reports it.
 """
 
 from __future__ import annotations
@@ -15,136 +19,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 from tqdm.auto import tqdm
 
-from srl.data import TrajectoryDataset
+from srl.data.annotate import Annotations
 from srl.metrics import reward_quality
 from srl.optim import adam
-from srl.rewards.losses import LossFn, weighted_bce
+from srl.rewards.config import RewardConfig
+from srl.rewards.losses import LossFn, pooled_bce
 from srl.rewards.models import NetReward
+from srl.rewards.nets import input_keys
+from srl.rewards.pools import Pool, PoolSampler, RowCache
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Pool", "RowCache", "TrainResult", "TrainSettings", "split_by_label", "train_reward"]
-
-
-@dataclass
-class Pool:
-    """Rows of the dataset with their synthetic labels: one expectation of a loss.
-
-    Attributes:
-        name: the term's name (the loss looks pools up by it).
-        rows: ``(n,)`` int64 storage rows; the input is each row's next observation.
-        targets: ``(n,)`` float labels in [0, 1] (soft for TGR-i's refinement).
-        weight: the term's weight in :func:`~srl.rewards.losses.weighted_bce`.
-    """
-
-    name: str
-    rows: Tensor
-    targets: Tensor
-    weight: float = 1.0
-
-    def __post_init__(self) -> None:
-        self.rows = torch.as_tensor(self.rows, dtype=torch.long).reshape(-1)
-        self.targets = torch.as_tensor(self.targets, dtype=torch.float32).reshape(-1)
-        if self.rows.shape != self.targets.shape:
-            raise ValueError(
-                f"pool {self.name!r}: {len(self.rows)} rows but {len(self.targets)} targets."
-            )
-
-
-def split_by_label(name: str, rows: Tensor, targets: Tensor, weight: float = 1.0) -> list[Pool]:
-    """Splits one mixed term into ``<name>_pos`` (r̄ >= 0.5) and ``<name>_neg`` pools.
-
-    Each keeps its own (possibly soft) targets and gets ``weight``, so positives and
-    negatives weigh the same however rare one class is; an empty side is dropped.
-    """
-    positive = targets >= 0.5
-    pools = []
-    for suffix, mask in (("pos", positive), ("neg", ~positive)):
-        if mask.any():
-            pools.append(Pool(f"{name}_{suffix}", rows[mask], targets[mask], weight))
-    return pools
-
-
-class RowCache:
-    """The next-observation inputs of a set of rows, for training and scoring.
-
-    Preloaded into RAM (gathered in chunks through the dataset's storage) when their
-    size is under ``preload_bytes``; otherwise each batch is gathered from the memmaps.
-
-    Args:
-        dataset: the dataset (without ground truth).
-        rows: every row that will be asked for.
-        keys: observation keys, read under ``"next"``.
-        preload_bytes: the RAM limit for preloading (0: never).
-        device: where the inputs are handed out (preloaded tensors live there).
-    """
-
-    def __init__(
-        self,
-        dataset: TrajectoryDataset,
-        rows: Tensor,
-        keys: tuple[str, ...],
-        *,
-        preload_bytes: int = 2 * 1024**3,
-        chunk: int = 8192,
-        device: str | torch.device = "cpu",
-    ) -> None:
-        self.dataset, self.keys, self.device = dataset, keys, torch.device(device)
-        rows = torch.unique(torch.as_tensor(rows, dtype=torch.long))
-        specs = dataset.manifest.keys["steps"]
-        missing = [k for k in keys if k not in specs]
-        if missing:
-            raise ValueError(
-                f"{dataset.root}: the reward net reads {list(keys)}, but the dataset has no "
-                f"{missing} (it was generated with obs={dataset.manifest.obs}); set obs.reward "
-                "to what the dataset holds."
-            )
-        row_bytes = sum(
-            math.prod(specs[k].shape) * (1 if specs[k].dtype == "uint8" else 4) for k in keys
-        )
-        self.preloaded = len(rows) * row_bytes <= preload_bytes
-        if self.preloaded:
-            self.pos = torch.full((len(dataset),), -1, dtype=torch.long)
-            self.pos[rows] = torch.arange(len(rows))
-            parts = [self._gather(rows[i : i + chunk]) for i in range(0, len(rows), chunk)]
-            self.tensors = [
-                torch.cat([p[j] for p in parts]).to(self.device) for j in range(len(keys))
-            ]
-            self.pos = self.pos.to(self.device)
-
-    def _gather(self, rows: Tensor) -> list[Tensor]:
-        td = self.dataset.storage.get(rows.cpu())
-        return [td.get(("next", k)).to(self.device, non_blocking=True) for k in self.keys]
-
-    def get(self, rows: Tensor) -> list[Tensor]:
-        """The inputs of ``rows``, one tensor per key, leading dim ``len(rows)``."""
-        return self.take(self.positions(rows))
-
-    def positions(self, rows: Tensor) -> Tensor:
-        """Where ``rows`` are held: indices for :meth:`take` (the rows themselves if not preloaded)."""
-        return self.pos[rows.to(self.device)] if self.preloaded else rows
-
-    def take(self, positions: Tensor) -> list[Tensor]:
-        """The inputs at ``positions`` (from :meth:`positions`)."""
-        if not self.preloaded:
-            return self._gather(positions)
-        return [t.index_select(0, positions.to(self.device)) for t in self.tensors]
-
-    def normalization(self, rows: Tensor, limit: int = 50000) -> dict:
-        """Mean and std of the float inputs over (a sample of) ``rows``."""
-        if len(rows) > limit:
-            rows = rows[
-                torch.randperm(len(rows), generator=torch.Generator().manual_seed(0))[:limit]
-            ]
-        stats = {}
-        for key, value in zip(self.keys, self.get(rows)):
-            if value.is_floating_point():
-                stats[key] = (value.mean(0).cpu(), value.std(0).cpu())
-        return stats
+__all__ = [
+    "FitReport",
+    "HeadTrainer",
+    "TrainResult",
+    "TrainSettings",
+    "evaluate",
+    "score_rows",
+    "train_reward",
+    "train_step",
+]
 
 
 @dataclass
@@ -210,10 +108,100 @@ def score_rows(model: NetReward, cache: RowCache, rows: Tensor, chunk: int = 409
     return torch.cat(out) if out else torch.zeros(0)
 
 
+def train_step(
+    model: NetReward, optimizer: torch.optim.Optimizer, sampler: PoolSampler,
+    loss_fn: LossFn | None = None,
+) -> Tensor:  # fmt: skip
+    """One gradient step on one batch of ``sampler``; returns the batch's loss before it.
+
+    Args:
+        model: the reward model, in train mode.
+        optimizer: over ``model``'s parameters.
+        sampler: draws the batch.
+        loss_fn: maps ``{pool: (logits, targets)}`` to the loss; ``None``: the weighted
+            sum of per-pool cross-entropies, :func:`~srl.rewards.losses.pooled_bce` over
+            the whole batch with the sampler's slot weights.
+
+    Returns:
+        The loss, detached (a 0-dim tensor on the model's device).
+    """
+    pick = sampler.draw()
+    targets = sampler.targets[pick]
+    logits = model.logits(*sampler.inputs(pick)).reshape(-1)
+    if loss_fn is None:
+        loss = pooled_bce(logits, targets, sampler.weights)
+    else:
+        loss, _ = loss_fn(sampler.by_pool(logits, targets))
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()
+    return loss.detach()
+
+
+def evaluate(
+    model: NetReward, cache: RowCache, validation: tuple[Tensor, Tensor] | None, *, step: int,
+    loss: float,
+) -> dict:  # fmt: skip
+    """One history entry: ``step``, the last batch's ``loss`` and V's :mod:`srl.metrics` scores.
+
+    Without ``validation`` the entry holds ``step`` and ``loss`` only.
+    """
+    entry = {"step": step, "loss": loss}
+    if validation is not None:
+        scores = score_rows(model, cache, validation[0])
+        entry.update(dataclasses.asdict(reward_quality(scores, validation[1])))
+    return entry
+
+
+@dataclass
+class _Progress:
+    """Where training stands: the step, the best V score so far and the history."""
+
+    best_state: dict
+    step: int = 0
+    best_value: float = -math.inf
+    best_step: int = 0
+    since_best: int = 0
+    history: list[dict] = field(default_factory=list)
+
+    def record(self, entry: dict, value: float, model: NetReward) -> None:
+        """Appends ``entry``; keeps ``model``'s state when ``value`` beats the best."""
+        self.history.append(entry)
+        if value > self.best_value:
+            self.best_value, self.best_step, self.since_best = value, self.step, 0
+            self.best_state = copy.deepcopy(model.state_dict())
+        else:
+            self.since_best += 1
+
+
 def _atomic_save(obj, path: Path) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
+
+
+def _save_checkpoint(path: Path, model, optimizer, sampler: PoolSampler, progress: _Progress):
+    _atomic_save(
+        {
+            "model": model.state_dict(), "optimizer": optimizer.state_dict(),
+            "generator": sampler.generator.get_state(), "best_state": progress.best_state,
+            "history": progress.history, "step": progress.step,
+            "best_value": progress.best_value, "best_step": progress.best_step,
+            "since_best": progress.since_best,
+        },
+        path,
+    )  # fmt: skip
+
+
+def _resume(path: Path, model, optimizer, sampler: PoolSampler) -> _Progress:
+    saved = torch.load(path, map_location="cpu", weights_only=True)
+    model.load_state_dict(saved["model"])
+    optimizer.load_state_dict(saved["optimizer"])
+    sampler.generator.set_state(saved["generator"])
+    return _Progress(
+        best_state=saved["best_state"], step=saved["step"], best_value=saved["best_value"],
+        best_step=saved["best_step"], since_best=saved["since_best"], history=saved["history"],
+    )  # fmt: skip
 
 
 def train_reward(
@@ -227,126 +215,199 @@ def train_reward(
 ) -> TrainResult:
     """Trains ``model`` on ``pools``; ends in the state that scored best on V.
 
+    Departure from the paper: it selects the training step on V (the best checkpoint of
+    ``settings.metric``, and early stopping after ``patience`` evaluations without
+    improvement); the paper selects among hyper-parameters on V, not among steps.
+
     Args:
         model: the reward model (its head's normalisation already set).
-        pools: the loss terms; each batch takes ``batch_size / len(pools)`` rows of each.
+        pools: the loss terms; each batch takes ``batch_size / len(pools)`` rows of each
+            (:class:`~srl.rewards.pools.PoolSampler`).
         cache: the inputs of every pool row and of V.
         settings: steps, batch, optimiser, evaluation and checkpointing.
         loss_fn: maps the batch's per-pool logits and targets to the loss; the weighted
-            sum of per-pool cross-entropies (``weighted_bce``) by default.
+            sum of per-pool cross-entropies (:func:`~srl.rewards.losses.pooled_bce`) by
+            default.
         validation: ``(rows, labels)`` of V; without it the last state is kept.
 
     Returns:
         A :class:`TrainResult`.
     """
-    empty = [p.name for p in pools if len(p.rows) == 0]
-    if not pools or empty:
-        raise ValueError(f"every pool needs rows; empty: {empty or 'no pools given'}.")
-    fused = loss_fn is None
-    loss_fn = loss_fn or weighted_bce({p.name: p.weight for p in pools})
-    k = len(pools)
-    sizes = [settings.batch_size // k + (i < settings.batch_size % k) for i in range(k)]
-    if min(sizes) < 1:
-        raise ValueError(f"batch_size={settings.batch_size} is smaller than the {k} pools.")
-    # Each slot of a batch belongs to one pool: its pool's length, offset and loss weight,
-    # so one uniform draw per slot samples every pool at once (B,).
-    slot_pool = torch.repeat_interleave(torch.arange(k), torch.tensor(sizes))
-    lengths = torch.tensor([len(p.rows) for p in pools])
-    slot_len = lengths[slot_pool]
-    slot_offset = (torch.cumsum(lengths, 0) - lengths)[slot_pool]
-    slot_weight = torch.tensor([p.weight / n for p, n in zip(pools, sizes)])[slot_pool]
-    device = cache.device
-    slot_len, slot_offset = slot_len.to(device), slot_offset.to(device)
-    slot_weight = slot_weight.to(device)
-    all_positions = cache.positions(torch.cat([p.rows for p in pools]).to(device))
-    all_targets = torch.cat([p.targets for p in pools]).to(device)
+    sampler = PoolSampler(pools, settings.batch_size, cache, settings.seed)
     optimizer = adam(model.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
-    generator = torch.Generator().manual_seed(settings.seed)
-    step, best_value, best_step, history, since_best = 0, -math.inf, 0, [], 0
-    best_state = copy.deepcopy(model.state_dict())
+    progress = _Progress(best_state=copy.deepcopy(model.state_dict()))
     ckpt = Path(settings.checkpoint) if settings.checkpoint else None
     if ckpt is not None and settings.resume and ckpt.exists():
-        saved = torch.load(ckpt, map_location="cpu", weights_only=True)
-        model.load_state_dict(saved["model"])
-        optimizer.load_state_dict(saved["optimizer"])
-        generator.set_state(saved["generator"])
-        best_state, history = saved["best_state"], saved["history"]
-        step, best_value, best_step = saved["step"], saved["best_value"], saved["best_step"]
-        since_best = saved["since_best"]
-        log.info("%s: resumed from %s at step %d", settings.desc, ckpt, step)
-
-    def evaluate(loss_value: float) -> None:
-        nonlocal best_value, best_step, since_best, best_state
-        entry = {"step": step, "loss": loss_value}
-        if validation is not None:
-            scores = score_rows(model, cache, validation[0])
-            entry.update(dataclasses.asdict(reward_quality(scores, validation[1])))
-            value = entry[settings.metric]
-        else:
-            value = float(step)
-        history.append(entry)
-        if value > best_value:
-            best_value, best_step, since_best = value, step, 0
-            best_state = copy.deepcopy(model.state_dict())
-        else:
-            since_best += 1
-        if ckpt is not None:
-            _atomic_save(
-                {
-                    "model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                    "generator": generator.get_state(), "best_state": best_state,
-                    "history": history, "step": step, "best_value": best_value,
-                    "best_step": best_step, "since_best": since_best,
-                },
-                ckpt,
-            )  # fmt: skip
-
+        progress = _resume(ckpt, model, optimizer, sampler)
+        log.info("%s: resumed from %s at step %d", settings.desc, ckpt, progress.step)
     model.train()
     bar = tqdm(
-        total=settings.steps, initial=step, desc=settings.desc, unit="step",
+        total=settings.steps, initial=progress.step, desc=settings.desc, unit="step",
         disable=not settings.progress, leave=False,
     )  # fmt: skip
     # A resumed run that had already stopped early stays stopped.
-    stopped_early = bool(settings.patience and since_best >= settings.patience)
-    loss_value = math.nan
-    while not stopped_early and step < settings.steps:
-        draw = torch.rand(len(slot_pool), generator=generator).to(device) * slot_len
-        pick = slot_offset + torch.minimum(draw.long(), slot_len - 1)  # (B,) into the pools
-        targets = all_targets[pick]
-        logits = model.logits(*cache.take(all_positions[pick])).reshape(-1)
-        if fused:  # sum_k w_k mean_k(BCE) as one weighted sum over the batch
-            bce = F.binary_cross_entropy_with_logits(logits, targets, reduction="none")
-            loss = (bce * slot_weight).sum()
-        else:
-            batch = {
-                p.name: (lg, tg)
-                for p, lg, tg in zip(pools, logits.split(sizes), targets.split(sizes))
-            }
-            loss, _ = loss_fn(batch)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        step += 1
+    stopped_early = bool(settings.patience and progress.since_best >= settings.patience)
+    while not stopped_early and progress.step < settings.steps:
+        loss = train_step(model, optimizer, sampler, loss_fn)
+        progress.step += 1
         bar.update(1)
-        if step % settings.eval_every == 0 or step == settings.steps:
-            loss_value = float(loss.detach())
-            evaluate(loss_value)
+        if progress.step % settings.eval_every == 0 or progress.step == settings.steps:
+            entry = evaluate(model, cache, validation, step=progress.step, loss=float(loss))
+            value = entry[settings.metric] if validation is not None else float(progress.step)
+            progress.record(entry, value, model)
+            if ckpt is not None:
+                _save_checkpoint(ckpt, model, optimizer, sampler, progress)
             bar.set_postfix(
-                loss=f"{loss_value:.3f}",
+                loss=f"{entry['loss']:.3f}",
                 **{
-                    settings.metric: f"{history[-1].get(settings.metric, math.nan):.3f}",
-                    "best": f"{best_value:.3f}",
+                    settings.metric: f"{entry.get(settings.metric, math.nan):.3f}",
+                    "best": f"{progress.best_value:.3f}",
                 },
             )
-            if settings.patience and since_best >= settings.patience:
-                stopped_early = True
-                break
+            stopped_early = bool(settings.patience and progress.since_best >= settings.patience)
     bar.close()
-    model.load_state_dict(best_state)
+    model.load_state_dict(progress.best_state)
     model.eval()
-    result = TrainResult(best_step, best_value, settings.metric, step, stopped_early, history)
+    result = TrainResult(
+        progress.best_step, progress.best_value, settings.metric, progress.step, stopped_early,
+        progress.history,
+    )  # fmt: skip
     log.info(
-        "%s: best %s %.4f at step %d of %d%s", settings.desc, settings.metric, best_value,
-        best_step, step, " (stopped early)" if stopped_early else "",
+        "%s: best %s %.4f at step %d of %d%s", settings.desc, settings.metric, result.best_value,
+        result.best_step, result.steps_done, " (stopped early)" if stopped_early else "",
     )  # fmt: skip
     return result
+
+
+@dataclass
+class FitReport:
+    """One trained head: its name, training rows, who made its labels, and V's scores."""
+
+    name: str
+    train_episodes: list[int]
+    labeller: str
+    result: TrainResult | None = None
+
+
+class HeadTrainer:
+    """Builds, trains and scores the reward heads of a method, as the ``reward`` config says.
+
+    The training plumbing of :class:`~srl.rewards.methods.RewardMethod`: one per method,
+    holding the inputs' :class:`~srl.rewards.pools.RowCache` and a :class:`FitReport` of
+    every head it trained.
+
+    Args:
+        config: the ``reward`` options (the head's widths, Adam, evaluation on V).
+        obs: ``"features"`` or ``"pixels"``: what a head reads.
+        steps, batch_size: training size per head.
+        seed: initialisation and batches; head ``index`` is seeded ``seed + 1000 * index``
+            and its batches ``seed + index``.
+        progress: show tqdm bars.
+        out_dir: where checkpoints go (``<out_dir>/checkpoints/<tag>.pt``), if given.
+        preload_bytes: :class:`~srl.rewards.pools.RowCache`'s RAM limit.
+        device: where heads train; they come back there.
+
+    Attributes:
+        reports: one :class:`FitReport` per trained head, in training order.
+    """
+
+    def __init__(
+        self,
+        config: RewardConfig,
+        *,
+        obs: str = "features",
+        steps: int = 2000,
+        batch_size: int = 256,
+        seed: int = 0,
+        progress: bool = True,
+        out_dir: str | Path | None = None,
+        preload_bytes: int = 2 * 1024**3,
+        device: str = "cpu",
+    ) -> None:
+        self.config, self.obs, self.seed, self.device = config, obs, seed, device
+        self.steps, self.batch_size = steps, batch_size
+        self.progress, self.preload_bytes = progress, preload_bytes
+        self.out_dir = Path(out_dir) if out_dir is not None else None
+        self.reports: list[FitReport] = []
+        self._cache: RowCache | None = None
+
+    def cache(self, annotations: Annotations) -> RowCache:
+        """The inputs of every row of D (kept while the dataset stays the same)."""
+        if self._cache is None or self._cache.dataset is not annotations.dataset:
+            rows = annotations.rows(annotations.reward)
+            self._cache = RowCache(
+                annotations.dataset, rows, input_keys(self.obs), preload_bytes=self.preload_bytes,
+                device=self.device,
+            )  # fmt: skip
+        return self._cache
+
+    def score(self, model: NetReward, annotations: Annotations, rows: Tensor) -> Tensor:
+        """R of ``rows``' next states, ``(n,)`` on the CPU (:func:`score_rows`)."""
+        return score_rows(model, self.cache(annotations), rows)
+
+    def new_model(self, annotations: Annotations, index: int = 0) -> NetReward:
+        """A fresh head for the dataset's inputs, initialised from ``seed + 1000 * index``."""
+        torch.manual_seed(self.seed + 1000 * index)
+        specs = annotations.dataset.manifest.keys["steps"]
+        features_dim = specs["features"].shape[0] if "features" in specs else None
+        kwargs = {"hidden_dims": list(self.config.hidden_dims)}
+        if self.obs == "pixels":
+            kwargs["augment"] = self.config.augment
+            kwargs["channels"] = self.config.pixel_channels
+            kwargs["precision"] = self.config.pixel_precision
+            image_size = specs["pixels_front"].shape[0] if "pixels_front" in specs else 64
+        else:
+            image_size = 64
+        model = NetReward(self.obs, features_dim=features_dim, image_size=image_size, **kwargs)
+        return model.to(self.device)
+
+    def settings(self, tag: str, index: int = 0) -> TrainSettings:
+        """Head ``tag``'s :class:`TrainSettings` (its checkpoint under ``out_dir``)."""
+        cfg = self.config
+        checkpoint = None
+        if self.out_dir is not None:
+            (self.out_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+            checkpoint = self.out_dir / "checkpoints" / f"{tag}.pt"
+        return TrainSettings(
+            steps=self.steps, batch_size=self.batch_size, lr=cfg.lr,
+            weight_decay=cfg.weight_decay, eval_every=cfg.eval_every, patience=cfg.patience,
+            metric=cfg.metric, seed=self.seed + index, progress=self.progress, desc=tag,
+            checkpoint=checkpoint,
+        )  # fmt: skip
+
+    def train(
+        self,
+        annotations: Annotations,
+        pools: list[Pool],
+        loss: LossFn | None = None,
+        *,
+        tag: str,
+        index: int = 0,
+        labeller: str = "annotations",
+    ) -> tuple[NetReward, TrainResult]:
+        """Trains a fresh head on ``pools``, selected on V; records its :class:`FitReport`.
+
+        Args:
+            annotations: D, V and the sets.
+            pools: the loss terms.
+            loss: ``None``: the weighted sum of the pools' cross-entropies.
+            tag: the head's name (its report, bar and checkpoint).
+            index: which head of the method (its seeds).
+            labeller: who made the pools' labels, for the report.
+
+        Returns:
+            The trained head (in eval mode, at its best state on V) and its result.
+        """
+        cache = self.cache(annotations)
+        model = self.new_model(annotations, index)
+        train_rows = torch.cat([p.rows for p in pools])
+        model.head.set_normalization(cache.normalization(train_rows))
+        validation = (annotations.rows(annotations.validation), annotations.validation_labels)
+        result = train_reward(
+            model, pools, cache=cache, settings=self.settings(tag, index), loss_fn=loss,
+            validation=validation,
+        )  # fmt: skip
+        starts = annotations.dataset.episodes.get("start").reshape(-1)
+        episodes = torch.unique(torch.searchsorted(starts, train_rows, right=True) - 1)
+        self.reports.append(FitReport(tag, episodes.tolist(), labeller, result))
+        return model, result

@@ -1,15 +1,18 @@
 """Training: balanced batches, losses, V-based selection and early stopping, checkpoints,
-and TGR-i's halves never leaking (a model never trains on labels it produced)."""
+TGR-i's halves never leaking (a model never trains on labels it produced) and its
+per-iteration report, and results pinned against the code before issue 16's refactor."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import json
 import math
 
 import pytest
 import torch
 
-import srl.rewards.methods as methods
+import srl.rewards.training as training
 from srl.rewards import (
     NetReward,
     Pool,
@@ -21,8 +24,9 @@ from srl.rewards import (
     make_reward_method,
 )
 from srl.rewards.losses import nnpu_loss, pu_loss, trail_loss, weighted_bce
-from srl.rewards.methods import validation_quality
-from srl.rewards.training import split_by_label, train_reward
+from srl.rewards.methods import QUALITY_KEYS, validation_quality
+from srl.rewards.pools import PoolSampler, split_by_label
+from srl.rewards.training import train_reward
 from tests.rewards.toy import FEATURES_DIM
 
 FAST = dict(progress=False, steps=60, batch_size=24)
@@ -123,7 +127,7 @@ def test_early_stopping_and_resume(toy, tmp_path):
 @pytest.mark.parametrize("combine", ["mean", "distill"])
 def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
     trained, scored, alive = {}, [], []  # alive: no id() is reused by a freed model
-    real_train, real_score = methods.train_reward, methods.score_rows
+    real_train, real_score = training.train_reward, training.score_rows
 
     def spy_train(model, pools, **kw):
         alive.append(model)
@@ -134,8 +138,8 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
         scored.append((id(model), set(rows.tolist())))
         return real_score(model, cache, rows)
 
-    monkeypatch.setattr(methods, "train_reward", spy_train)
-    monkeypatch.setattr(methods, "score_rows", spy_score)
+    monkeypatch.setattr(training, "train_reward", spy_train)
+    monkeypatch.setattr(training, "score_rows", spy_score)
     cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30, combine=combine)
     method = make_reward_method(cfg, **FAST)
     model = method.fit(toy)
@@ -175,7 +179,7 @@ def test_tgr_i_t0_beyond_one_half_fails_before_training(toy, monkeypatch):
     long = torch.tensor([e for e, n in lengths.items() if n > min(lengths.values())])
     halves = dataclasses.replace(toy, demos_a=long, demos_b=short)  # B's longest: 8 rows
     trained = []
-    monkeypatch.setattr(methods, "train_reward", lambda *a, **kw: trained.append(a))
+    monkeypatch.setattr(training, "train_reward", lambda *a, **kw: trained.append(a))
     method = make_reward_method(RewardConfig(method="tgr_i", t0=10), **FAST)
     with pytest.raises(T0Error, match=rf"tgr_i: half B of D_E \({len(short)} of 7 demonstrations\)"
                        r": t0=10 .* the longest has 8 steps"):  # fmt: skip
@@ -216,15 +220,105 @@ def test_every_learned_method_fits(toy, toy_timestep, method):
         ]
 
 
-def test_the_fused_loss_is_the_weighted_sum_of_pool_means(toy):
+def bce_by_hand(model, cache, rows, targets) -> torch.Tensor:
+    """``-r̄ log R - (1 - r̄) log(1 - R)`` per row, R = sigmoid of the head, written out."""
+    with torch.no_grad():
+        r = 1 / (1 + torch.exp(-model.logits(*cache.get(rows)).reshape(-1).double()))
+    y = targets.double()
+    return -(y * torch.log(r) + (1 - y) * torch.log(1 - r))
+
+
+def test_the_trainers_loss_is_the_papers_sum_of_pool_means_on_a_known_batch(toy):
+    """Pools of one row: every slot of a pool draws it, so the batch is known without the
+    sampler. Eq. 4/5's ``sum_k w_k E_k[BCE]`` (soft label 0.3 as TGR-i's), by hand."""
     cache = RowCache(toy.dataset, toy.rows(toy.reward), ("features", "proprio"))
+    e, u = toy.rows(toy.demos), toy.rows(toy.unlabelled)
+    pools = [Pool("late", e[-1:], [1.0], weight=2.0), Pool("early", e[:1], [0.0]),
+             Pool("soft", u[:1], [0.3], weight=0.5)]  # fmt: skip
+    torch.manual_seed(0)
+    model = NetReward("features", features_dim=FEATURES_DIM)
+    before = copy.deepcopy(model)
+    settings = TrainSettings(steps=1, batch_size=7, eval_every=1, progress=False)  # 3, 2, 2 rows
+    result = train_reward(model, pools, cache=cache, settings=settings)
+    expected = sum(p.weight * float(bce_by_hand(before, cache, p.rows, p.targets)) for p in pools)
+    assert result.history[0]["loss"] == pytest.approx(expected, rel=1e-5)
+
+
+def test_the_trainers_loss_is_the_weighted_sum_of_pool_means(toy):
+    """Pools of many rows: the batch's rows come from a sampler of the same seed; each
+    pool's mean and weight is then computed by hand, for the fused default and the
+    ``weighted_bce`` LossFn alike (one implementation, :func:`pooled_bce`)."""
+    cache = RowCache(toy.dataset, toy.rows(toy.reward), ("features", "proprio"))
+    soft = torch.linspace(0.1, 0.9, 80)
     pools = [Pool("e", toy.rows(toy.demos), torch.ones(68), weight=2.0),
-             Pool("u", toy.rows(toy.unlabelled), torch.zeros(80), weight=0.5)]  # fmt: skip
-    losses = []
+             Pool("u", toy.rows(toy.unlabelled), soft, weight=0.5)]  # fmt: skip
+    rows = PoolSampler(pools, 10, cache, seed=7).rows[PoolSampler(pools, 10, cache, seed=7).draw()]
+    expected = 0.0
+    for pool in pools:
+        target_of = dict(zip(pool.rows.tolist(), pool.targets.tolist()))
+        mine = rows[torch.isin(rows, pool.rows)]
+        assert len(mine) == 5  # batch_size / len(pools)
+        targets = torch.tensor([target_of[r] for r in mine.tolist()])
+        torch.manual_seed(0)
+        net = NetReward("features", features_dim=FEATURES_DIM)
+        expected += pool.weight * float(bce_by_hand(net, cache, mine, targets).mean())
     for loss_fn in (None, weighted_bce({"e": 2.0, "u": 0.5})):
         torch.manual_seed(0)
         model = NetReward("features", features_dim=FEATURES_DIM)
-        settings = TrainSettings(steps=1, batch_size=10, progress=False, eval_every=1)
+        settings = TrainSettings(steps=1, batch_size=10, progress=False, eval_every=1, seed=7)
         result = train_reward(model, pools, cache=cache, settings=settings, loss_fn=loss_fn)
-        losses.append(result.history[0]["loss"])  # the same model, the same batch
-    assert losses[0] == pytest.approx(losses[1], rel=1e-6) and losses[0] > 0
+        assert result.history[0]["loss"] == pytest.approx(expected, rel=1e-5)
+
+
+#: Computed on this toy with the code before issue 16's refactor (commit 61be577):
+#: sum |weights| of the returned model, and the loss of every evaluation of every head.
+PINNED = {
+    "sup_and_flat": (3397.8303970992465, [1.015517, 0.462765, 0.143967]),
+    "oril": (3396.024937382368, [1.272148, 1.14547, 0.875395]),
+    "tgr_i": (
+        6832.919250952747,
+        [0.745696, 0.317772, 0.514998, 0.153093, 0.96425, 0.850645, 1.243403, 1.210711],
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PINNED))
+def test_the_same_seed_trains_the_same_weights_as_before_the_refactor(toy, toy_timestep, name):
+    cfg = {
+        "sup_and_flat": dict(method="sup_and_flat", eval_every=20),
+        "oril": dict(method="oril", regularizer="trail", trail_frames=2, eval_every=20),
+        "tgr_i": dict(method="tgr_i", t0=3, iterations=1, eval_every=30, combine="mean"),
+    }[name]
+    method = make_reward_method(RewardConfig(**cfg), **FAST)
+    model = method.fit(toy_timestep if name == "sup_and_flat" else toy)
+    weights = sum(float(p.detach().double().abs().sum()) for p in model.parameters())
+    losses = [h["loss"] for r in method.reports for h in r.result.history]
+    pinned_weights, pinned_losses = PINNED[name]
+    assert weights == pytest.approx(pinned_weights, rel=1e-7)
+    assert losses == pytest.approx(pinned_losses, abs=2e-6)
+
+
+@pytest.mark.parametrize("combine", ["mean", "distill"])
+def test_tgr_i_reports_its_iterations_and_heads(toy, combine):
+    cfg = RewardConfig(method="tgr_i", t0=3, iterations=1, eval_every=30, combine=combine)
+    method = make_reward_method(cfg, **FAST)
+    assert method.iteration_report() == []  # nothing fit yet
+    model = method.fit(toy)
+    rows = method.iteration_report()
+    assert [row["iteration"] for row in rows] == [0, 1]
+    heads = {r.name: r.result for r in method.reports}
+    for row, combined in zip(rows, method.iterations):
+        assert list(row) == ["iteration", *QUALITY_KEYS, "heads"]
+        assert {k: row[k] for k in QUALITY_KEYS} == {k: combined[k] for k in QUALITY_KEYS}
+        assert list(row["heads"]) == ["A", "B"]
+        for half, scores in row["heads"].items():
+            result = heads[f"tgr_i-{half}{row['iteration']}"]
+            best = next(h for h in result.history if h["step"] == result.best_step)
+            assert scores == {k: best[k] for k in QUALITY_KEYS}
+            assert scores["auc_pr"] == result.best_value  # its selected checkpoint
+    if combine == "mean":  # the last iteration's model is the one fit returned
+        final = validation_quality(RewardRelabel(model), toy)
+        assert rows[-1]["auc_pr"] == pytest.approx(final.auc_pr, abs=1e-6)
+    assert json.loads(json.dumps(rows)) == rows  # metrics.json-ready
+    for other in ("tgr", "oril", "sqil", "sup_demo", "sup_and_flat", "gt"):
+        assert make_reward_method(RewardConfig(method=other, t0=3)).iteration_report() is None
