@@ -6,7 +6,7 @@ export PYTHON MUJOCO_GL
 
 ARGS ?=
 PYTEST_ARGS ?=
-LINT_DIRS := $(wildcard srl tests examples benchmarks)
+LINT_DIRS := $(wildcard srl tests examples benchmarks scripts studies)
 BENCHMARKS := $(wildcard benchmarks/*.py)
 
 .PHONY: setup run demo lint test test-all bench docs clean
