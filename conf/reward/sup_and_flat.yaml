@@ -1,4 +1,4 @@
-# sup-and-flat (eq. 9): D_0's per-step labels plus flat 0 on D_U (needs supervision=timestep).
+# sup-and-flat (eq. 8): D_0's per-step labels plus flat 0 on D_U (needs supervision=timestep).
 defaults:
   - schema
   - _self_

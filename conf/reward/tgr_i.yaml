@@ -1,6 +1,6 @@
-# TGR-i (eq. 5-7): TGR on halves A and B, then i rounds of co-training refinement;
+# TGR-i (eq. 5-6): TGR on halves A and B, then i rounds of co-training refinement;
 # the model is one more trained on all of D with the last pair's cross-applied labels
-# (combine: distill), or the mean of R^A_i and R^B_i (combine: mean).
+# (combine: distill), or the mean of R^A_i and R^B_i (combine: mean); the paper says neither.
 defaults:
   - schema
   - _self_

@@ -45,14 +45,17 @@ class RewardConfig:
         t0: tgr, tgr_i: the shared time (eq. 3), read as ``t0_mode`` says. The Hydra
             options ``reward=tgr`` and ``reward=tgr_i`` take the task's ``task.tgr_t0``.
         t0_mode: ``step``: rows ``t >= t0`` of a demonstration are positive (the paper's
-            wording); ``end``: its last ``t0`` rows are.
-        iterations: tgr_i: refinement iterations i (eq. 6-7); 0 is TGR on halves.
+            wording); ``end``: its last ``t0`` rows are (a departure from the paper).
+        iterations: tgr_i: refinement iterations i (eq. 5-6); 0 is TGR on halves.
         combine: tgr_i: the final model. ``distill``: one fresh model trained on all of D
             with the cross-applied labels, D^A's rows scored by R^B_i and D^B's by R^A_i;
-            ``mean``: (R^A_i + R^B_i) / 2 (docs/rewards.md, "TGR-i's final model").
+            ``mean``: (R^A_i + R^B_i) / 2 (docs/rewards.md, "TGR-i's final model"). The
+            paper does not say how the two make one reward: both are departures.
         learned: gt: train a classifier on the true labels of D instead of reading them.
-        flat_weight: sup_and_flat: the weight of eq. 9's flat term E_{D_U}[-log(1 - R)].
-        balance: sample positives and negatives equally where a loss term mixes them.
+        flat_weight: sup_and_flat: the weight of eq. 8's flat term E_{D_U}[-log(1 - R)]
+            (the paper's is 1).
+        balance: sample positives and negatives equally where a loss term mixes them
+            (eq. 5, 7, 8): a departure from the paper's one expectation over the set.
         lr, weight_decay: Adam's.
         steps: gradient steps per model (``None``: the scale's ``reward_steps``).
         batch_size: rows per step (``None``: the scale's ``reward_batch``).

@@ -28,6 +28,9 @@ def tgr_labels(t: torch.Tensor, length: torch.Tensor, t0: int, mode: str) -> tor
     t <= t0) and 1 after, the same t0 for every episode. ``mode="end"``: r̄ = 1 for the
     last ``t0`` rows of every episode and 0 before.
 
+    Departure from the paper: ``mode="end"`` counts t0 back from each episode's end; the
+    paper's t0 is a step index shared by every episode (``mode="step"``, the default).
+
     Args:
         t: ``(rows,)`` step of each row within its episode, in ``[0, length)``.
         length: ``(rows,)`` the length of each row's episode.
