@@ -7,6 +7,8 @@ failures of 10 rows (80 rows).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -146,3 +148,23 @@ def test_sup_and_flat_weighs_its_flat_term(toy_timestep):
         1.0,
         1.0,
     )
+
+
+#: The paper's numbered equations each method's label scheme makes (the paper numbers
+#: (1) SQIL, (2) flat BCE, (3)-(4) TGR, (5)-(6) TGR-i, (7) L_sup, (8) sup-and-flat).
+PAPER_EQUATIONS = {
+    "sqil": "eq. 1",
+    "oril": "eq. 2",
+    "tgr": "eq. 3-4",
+    "tgr_i": "eq. 5-6",
+    "sup_demo": "eq. 7",
+    "sup_and_flat": "eq. 8",
+}
+
+
+@pytest.mark.parametrize("method", sorted(PAPER_EQUATIONS))
+def test_methods_cite_the_papers_equation_numbers(method):
+    eq = PAPER_EQUATIONS[method]
+    assert f"({eq}" in METHOD_CLASSES[method].__doc__.splitlines()[0]
+    conf = Path(__file__).resolve().parents[2] / "conf" / "reward" / f"{method}.yaml"
+    assert f"({eq}" in conf.read_text().splitlines()[0]
