@@ -2,6 +2,8 @@
 # group's internals; values every stage shares sit at the top level.
 defaults:
   - pipeline: schema  # srl-pipeline's methods and stages (values below; first: reward=compare sets one)
+  - data: schema      # where datasets live (srl.config.DataConfig; values below)
+  - train: schema     # srl-train (srl.trainers.TrainConfig; values below)
   - task: box       # box | insertion | slide | stack_banana | lift | place_cradle
   - obs: pixels     # pixels | features | both: what the env emits and the nets read
   - scale: cpu      # tiny (tests) | cpu (this 2-core machine) | paper (a GPU)

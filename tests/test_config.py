@@ -51,10 +51,49 @@ def test_wrong_type_fails_at_composition_naming_the_key():
 
 
 @pytest.mark.parametrize(
+    "override, key",
+    [
+        ("obs.env=rgb", "obs.env"),
+        ("agent.weight=softmax", "agent.weight"),
+        ("scale.name=huge", "scale.name"),
+        ("generate.backend=slurm", "generate.backend"),
+        ("train.steps=many", "train.steps"),
+        ("data.seed=x1", "data.seed"),
+    ],
+)
+def test_named_options_and_types_fail_at_composition_naming_the_key(override, key):
+    with pytest.raises(ConfigCompositionException) as error:
+        make([override])
+    text = str(error.value) + str(error.value.__cause__)
+    assert key.split(".")[-1] in text and override.split("=")[1] in text
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ("seed=abc", "seed: Value 'abc' of type 'str' could not be converted to Integer"),
+        ("seed=-1", "seed must be >= 0"),
+        ("data.name=..", "data.name='..' must be one folder name"),
+        ("data.name=a/b", "data.name='a/b' must be one folder name"),
+        ("behaviour.noise=[0.5,0.1]", r"noise must be two numbers in \[0.0, 0.05\]"),
+        ("gamma=1.5", r"gamma must be in \(0, 1\]"),
+    ],
+)
+def test_top_level_and_plain_nodes_are_validated_naming_the_key(override, match):
+    with pytest.raises(ValueError, match=match):
+        validate(make([override]))
+
+
+def test_validated_options_compare_and_print_as_their_strings():
+    objects = validate(make(["obs=features", "agent.weight=binary"]))
+    assert objects["obs"].policy == "features" and f"{objects['agent'].weight}" == "binary"
+    assert objects["root"].seed == 0 and objects["data"].name == "box-features-cpu-seed0"
+
+
+@pytest.mark.parametrize(
     "override, match",
     [
         ("task.name=stack", "task.name='stack' is not allowed; choose one of: box"),
-        ("obs.env=rgb", "obs.env='rgb' is not allowed"),
         ("obs.image_size=0", "obs.image_size must be >= 1"),
         ("task.success_hold=0", "task.success_hold must be >= 1"),
         ("obs.reward=pixels", None),

@@ -4,5 +4,5 @@ defaults:
   - _self_
 
 method: tgr
-t0: ${task.tgr_t0}  # shared by all episodes; each task sets its own (conf/task)
+t0: null        # null: the task's task.tgr_t0 (srl.config.resolve_defaults); each task sets its own (conf/task)
 t0_mode: step    # step: rows t >= t0 are positive (the paper's wording) | end: the last t0 rows

@@ -6,7 +6,7 @@ defaults:
   - _self_
 
 method: tgr_i
-t0: ${task.tgr_t0}  # shared by all episodes; each task sets its own (conf/task)
+t0: null           # null: the task's task.tgr_t0 (srl.config.resolve_defaults); each task sets its own (conf/task)
 t0_mode: step
 iterations: 2
 combine: distill

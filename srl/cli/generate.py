@@ -3,45 +3,33 @@
     srl-generate task=box scale=cpu            # -> data/box-pixels-cpu-seed0
     srl-generate task=lift obs=features scale=tiny
 
-Killed midway, the same command resumes where it stopped; a finished dataset is reused.
+Killed midway, the same command resumes where it stopped; a finished dataset is reused
+(:func:`srl.jobs.generate.run_generate`).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import logging
+import sys
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from srl.config import env_kwargs, validate
-from srl.data.behaviour import BehaviourConfig
-from srl.data.generate import GenerateConfig, generate
+from srl.config import CONF_DIR
+from srl.jobs.generate import dataset_path, run_generate
 
-
-def generate_config(cfg: DictConfig) -> GenerateConfig:
-    groups = validate(cfg)
-    task, obs, scale, run = groups["task"], groups["obs"], groups["scale"], groups["generate"]
-    behaviour = {
-        k: tuple(v) if isinstance(v, list) else v
-        for k, v in OmegaConf.to_container(cfg.behaviour).items()
-    }
-    return GenerateConfig(
-        task=task.name, episodes=scale.episodes, seed=cfg.data.seed, workers=scale.workers,
-        **env_kwargs(task, obs), behaviour=BehaviourConfig(**behaviour), frames_per_batch=run.frames_per_batch,
-        shard_steps=run.shard_steps, backend=run.backend, ray=run.ray,
-    )  # fmt: skip
+log = logging.getLogger(__name__)
 
 
-def dataset_path(cfg: DictConfig) -> Path:
-    return Path(cfg.data.root) / cfg.data.name
-
-
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+@hydra.main(config_path=CONF_DIR, config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    dest = dataset_path(cfg)
-    manifest = generate(generate_config(cfg), dest)
+    try:
+        manifest = run_generate(cfg)
+    except ValueError as error:
+        log.error("%s", error)
+        sys.exit(2)
     print(
-        f"{dest}: {manifest.episodes} episodes, {manifest.steps} steps, "
+        f"{dataset_path(cfg)}: {manifest.episodes} episodes, {manifest.steps} steps, "
         f"{manifest.success_fraction:.0%} solved (hash {manifest.content_hash[:12]})"
     )
 

@@ -22,13 +22,11 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
+from srl.config import CONF_DIR
 from srl.pipeline import PipelineError, run_pipeline
 from srl.report.table import markdown_table
 
 log = logging.getLogger(__name__)
-
-# An absolute path: Hydra resolves a relative one from a console script as a package.
-CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
 
 def print_report(report: dict | None, job_dir: Path) -> None:

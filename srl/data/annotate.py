@@ -37,6 +37,15 @@ __all__ = [
 ]
 
 
+#: The episode-id sets of :class:`Annotations`, as saved.
+_SETS = ("reward", "policy_only", "demos", "validation", "unlabelled") + (
+    "demos_a",
+    "demos_b",
+    "unlabelled_a",
+    "unlabelled_b",
+)
+
+
 class AnnotationError(ValueError):
     """The simulated annotators cannot give what a method needs (e.g. no demonstration)."""
 
@@ -162,10 +171,10 @@ class Annotations:
 
     def to_dict(self) -> dict:
         """The ids, settings and counts, JSON-ready (the labels stay out)."""
-        names = ("reward", "policy_only", "demos", "validation", "unlabelled")
-        names += ("demos_a", "demos_b", "unlabelled_a", "unlabelled_b")
+        names = _SETS
         return {
             "dataset": str(self.dataset.root),
+            "content_hash": self.dataset.manifest.content_hash,
             "supervision": self.supervision,
             "budget": self.budget,
             "probability": self.probability,
@@ -176,6 +185,46 @@ class Annotations:
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+
+    @classmethod
+    def load(cls, path: str | Path, dataset: TrajectoryDataset | str | Path) -> Annotations:
+        """The annotations :meth:`save` wrote for ``dataset``, with the annotators' step
+        labels read again from its hidden ground truth (the labels are not saved).
+
+        Raises:
+            AnnotationError: ``path`` is not such a file, or was made on another dataset
+                (its ``content_hash`` differs) or holds ids outside the dataset.
+        """
+        if not isinstance(dataset, TrajectoryDataset):
+            dataset = TrajectoryDataset(dataset)
+        try:
+            saved = json.loads(Path(path).read_text())
+            ids = {name: torch.tensor(saved[name], dtype=torch.int64) for name in _SETS}
+            settings = {key: saved[key] for key in ("supervision", "budget", "probability", "seed")}
+            counts, content_hash = dict(saved["counts"]), saved["content_hash"]
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise AnnotationError(
+                f"{path}: not an annotations file of this srl ({type(error).__name__}: {error}); "
+                "annotate again (srl-reward or the pipeline's annotate stage)."
+            ) from None
+        if content_hash != dataset.manifest.content_hash:
+            raise AnnotationError(
+                f"{path} annotates a dataset with content hash {str(content_hash)[:12]}, but "
+                f"{dataset.root} has {dataset.manifest.content_hash[:12]}; annotate it again."
+            )
+        n = dataset.num_episodes
+        for name, values in ids.items():
+            if values.ndim != 1 or (
+                len(values) and not 0 <= int(values.min()) <= int(values.max()) < n
+            ):
+                raise AnnotationError(f"{path}: {name} holds episode ids outside 0..{n - 1}.")
+        success, _ = _ground_truth(dataset.root)
+        rows = dataset.episode_rows
+        return cls(
+            dataset=dataset, **settings, **ids, counts=counts,
+            validation_labels=success[rows(ids["validation"])],
+            demo_labels=success[rows(ids["demos"])] if settings["supervision"] == "timestep" else None,
+        )  # fmt: skip
 
 
 def _ground_truth(root: Path) -> tuple[torch.Tensor, torch.Tensor]:

@@ -18,10 +18,9 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig
 
-from srl.cli.generate import dataset_path
-from srl.config import validate
+from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
+from srl.jobs.generate import dataset_path
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
-from srl.pipeline.config import TIMESTEP_METHODS, job_methods
 from srl.pipeline.stages import (
     METHOD_STAGES,
     GenerateStage,
@@ -33,7 +32,6 @@ from srl.pipeline.stages import (
 
 log = logging.getLogger(__name__)
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 _GROUP_KEYS = ("reward", "agent", "supervision")
 
 
@@ -56,18 +54,20 @@ def _override_key(override: str) -> str:
 def method_overrides(cfg: DictConfig, overrides: list[str], method: str) -> list[str] | None:
     """The overrides that compose ``method``'s config from the job's (``None``: the job's
     config is already the method's)."""
-    reward = "sqil" if method == "bc" else method
+    reward = None if method == "bc" else method  # BC learns no reward: the job's group stays
     agent = "bc" if method == "bc" else None
     timestep = method in TIMESTEP_METHODS and cfg.supervision.kind != "timestep"
-    same_reward = cfg.reward.method == reward
+    same_reward = reward is None or cfg.reward.method == reward
     same_agent = agent is None or cfg.agent.name == agent
     if same_reward and same_agent and not timestep:
         return None
     changed = (
-        {"reward"} | ({"agent"} if agent else set()) | ({"supervision"} if timestep else set())
+        ({"reward"} if reward else set())
+        | ({"agent"} if agent else set())
+        | ({"supervision"} if timestep else set())
     )
     kept = [o for o in overrides if _override_key(o) not in changed]
-    new = [f"reward={reward}"]
+    new = [f"reward={reward}"] if reward else []
     if agent:
         new.append(f"agent={agent}")
     if timestep:  # sup_demo and sup_and_flat learn from D_0's step labels
@@ -82,7 +82,7 @@ def compose_method(cfg, overrides, method, *, config_name: str) -> DictConfig:
         return cfg
     if GlobalHydra.instance().is_initialized():
         return compose(config_name, overrides=edited)
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         return compose(config_name, overrides=edited)
 
 
@@ -101,13 +101,16 @@ class _Runner:
         self.ran: list[str] = []
 
     def stage(self, stage: Stage, run, label: str) -> None:
-        upstream = run.hashes.get(stage.upstream) if stage.upstream else None
-        if stage.upstream and upstream is None:
+        if not stage.applies(run):
+            return
+        source = stage.upstream_of(run)
+        upstream = run.hashes.get(source) if source else None
+        if source and upstream is None:
             if stage.name in self.selected:
                 raise PipelineError(
-                    f"{label}: stage {stage.name} needs stage {stage.upstream}'s output, which "
+                    f"{label}: stage {stage.name} needs stage {source}'s output, which "
                     f"has not been made with this configuration; run it first "
-                    f"(add {stage.upstream} to pipeline.stages)."
+                    f"(add {source} to pipeline.stages)."
                 )
             return
         digest = config_hash(stage.name, stage.config(run), upstream)

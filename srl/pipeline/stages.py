@@ -2,17 +2,20 @@
 
 A stage has an output folder, the configuration that decides its output
 (:meth:`Stage.config`, hashed with the upstream stage's hash into ``done.json``) and a
-:meth:`Stage.run` that reuses the building blocks of ``srl-generate``, ``srl-reward``,
-``srl-train`` and ``srl-report``. ``generate`` and ``report`` act on the whole job; the
-others on one method, in ``<job dir>/<method>/``.
+:meth:`Stage.run` over the jobs of :mod:`srl.jobs` (generate, reward, train) and
+``srl-report``'s builder. ``generate`` and ``report`` act on the whole job; the others on
+one method, in ``<job dir>/<method>/``. Data flows one way: each stage reads what its
+upstream stage wrote (the reward stage the annotate stage's annotations, the train stage
+the relabel stage's dataset), and an agent that reads no reward (BC) skips the reward and
+relabel stages and trains on the logged dataset.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import json
 import logging
-import re
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,13 +23,14 @@ from typing import ClassVar
 
 from omegaconf import DictConfig, OmegaConf
 
-from srl.cli.generate import generate_config
-from srl.cli.reward import run_dir_name, run_reward
-from srl.cli.train import run_train
 from srl.config import validate
 from srl.data import TrajectoryDataset, annotate
+from srl.data.annotate import Annotations
 from srl.data.generate import generate
 from srl.data.schema import Manifest
+from srl.jobs.generate import generate_config
+from srl.jobs.reward import reward_dir_name, run_reward
+from srl.jobs.train import run_train
 from srl.rewards import RewardRelabel
 from srl.rewards.relabel import relabel_dataset
 
@@ -71,6 +75,11 @@ class MethodRun:
     def agent(self) -> str:
         return str(self.cfg.agent.name)
 
+    @property
+    def reads_reward(self) -> bool:
+        """Whether this method's agent reads rewards (BC does not: no reward, no relabel)."""
+        return validate(self.cfg)["agent"].reads_reward
+
     def stage_dir(self, stage: str) -> Path:
         return self.dir / stage
 
@@ -80,6 +89,14 @@ class Stage:
 
     name: ClassVar[str]
     upstream: ClassVar[str | None]  # the stage whose output (and hash) this one reads
+
+    def applies(self, run) -> bool:
+        """Whether ``run`` has this stage at all (BC has no reward and relabel stages)."""
+        return True
+
+    def upstream_of(self, run) -> str | None:
+        """The stage whose output ``run``'s instance of this stage reads."""
+        return self.upstream
 
     def out_dir(self, run) -> Path:
         return run.stage_dir(self.name)
@@ -134,42 +151,53 @@ class AnnotateStage(Stage):
     def config(self, run: MethodRun) -> dict:
         return {"supervision": _container(run.cfg.supervision), "seed": int(run.cfg.seed)}
 
+    @staticmethod
+    def annotations(run: MethodRun) -> Path:
+        return run.stage_dir("annotate") / "annotations.json"
+
     def run(self, run: MethodRun) -> dict:
         supervision = validate(run.cfg)["supervision"]
         annotations = annotate(
             TrajectoryDataset(run.job.dataset), seed=int(run.cfg.seed), **supervision.kwargs()
         )
         out = self.out_dir(run)
-        annotations.save(out / "annotations.json")
+        annotations.save(self.annotations(run))
         (out / "summary.txt").write_text(annotations.summary() + "\n")
         log.info("%s: %s", run.method, annotations.summary())
         return {"counts": annotations.counts}
 
 
 class RewardStage(Stage):
-    """3. Learn the reward (``srl-reward``'s :func:`~srl.cli.reward.run_reward`); BC's
-    stage memorises D_E (sqil) only so that the trainer gets a relabelled dataset."""
+    """3. Learn the reward (:func:`srl.jobs.reward.run_reward`) from the annotate stage's
+    annotations. Agents that read no reward (BC) have no reward stage."""
 
     name, upstream = "reward", "annotate"
 
+    def applies(self, run: MethodRun) -> bool:
+        return run.reads_reward
+
     def config(self, run: MethodRun) -> dict:
-        steps, batch = validate(run.cfg)["scale"].reward_budget(str(run.cfg.obs.reward))
+        groups = validate(run.cfg)
+        obs = str(groups["obs"].reward)
+        steps, batch = groups["scale"].reward_budget(obs)
+        reward = dataclasses.asdict(groups["reward"])
         return {
-            "reward": _container(run.cfg.reward, _COSMETIC["reward"]),
-            "obs": str(run.cfg.obs.reward),
+            "reward": {k: v for k, v in reward.items() if k not in _COSMETIC["reward"]},
+            "obs": obs,
             "steps": steps,
             "batch": batch,
-            "device": str(run.cfg.device),
+            "device": str(groups["root"].device),
         }
 
     @staticmethod
     def reward_dir(run: MethodRun) -> Path:
-        return run.stage_dir("reward") / run_dir_name(run.cfg)
+        return run.stage_dir("reward") / reward_dir_name(run.cfg)
 
     def run(self, run: MethodRun) -> dict:
         cfg = run.cfg.copy()
         cfg.reward.relabel = False  # the relabel stage writes the copy
-        metrics = run_reward(cfg, self.out_dir(run))
+        annotations = Annotations.load(AnnotateStage.annotations(run), run.job.dataset)
+        metrics = run_reward(cfg, self.out_dir(run), annotations=annotations)
         log.info("%s: V %s", run.method, json.dumps(metrics["quality"]))
         return {"reward_dir": str(self.reward_dir(run))}
 
@@ -178,6 +206,9 @@ class RelabelStage(Stage):
     """4. A copy of the dataset whose ``("next", "reward")`` is the learned reward's."""
 
     name, upstream = "relabel", "reward"
+
+    def applies(self, run: MethodRun) -> bool:
+        return run.reads_reward
 
     def config(self, run: MethodRun) -> dict:
         return {}
@@ -189,17 +220,20 @@ class RelabelStage(Stage):
     def run(self, run: MethodRun) -> dict:
         transform = RewardRelabel.load(RewardStage.reward_dir(run) / "reward_model.pt")
         relabelled = relabel_dataset(
-            transform, run.job.dataset, self.dataset(run), note=run_dir_name(run.cfg)
+            transform, run.job.dataset, self.dataset(run), note=reward_dir_name(run.cfg)
         )
         return {"dataset": str(relabelled.root)}
 
 
 class TrainStage(Stage):
-    """5. Offline RL (``srl-train``'s :func:`~srl.cli.train.run_train`): CRR or D4PG on the
-    relabelled dataset, or BC on D_E. The trainer evaluates the policy in the env every
-    ``train.eval_every`` updates and at the end; an interrupted stage resumes."""
+    """5. Offline RL (:func:`srl.jobs.train.run_train`): CRR or D4PG on the relabelled
+    dataset, or BC on D_E of the logged one. The trainer evaluates the policy in the env
+    every ``train.eval_every`` updates and at the end; an interrupted stage resumes."""
 
     name, upstream = "train", "relabel"
+
+    def upstream_of(self, run: MethodRun) -> str:
+        return "relabel" if run.reads_reward else "annotate"
 
     def config(self, run: MethodRun) -> dict:
         cfg = run.cfg
@@ -215,9 +249,9 @@ class TrainStage(Stage):
 
     def run(self, run: MethodRun) -> dict:
         cfg = run.cfg.copy()
-        cfg.train.dataset = str(RelabelStage.dataset(run))
+        cfg.train.dataset = str(RelabelStage.dataset(run) if run.reads_reward else run.job.dataset)
         if run.method == "bc":  # BC clones D_E (D_0), the demonstrations of the annotators
-            cfg.train.episodes = str(run.stage_dir("annotate") / "annotations.json")
+            cfg.train.episodes = str(AnnotateStage.annotations(run))
         cfg.resume = run.resume
         summary = run_train(cfg, self.out_dir(run))
         return {"steps": summary["steps"], "final_success_rate": summary.get("final_success_rate")}
@@ -238,38 +272,6 @@ class EvaluateStage(Stage):
         return {"final": result["final"]}
 
 
-def reward_iterations(models: list[dict], combined: list[dict] | None = None) -> list[dict] | None:
-    """TGR-i's V scores per refinement iteration; ``None`` for other methods.
-
-    Each row holds the scores of the model iteration ``i`` gives, ``(R^A_i + R^B_i) / 2``,
-    from srl-reward's ``metrics.json`` ``iterations`` (``combined``), and under
-    ``"heads"`` each head's own scores at its selected (best) checkpoint. Metrics written
-    before ``iterations`` existed fall back to the mean of the two heads' scores.
-    ``combine=distill``'s last model (``tgr_i-distilled``) is no iteration's head: its
-    scores are ``reward_quality``."""
-    by_iteration: dict[int, dict[str, dict]] = {}
-    for model in models:
-        match = re.fullmatch(r"tgr_i-([AB])(\d+)", model["name"])
-        if match is None or "history" not in model:
-            continue
-        half, iteration = match[1], int(match[2])
-        best = next((h for h in model["history"] if h["step"] == model["best_step"]), None)
-        if best is not None and all(k in best for k in QUALITY_KEYS):
-            by_iteration.setdefault(iteration, {})[half] = {k: best[k] for k in QUALITY_KEYS}
-    if not by_iteration:
-        return None
-    combined = {int(row["iteration"]): row for row in combined or []}
-    rows = []
-    for iteration in sorted(by_iteration):
-        heads = by_iteration[iteration]
-        if iteration in combined:
-            scores = {k: float(combined[iteration][k]) for k in QUALITY_KEYS}
-        else:
-            scores = {k: sum(h[k] for h in heads.values()) / len(heads) for k in QUALITY_KEYS}
-        rows.append({"iteration": iteration, **scores, "heads": heads})
-    return rows
-
-
 def method_result(run: MethodRun) -> dict:
     """``result.json`` of one method (schema 1; see docs/pipeline.md)."""
     cfg = run.cfg
@@ -285,10 +287,13 @@ def method_result(run: MethodRun) -> dict:
     ]
     if not evaluations:
         raise ValueError(f"{train_dir}/summary.json holds no evaluation: nothing to score.")
-    reward_dir = RewardStage.reward_dir(run)
-    metrics = json.loads((reward_dir / "metrics.json").read_text())
     learned = run.method not in ("gt", "bc")
-    quality = {k: float(metrics["quality"][k]) for k in QUALITY_KEYS} if learned else None
+    reward_dir = RewardStage.reward_dir(run) if run.reads_reward else None
+    quality = iterations = None
+    if learned and reward_dir is not None:
+        metrics = json.loads((reward_dir / "metrics.json").read_text())
+        quality = {k: float(metrics["quality"][k]) for k in QUALITY_KEYS}
+        iterations = metrics.get("iterations")  # TGR-i's own report (None for the others)
     return {
         "schema": 1,
         "task": str(cfg.task.name),
@@ -301,13 +306,11 @@ def method_result(run: MethodRun) -> dict:
         "seed": int(cfg.seed),
         "scale": str(cfg.scale.name),
         "reward_quality": quality,
-        "reward_iterations": (
-            reward_iterations(metrics["models"], metrics.get("iterations")) if learned else None
-        ),
+        "reward_iterations": iterations,
         "evaluations": evaluations,
         "final": {k: evaluations[-1][k] for k in ("success_rate", "return")},
         "train_dir": str(train_dir.resolve()),
-        "reward_dir": str(reward_dir.resolve()) if run.method != "bc" else None,
+        "reward_dir": str(reward_dir.resolve()) if reward_dir is not None else None,
     }
 
 

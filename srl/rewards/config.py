@@ -43,7 +43,8 @@ class RewardConfig:
         trail_frames: oril TRAIL: the first rows of every episode in the constraining set.
         trail_weight: oril TRAIL: the weight of the constraint.
         t0: tgr, tgr_i: the shared time (eq. 3), read as ``t0_mode`` says. The Hydra
-            options ``reward=tgr`` and ``reward=tgr_i`` take the task's ``task.tgr_t0``.
+            options ``reward=tgr`` and ``reward=tgr_i`` leave it ``null``, which
+            :func:`srl.config.validate` fills with the task's ``task.tgr_t0``.
         t0_mode: ``step``: rows ``t >= t0`` of a demonstration are positive (the paper's
             wording); ``end``: its last ``t0`` rows are (a departure from the paper).
         iterations: tgr_i: refinement iterations i (eq. 5-6); 0 is TGR on halves.
@@ -80,7 +81,7 @@ class RewardConfig:
     nnpu_beta: float = 0.0
     trail_frames: int = 10
     trail_weight: float = 1.0
-    t0: int = 150
+    t0: Optional[int] = 150  # noqa: UP045 (null in a Hydra config: the task's tgr_t0)
     t0_mode: str = "step"
     iterations: int = 2
     combine: str = "distill"
@@ -121,9 +122,14 @@ class RewardConfig:
         _choice("combine", self.combine, COMBINES)
         _choice("metric", self.metric, METRICS)
         _choice("pixel_precision", self.pixel_precision, get_args(ConvPrecision))
+        if self.t0 is None and self.method in ("tgr", "tgr_i"):
+            raise ValueError(
+                f"reward.t0 is null for reward.method={self.method!r}: give one, or validate "
+                "the composed config (srl.config.validate), which takes the task's task.tgr_t0."
+            )
         for key, low in (("t0", 0), ("iterations", 0), ("trail_frames", 1), ("eval_every", 1),
                          ("patience", 0), ("threads", 1), ("pixel_channels", 1)):  # fmt: skip
-            if getattr(self, key) < low:
+            if getattr(self, key) is not None and getattr(self, key) < low:
                 raise ValueError(f"reward.{key} must be >= {low}, got {getattr(self, key)}.")
         for key in ("steps", "batch_size"):
             value = getattr(self, key)

@@ -73,7 +73,7 @@ def test_every_combination_composes_and_every_method_validates(
     if methods[0] in ("sup_demo", "sup_and_flat"):
         assert checked["supervision"].kind == "timestep"
     if methods[0] == "bc":
-        assert checked["agent"].name == "bc" and checked["reward"].method == "sqil"
+        assert checked["agent"].name == "bc" and not checked["agent"].reads_reward
 
 
 @pytest.mark.parametrize("task", options("task"))
@@ -149,7 +149,7 @@ def test_method_overrides_replace_the_reward_agent_and_supervision():
     cfg = make(["reward=tgr_i", "seed=3"])
     assert method_overrides(cfg, ["reward=tgr_i", "seed=3"], "tgr_i") is None
     assert method_overrides(cfg, ["reward=tgr_i", "seed=3"], "gt") == ["seed=3", "reward=gt"]
-    assert method_overrides(cfg, ["reward=tgr_i"], "bc") == ["reward=sqil", "agent=bc"]
+    assert method_overrides(cfg, ["reward=tgr_i"], "bc") == ["reward=tgr_i", "agent=bc"]
     assert method_overrides(cfg, ["+supervision=episode"], "sup_demo") == [
         "reward=sup_demo", "supervision=timestep",
     ]  # fmt: skip

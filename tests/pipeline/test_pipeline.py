@@ -48,6 +48,11 @@ def test_the_console_script_runs_every_stage_of_four_methods(data_root, tmp_path
         assert (result.reward_dir is None) == (method == "bc")
     iterations = load_result(job / "tgr_i" / "result.json").reward_iterations
     assert [row["iteration"] for row in iterations] == [0, 1, 2]  # reward.iterations=2
+    assert all(set(row["heads"]) == {"A", "B"} for row in iterations)  # TGR-i's own report
+    # BC reads no reward: no reward learned, no relabelled copy; it trains on the logged data
+    assert not (job / "bc" / "reward").exists() and not (job / "bc" / "relabel").exists()
+    summary = json.loads((job / "bc" / "train" / "summary.json").read_text())
+    assert Path(summary["dataset"]).resolve() == (data_root / "lift-features-tiny-seed0").resolve()
     # BC cloned D_E: the annotate stage's demonstrations
     demos = json.loads((job / "bc" / "annotate" / "annotations.json").read_text())["demos"]
     assert demos and (job / "bc" / "train" / "summary.json").is_file()

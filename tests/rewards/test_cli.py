@@ -12,7 +12,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 import srl.config  # noqa: F401  (registers the schemas)
-from srl.cli.reward import run_reward
+from srl.jobs.reward import run_reward
 from srl.data import TrajectoryDataset
 from srl.rewards import METHODS, RewardRelabel
 from tests.rewards.conftest import SEED

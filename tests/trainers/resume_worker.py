@@ -8,7 +8,8 @@ from __future__ import annotations
 import os
 import signal
 
-from srl.cli import train
+from srl.cli.train import main
+from srl.jobs import train
 
 KILL_AT = int(os.environ.get("SRL_TEST_KILL_AT", "0"))
 _build = train.build
@@ -29,4 +30,4 @@ def build(cfg, run_dir, *, extra_hooks=()):
 train.build = build
 
 if __name__ == "__main__":
-    train.main()
+    main()

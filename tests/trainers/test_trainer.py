@@ -15,7 +15,7 @@ from torchrl.objectives import HardUpdate
 
 import srl.config  # noqa: F401  (registers the schemas)
 import srl.trainers.offline
-from srl.cli.train import build, run_train
+from srl.jobs.train import build, run_train
 from srl.data import TrajectoryDataset
 from srl.nets import make_actor, make_critic
 from srl.objectives import CRRLoss
@@ -278,7 +278,7 @@ def test_make_agent_builds_pixel_agents_that_act_and_learn(name):
 
 
 def test_episode_lists_come_from_json_lists_or_annotations(tmp_path):
-    from srl.cli.train import episode_ids
+    from srl.jobs.train import episode_ids
 
     (tmp_path / "ids.json").write_text("[3, 1]")
     (tmp_path / "annotations.json").write_text('{"demos": [2, 5], "validation": [0]}')

@@ -1,0 +1,171 @@
+"""Schemas of the groups that say where and how big: ``task``, ``obs``, ``scale``,
+``generate`` and ``data``, and the top-level keys every stage shares."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Optional
+
+from srl.config.choices import check_choice, check_positive, choice
+from srl.envs.jaco_env import OBS_TYPES
+from srl.envs.tasks import TASKS
+
+__all__ = [
+    "Backend",
+    "DataConfig",
+    "EnvObs",
+    "GenerateRunConfig",
+    "NetInput",
+    "ObsConfig",
+    "RootConfig",
+    "ScaleConfig",
+    "ScaleName",
+    "TaskConfig",
+]
+
+#: What the env emits.
+EnvObs = choice("EnvObs", OBS_TYPES)
+#: What a reward net or a policy reads.
+NetInput = choice("NetInput", ("pixels", "features"))
+ScaleName = choice("ScaleName", ("tiny", "quick", "cpu", "paper"))
+#: Where ``srl-generate``'s workers run: processes here, or TorchRL's Ray collector.
+Backend = choice("Backend", ("local", "ray"))
+
+_DATASET_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._=+-]*")
+
+
+@dataclass
+class TaskConfig:
+    """``task``: which task, and when its episodes end (see :mod:`srl.envs.success`).
+
+    ``name`` is checked against :data:`srl.envs.tasks.TASKS` when validated (not an enum:
+    a project may register tasks of its own, ``docs/envs.md``).
+    """
+
+    name: str = "box"  # box | insertion | slide | stack_banana | lift | place_cradle
+    max_steps: int = 400  # episode cap (truncation)
+    steps_after_success: int = 20  # steps kept after the episode is solved, then terminated
+    success_hold: int = 5  # consecutive success steps that make the episode solved
+    tgr_t0: int = 150  # this task's TGR t0: the default of reward.t0 for tgr and tgr_i
+
+    def __post_init__(self) -> None:
+        check_choice("task.name", self.name, tuple(TASKS))
+        check_positive("task.max_steps", self.max_steps)
+        check_positive("task.steps_after_success", self.steps_after_success, 0)
+        check_positive("task.success_hold", self.success_hold)
+        check_positive("task.tgr_t0", self.tgr_t0, 0)
+
+
+@dataclass
+class ObsConfig:
+    """``obs``: what the env emits, and what the reward net and the policy read."""
+
+    env: EnvObs = EnvObs.pixels  # what the env emits: pixels | features | both
+    reward: NetInput = NetInput.pixels  # what the reward net reads
+    policy: NetInput = NetInput.pixels  # what the policy and critic read
+    image_size: int = 64  # camera height and width
+
+    def __post_init__(self) -> None:
+        for key in ("reward", "policy"):
+            value = getattr(self, key)
+            if self.env not in (value, "both"):
+                raise ValueError(
+                    f"obs.{key}={str(value)!r} needs the env to emit it, but "
+                    f"obs.env={str(self.env)!r}; use obs.env=both."
+                )
+        check_positive("obs.image_size", self.image_size)
+
+
+@dataclass
+class ScaleConfig:
+    """``scale``: how big every stage is."""
+
+    name: ScaleName = ScaleName.cpu
+    demo_episodes: int = 10  # srl-demo: expert episodes
+    episodes: int = 1000  # dataset size
+    workers: int = 2  # generation worker processes
+    train_steps: int = 20000  # srl-train: gradient updates
+    train_batch: int = 256  # srl-train: transitions per update
+    train_eval_every: int = 5000  # srl-train: updates between evaluations (0: final only)
+    train_eval_episodes: int = 20  # srl-train: env episodes per evaluation
+    train_checkpoint_every: int = 1000  # srl-train: updates between checkpoints
+    train_compile: bool = False  # srl-train: torch.compile the loss (train.compile's default)
+    reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
+    reward_batch: int = 256  # srl-reward: rows per step
+    # srl-reward with pixel reward nets (null: reward_steps / reward_batch): a conv net
+    # costs ~100x a feature MLP per row, so CPU scales train it on less.
+    reward_pixel_steps: Optional[int] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    reward_pixel_batch: Optional[int] = None  # noqa: UP045
+
+    def __post_init__(self) -> None:
+        for key in ("train_steps", "train_batch", "train_eval_episodes", "train_checkpoint_every"):
+            check_positive(f"scale.{key}", getattr(self, key))
+        check_positive("scale.train_eval_every", self.train_eval_every, 0)
+        for key in ("demo_episodes", "episodes", "workers", "reward_steps", "reward_batch"):
+            check_positive(f"scale.{key}", getattr(self, key))
+        for key in ("reward_pixel_steps", "reward_pixel_batch"):
+            if getattr(self, key) is not None:
+                check_positive(f"scale.{key}", getattr(self, key))
+
+    def reward_budget(self, obs: str) -> tuple[int, int]:
+        """``(steps, batch)`` of srl-reward's training for a reward net reading ``obs``."""
+        if obs == "pixels":
+            return (
+                self.reward_steps if self.reward_pixel_steps is None else self.reward_pixel_steps,
+                self.reward_batch if self.reward_pixel_batch is None else self.reward_pixel_batch,
+            )
+        return self.reward_steps, self.reward_batch
+
+
+@dataclass
+class GenerateRunConfig:
+    """``generate``: how ``srl-generate`` runs its workers and writes (never what they log)."""
+
+    backend: Backend = Backend.local  # local (worker processes here) | ray (TorchRL's RayCollector)
+    frames_per_batch: int = 200  # steps per collector batch
+    shard_steps: int = 20000  # steps per shard file on disk
+    ray: dict = field(default_factory=dict)  # backend=ray: ray.init and actor options
+
+    def __post_init__(self) -> None:
+        check_positive("generate.frames_per_batch", self.frames_per_batch)
+        check_positive("generate.shard_steps", self.shard_steps)
+
+
+@dataclass
+class DataConfig:
+    """``data``: where datasets live and which one a run reads or writes.
+
+    Attributes:
+        root: the folder of datasets.
+        seed: the generator's seed (``${seed}`` by default; pin it, ``data.seed=0``, to
+            share one dataset across seeds).
+        name: the dataset's folder under ``root``: one path component, no ``..``.
+    """
+
+    root: str = "data"
+    seed: int = 0
+    name: str = "dataset"
+
+    def __post_init__(self) -> None:
+        check_positive("data.seed", self.seed, 0)
+        if not _DATASET_NAME.fullmatch(self.name) or ".." in self.name:
+            raise ValueError(
+                f"data.name={self.name!r} must be one folder name (letters, digits and "
+                "'._=+-', no path separator, no '..'); data.root says where it lives."
+            )
+
+
+@dataclass
+class RootConfig:
+    """The top-level keys every stage shares."""
+
+    seed: int = 0  # every random draw: data, annotations, training, evaluation
+    device: str = "cpu"  # torch device for training and relabelling
+    gamma: float = 0.99  # discount of the critic and of returns-to-go
+    resume: bool = False  # srl-train: continue from the run directory's last checkpoint
+
+    def __post_init__(self) -> None:
+        check_positive("seed", self.seed, 0)
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}.")

@@ -1,0 +1,105 @@
+"""The reward job: annotate a dataset (or take its annotations), learn a reward with one
+method, save it, score it on V and, if asked, write the relabelled dataset."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+
+from srl.config import validate
+from srl.data import TrajectoryDataset, annotate
+from srl.data.annotate import Annotations
+from srl.rewards import RewardRelabel, make_reward_method
+from srl.rewards.methods import validation_quality
+from srl.rewards.relabel import relabel_dataset
+
+log = logging.getLogger(__name__)
+
+__all__ = ["reward_dir_name", "run_reward"]
+
+
+def reward_dir_name(cfg: DictConfig) -> str:
+    """The folder a reward run writes into: ``reward=<method>,supervision=<kind>,budget=<b>``."""
+    return f"reward={cfg.reward.method},supervision={cfg.supervision.kind},budget={cfg.supervision.budget}"
+
+
+def _model_record(report) -> dict:
+    record = {
+        "name": report.name, "labeller": report.labeller,
+        "train_episodes": len(report.train_episodes),
+    }  # fmt: skip
+    if report.result:
+        result = report.result
+        record |= {
+            "best_step": result.best_step, "best_value": result.best_value,
+            "steps_done": result.steps_done, "stopped_early": result.stopped_early,
+            "history": result.history,
+        }  # fmt: skip
+    return record
+
+
+def run_reward(
+    cfg: DictConfig, out_dir: str | Path, *, annotations: Annotations | None = None
+) -> dict:
+    """Annotates (unless ``annotations`` are given), fits, saves and scores the reward of
+    ``cfg`` into ``out_dir / reward_dir_name(cfg)``; returns what its ``metrics.json`` holds.
+
+    Args:
+        cfg: the composed config (``task``, ``obs``, ``scale``, ``reward``, ``supervision``,
+            ``data``, ``seed``, ``device``).
+        out_dir: the run's folder.
+        annotations: the annotators' output on ``cfg``'s dataset (the pipeline's annotate
+            stage passes its own); ``None`` annotates here with ``cfg.supervision``.
+
+    Returns:
+        ``metrics.json``'s dict: V's scores under ``"quality"``, the annotation counts,
+        each model's training history, TGR-i's per-iteration scores under
+        ``"iterations"`` (``None`` for the other methods) and the reward config.
+    """
+    groups = validate(cfg)
+    reward, supervision, scale = groups["reward"], groups["supervision"], groups["scale"]
+    obs = str(groups["obs"].reward)
+    seed = groups["root"].seed
+    torch.set_num_threads(reward.threads)
+    out = Path(out_dir) / reward_dir_name(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    if annotations is None:
+        dataset = TrajectoryDataset(Path(groups["data"].root) / groups["data"].name)
+        annotations = annotate(dataset, seed=seed, **supervision.kwargs())
+    dataset = annotations.dataset
+    annotations.save(out / "annotations.json")
+    steps, batch = scale.reward_budget(obs)
+    method = make_reward_method(
+        reward, obs=obs, steps=steps, batch_size=batch, seed=seed, progress=reward.progress,
+        out_dir=out, device=groups["root"].device,
+    )  # fmt: skip
+    model = method.fit(annotations)
+    transform = RewardRelabel(model, threshold=reward.threshold)
+    transform.save(out / "reward_model.pt")
+    quality = validation_quality(transform, annotations)
+    metrics = {
+        "task": groups["task"].name, "dataset": str(dataset.root), "method": reward.method,
+        "obs": obs, "supervision": supervision.kind, "budget": supervision.budget, "seed": seed,
+        "quality": dataclasses.asdict(quality), "counts": annotations.counts,
+        "summary": annotations.summary(), "chosen_regularizer": getattr(method, "chosen", None),
+        "models": [_model_record(report) for report in method.reports],
+        "iterations": method.iteration_report(),
+        "config": dataclasses.asdict(reward),
+    }  # fmt: skip
+    if reward.relabel:
+        relabelled = relabel_dataset(
+            transform, dataset, out / "relabelled", note=reward_dir_name(cfg)
+        )
+        metrics["relabelled"] = str(relabelled.root)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    log.info(
+        "%s on %s (%s, %sx): V AUC-PR %.3f, precision %.3f, F1 %.3f", reward.method,
+        groups["task"].name, supervision.kind, supervision.budget, quality.auc_pr,
+        quality.precision, quality.f_score,
+    )  # fmt: skip
+    return metrics

@@ -1,0 +1,166 @@
+"""The train job: offline RL (CRR, BC or D4PG) on a relabelled dataset, evaluated in the env.
+
+:func:`build` turns a composed config into the dataset, the agent and TorchRL's
+``Trainer`` (nothing trained); :func:`run_train` trains and writes the run directory:
+``logs/``, ``eval.jsonl``, ``checkpoints/last.pt``, ``final.pt`` and ``summary.json``.
+With ``reward=gt`` (and an agent that reads rewards) the dataset is relabelled with the
+ground truth first, once, into ``<dataset's parent>/relabelled/<name>-gt`` (CRR-GT, the
+paper's upper bound).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import logging
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+
+from srl.config import env_kwargs, validate
+from srl.data import TrajectoryDataset
+from srl.envs import make_env
+from srl.nets.encoders import feature_inputs
+from srl.rewards.relabel import ground_truth_relabelled
+from srl.trainers import (
+    DatasetNotReadyError,
+    ReturnToGo,
+    check_dataset,
+    make_agent,
+    make_offline_trainer,
+    write_summary,
+)
+
+__all__ = [
+    "build",
+    "episode_ids",
+    "feature_normalization",
+    "run_train",
+    "training_dataset",
+    "training_device",
+]
+
+log = logging.getLogger(__name__)
+
+NORMALIZATION_ROWS = 50_000
+
+
+def feature_normalization(dataset: TrajectoryDataset, seed: int, *, hand_frame_props: int = 0):
+    """Mean and std of the feature encoder's input vector (``cat(features, proprio)``, and
+    the hand-frame terms of ``hand_frame_props`` props) over a fixed random subset of rows."""
+    generator = torch.Generator().manual_seed(seed)
+    rows = torch.randint(
+        len(dataset), (min(NORMALIZATION_ROWS, len(dataset)),), generator=generator
+    )
+    data = dataset.storage.get(rows)
+    x = feature_inputs(data.get("features"), data.get("proprio"), hand_frame_props)
+    return x.mean(0), x.std(0)
+
+
+def episode_ids(path: str) -> list[int]:
+    """Episode ids from a JSON list, or from srl-reward's ``annotations.json`` (its
+    ``demos``: D_E, what BC trains on)."""
+    loaded = json.loads(Path(path).read_text())
+    if isinstance(loaded, dict):
+        if "demos" not in loaded:
+            raise DatasetNotReadyError(f"{path}: a dict without 'demos' (D_E); give a JSON list.")
+        loaded = loaded["demos"]
+    if not loaded:
+        raise DatasetNotReadyError(f"{path}: no episode ids.")
+    return [int(i) for i in loaded]
+
+
+def training_device(name: str) -> torch.device:
+    """``device`` as a torch device; a CUDA device on a machine without one is refused."""
+    try:
+        device = torch.device(name)
+    except RuntimeError as error:
+        raise ValueError(f"device={name!r} is not a torch device ({error}).") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r}, but torch sees no CUDA device here; use device=cpu.")
+    return device
+
+
+def training_dataset(cfg: DictConfig) -> str:
+    """``train.dataset``, or with ``reward=gt`` (and an agent that reads rewards) its
+    ground-truth copy (:func:`~srl.rewards.relabel.ground_truth_relabelled`)."""
+    schemas = validate(cfg)
+    dataset = schemas["train"].dataset
+    if schemas["reward"].method != "gt" or not schemas["agent"].reads_reward:
+        return dataset
+    gt = ground_truth_relabelled(dataset)
+    if not gt.storage.get(slice(None)).get(("next", "reward")).any():
+        raise DatasetNotReadyError(
+            f"reward=gt: {dataset} has no successful step, so its ground-truth "
+            "reward is all zeros; generate more episodes or use a dataset with successes."
+        )
+    log.info("reward=gt: training on %s", gt.root)
+    return str(gt.root)
+
+
+def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
+    """Validates ``cfg``, opens the data, builds the agent and the trainer (no training)."""
+    schemas = validate(cfg)
+    task, obs, agent_cfg, root = schemas["task"], schemas["obs"], schemas["agent"], schemas["root"]
+    train_cfg = dataclasses.replace(schemas["train"], dataset=training_dataset(cfg))
+    device = training_device(root.device)
+    torch.set_num_threads(train_cfg.threads)
+    torch.manual_seed(root.seed)
+
+    env_options = env_kwargs(task, obs)
+    probe_env = make_env(task.name, seed=train_cfg.eval_seed, **env_options)
+    num_props = probe_env.num_props
+    low, high = probe_env.action_spec.space.low, probe_env.action_spec.space.high
+    observation_shapes = {
+        key: tuple(spec.shape) for key, spec in probe_env.observation_spec.items() if spec.ndim
+    }
+    probe_env.close()
+
+    sampler = None
+    plain = TrajectoryDataset(train_cfg.dataset, check_values=False)
+    check_dataset(
+        plain, action_dim=low.numel(), observation_shapes=observation_shapes,
+        needs_reward=agent_cfg.reads_reward,
+    )  # fmt: skip
+    if train_cfg.episodes is not None:
+        sampler = plain.subset_sampler(episode_ids(train_cfg.episodes))  # global RNG: checkpointed
+    dataset = TrajectoryDataset(
+        train_cfg.dataset, batch_size=train_cfg.batch, sampler=sampler, check_values=True
+    )
+    features_dim = None
+    normalization = None
+    proprio_dim = dataset.manifest.keys["steps"]["proprio"].shape[-1]
+    if obs.policy == "features":
+        features_dim = dataset.manifest.keys["steps"]["features"].shape[-1]
+        hand_frame_props = num_props if agent_cfg.hand_frame else 0
+        normalization = feature_normalization(plain, root.seed, hand_frame_props=hand_frame_props)
+    agent = make_agent(
+        agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=root.gamma,
+        features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,
+        normalization=normalization,
+    )  # fmt: skip
+    agent.loss.to(device)
+    batch_transform = None
+    if getattr(agent.loss, "needs_return_to_go", False):
+        batch_transform = ReturnToGo(plain.returns_to_go(root.gamma))
+    make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_options)
+    trainer = make_offline_trainer(
+        train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
+        lr=agent_cfg.lr, lr_schedule=agent_cfg.lr_schedule, clip_norm=agent_cfg.clip_norm, resume=root.resume,
+        batch_transform=batch_transform, device=device,
+    )  # fmt: skip
+    for stage, hook in extra_hooks:
+        trainer.register_op(stage, hook)
+    return trainer, agent
+
+
+def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
+    """Builds and trains; returns the summary (also written to ``summary.json``)."""
+    trainer, agent = build(cfg, run_dir, extra_hooks=extra_hooks)
+    trainer.train()
+    torch.save(agent.loss.state_dict(), run_dir / "final.pt")
+    return write_summary(
+        trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=str(trainer.dataset.root)
+    )
