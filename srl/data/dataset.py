@@ -149,7 +149,7 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
 
     @property
     def episodes(self) -> TensorDictBase:
-        """Per-episode table: ``start``, ``length``, ``generator_index`` (and hidden keys)."""
+        """The per-episode table, ``start``, ``length``, ``generator_index`` (and hidden keys)."""
         hidden = [k for k in ("gt_solved",) if k in self._episodes.keys()]
         return self._episodes if not self.hidden_keys else self._episodes.exclude(*hidden)
 

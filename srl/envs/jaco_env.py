@@ -148,7 +148,7 @@ class JacoEnv(EnvBase):
     # ------------------------------------------------------------------ dm_control access
     @property
     def composer_env(self) -> composer.Environment:
-        """The underlying dm_control environment (privileged: for experts and tests)."""
+        """The underlying dm_control environment (privileged, for experts and tests)."""
         return self._env
 
     @property
