@@ -66,7 +66,7 @@ def make_agent(
         num_props: props in ``features`` (the env's ``num_props``), for ``cfg.hand_frame``.
         normalization: ``(loc, scale)`` of the feature encoder's
             :meth:`~srl.nets.FeatureEncoder.inputs`, set before the loss copies the
-            targets (``srl.cli.train.feature_normalization`` computes them).
+            targets (:func:`srl.jobs.train.feature_normalization` computes them).
 
     Returns:
         An :class:`Agent`.
