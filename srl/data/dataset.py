@@ -86,10 +86,26 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
             a truncated file, non-finite observations or a hash mismatch.
 
     Examples:
-        >>> ds = TrajectoryDataset("data/box-cpu", batch_size=256)  # doctest: +SKIP
-        >>> batch = ds.sample()  # doctest: +SKIP
-        >>> batch["next", "pixels_front"].shape  # doctest: +SKIP
-        torch.Size([256, 64, 64, 3])
+        On a dataset from ``srl-generate``, ``TrajectoryDataset("data/box-cpu",
+        batch_size=256).sample()`` is a batch of 256 transitions. Here, two 30-step
+        episodes of the scripted expert, written and opened again:
+
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> from srl.data import ShardWriter, episode_record, observation_keys
+        >>> from srl.envs import ExpertPolicy, make_env
+        >>> env = make_env("lift", obs="features", seed=0, expert=True, max_steps=30)
+        >>> tmp = tempfile.TemporaryDirectory()
+        >>> writer = ShardWriter(Path(tmp.name) / "lift")
+        >>> for index in range(2):
+        ...     rollout = env.rollout(30, ExpertPolicy(env.action_spec))
+        ...     writer.add(index, episode_record(rollout, observation_keys("features")))
+        >>> writer.finalise(task="lift", obs="features", generator={}).steps
+        60
+        >>> ds = TrajectoryDataset(Path(tmp.name) / "lift", batch_size=8)
+        >>> ds.sample()["next", "features"].shape
+        torch.Size([8, 22])
+        >>> env.close(); tmp.cleanup()
     """
 
     def __init__(

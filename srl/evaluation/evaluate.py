@@ -74,10 +74,15 @@ def evaluate(
         ValueError: if ``episodes < 1`` or the env emits no ``success_key``.
 
     Examples:
-        >>> from srl.envs import make_env  # doctest: +SKIP
-        >>> env = make_env("lift", obs="features", seed=1000)  # doctest: +SKIP
-        >>> evaluate(actor, env, 50).success_rate  # doctest: +SKIP
-        0.72
+        The scripted expert on one seeded lift episode (a trained actor goes the same
+        way, e.g. ``evaluate(actor, env, 50)``):
+
+        >>> from srl.envs import ExpertPolicy, make_env
+        >>> env = make_env("lift", obs="features", seed=1000, expert=True)
+        >>> result = evaluate(ExpertPolicy(env.action_spec), env, 1)
+        >>> result.success_rate, result.lengths
+        (1.0, [180])
+        >>> env.close()
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}.")
