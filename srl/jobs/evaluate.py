@@ -1,0 +1,131 @@
+"""The evaluate job: a finished ``srl-train`` run's weights on more episodes than it trained with.
+
+:func:`evaluate_run` rebuilds the agent from the run's own command line (its
+``.hydra/overrides.yaml``, composed again with srl's configs, so the nets, inputs and
+normalisation match), loads ``final.pt`` (or other weights), rolls the deterministic policy
+out in the task's env and writes ``eval_<weights>_<episodes>ep_seed<seed>.json`` into the run.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import pickle
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from srl.config import compose, env_kwargs, validate
+from srl.envs import make_env
+from srl.evaluation import evaluate
+from srl.jobs.train import build
+
+__all__ = ["evaluate_run", "run_config"]
+
+log = logging.getLogger(__name__)
+
+
+def run_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictConfig:
+    """The config an ``srl-train`` run composed, from its ``.hydra/overrides.yaml``.
+
+    The run's Hydra-only and ``resume`` overrides are dropped; ``overrides`` are applied
+    after the run's own (e.g. ``device=cpu`` for a run trained on a GPU).
+
+    Raises:
+        FileNotFoundError: ``run_dir`` has no ``.hydra/overrides.yaml`` (it is not the
+            directory of an ``srl-train`` run).
+    """
+    path = Path(run_dir) / ".hydra" / "overrides.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{path} is missing: {run_dir} is not an srl-train run directory "
+            "(srl-train writes its command line there)."
+        )
+    own = [o for o in OmegaConf.load(path) if not str(o).startswith(("hydra.", "resume="))]
+    return compose([*own, *overrides])
+
+
+def evaluate_run(
+    run_dir: str | Path,
+    *,
+    episodes: int,
+    seed: int | None = None,
+    weights: str | Path | None = None,
+    overrides: Sequence[str] = (),
+) -> dict:
+    """Evaluates a trained run's deterministic policy on ``episodes`` episodes.
+
+    Args:
+        run_dir: an ``srl-train`` run directory.
+        episodes: how many episodes (>= 1).
+        seed: the env's seed; default the run's ``train.eval_seed``, so the first
+            episodes start where the run's own evaluations did.
+        weights: the loss module's state dict, relative to ``run_dir`` (or absolute):
+            ``final.pt`` (the default), ``checkpoints/eval_step_<N>.pt`` (saved at each
+            evaluation) or ``checkpoints/step_<N>.pt``; not ``checkpoints/last.pt``, the
+            trainer's state.
+        overrides: Hydra overrides applied after the run's own (see :func:`run_config`).
+
+    Returns:
+        What the JSON file holds: ``run_dir``, ``weights``, ``episodes``, ``seed``,
+        ``success_rate``, ``return`` (the mean undiscounted return), and per episode
+        ``successes`` and ``lengths``; plus ``output``, the file's path.
+
+    Raises:
+        FileNotFoundError: no ``.hydra/overrides.yaml`` or no weights file.
+        ValueError: ``episodes < 1``; ``weights`` that are not a state dict (a trainer checkpoint); weights that
+            do not fit the agent the config builds (the run was trained with other
+            options, or with configs whose defaults have changed since); or a config
+            value out of range (naming its key).
+
+    Examples::
+
+        result = evaluate_run("runs/srl-train/<run name>", episodes=50, overrides=["device=cpu"])
+        result["success_rate"], result["output"]
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}.")
+    run_dir = Path(run_dir)
+    cfg = run_config(run_dir, overrides)
+    weights = Path(weights if weights is not None else "final.pt")
+    weights_path = weights if weights.is_absolute() else run_dir / weights
+    if not weights_path.is_file():
+        raise FileNotFoundError(f"{weights_path}: no such weights file.")
+    try:
+        state = torch.load(weights_path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # the trainer's checkpoint holds more than tensors
+        state = None
+    if not isinstance(state, dict) or "trainer" in state:
+        raise ValueError(
+            f"{weights_path} is not a loss state dict (a trainer checkpoint?); give final.pt "
+            "or checkpoints/eval_step_<N>.pt."
+        )
+    schemas = validate(cfg)
+    with tempfile.TemporaryDirectory() as scratch:  # the trainer's logs and checkpoints
+        _, agent = build(cfg, Path(scratch))
+    try:
+        agent.loss.load_state_dict(state)
+    except (RuntimeError, ValueError) as error:  # torch's key or tensordict's shape mismatch
+        raise ValueError(
+            f"{weights_path} does not fit the agent that {run_dir}'s config builds now (trained "
+            f"with other options, or configs whose defaults changed since):\n{error}"
+        ) from None
+    seed = schemas["train"].eval_seed if seed is None else seed
+    task, obs = schemas["task"], schemas["obs"]
+    env = make_env(task.name, seed=seed, **env_kwargs(task, obs))
+    try:
+        result = evaluate(agent.policy, env, episodes)
+    finally:
+        env.close()
+    output = run_dir / f"eval_{weights.stem}_{episodes}ep_seed{seed}.json"
+    out = {
+        "run_dir": str(run_dir), "weights": str(weights), "episodes": episodes, "seed": seed,
+        "success_rate": result.success_rate, "return": result.return_mean,
+        "successes": result.successes, "lengths": result.lengths,
+    }  # fmt: skip
+    output.write_text(json.dumps(out, indent=1))
+    log.info("%s: %d/%d solved", output, sum(result.successes), episodes)
+    return {**out, "output": str(output)}
