@@ -2,7 +2,9 @@
 
 Loads an ``srl-train`` run's ``final.pt``, samples transitions, and reports the CRR
 advantage and weight ``f`` separately on steps of solved and of failed episodes (read
-from the hidden ``gt_solved``: an experiment script, not library code).
+from the hidden ``gt_solved``: an experiment script, not library code). It reads
+``CRRLoss``'s private steps (``_embed``, ``_dist``, ``_advantage``, ``_weight_fn``, ``_q``):
+the per-row advantages and weights the loss only reports as means.
 
     python studies/crr_probe_weights.py runs/srl-train/lift-gt-crr_binary_hard-s0 \
         --dataset runs/relabelled/lift-features-cpu-seed0-gt
@@ -12,14 +14,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from srl.cli.train import CONF_DIR, build
 from srl.data import TrajectoryDataset
+from srl.jobs.evaluate import run_config
+from srl.jobs.train import build
 
 
 def main() -> None:
@@ -31,15 +33,16 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     run = Path(args.run)
-    overrides = [o for o in OmegaConf.load(run / ".hydra" / "overrides.yaml") if "hydra." not in o]
-    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
-        cfg = compose("config", overrides=[*overrides, "train.logger=none", "resume=false"])
-    trainer, agent = build(cfg, Path("/tmp/crr_probe_weights"))
-    agent.loss.load_state_dict(torch.load(run / "final.pt"))
+    cfg = run_config(run, ["train.logger=none"])  # the run's own command line
+    with tempfile.TemporaryDirectory() as scratch:
+        _, agent = build(cfg, Path(scratch))
+    agent.loss.load_state_dict(torch.load(run / "final.pt", weights_only=True))
     ds = TrajectoryDataset(args.dataset, with_ground_truth=True, check_values=False)
     solved = ds.episodes.get("gt_solved").reshape(-1).bool()
     rows = torch.randint(len(ds), (args.rows,), generator=torch.Generator().manual_seed(0))
     batch = ds.storage.get(rows)
+    if agent.loss.needs_return_to_go:  # advantage_q=return: A reads the logged G_t
+        batch.set("return_to_go", ds.returns_to_go(cfg.gamma)[rows].unsqueeze(-1))
     in_solved = solved[batch.get("episode").reshape(-1)]
     loss = agent.loss.eval()
     with torch.no_grad():
