@@ -46,7 +46,7 @@ class ClampedTanhNormal(TanhNormal):
         low: lower action bound.
         high: upper action bound.
         eps: the margin, as a fraction of the half range.
-        **kwargs: passed to ``TanhNormal``.
+        **kwargs: passed to :class:`~torchrl.modules.TanhNormal`.
     """
 
     def __init__(

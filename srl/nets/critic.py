@@ -127,7 +127,7 @@ def make_critic(
         **kwargs: passed to the head class (``hidden_dims``, ``num_atoms``, ...).
 
     Returns:
-        A ``TensorDictModule``.
+        A :class:`~tensordict.nn.TensorDictModule`.
 
     Examples:
         >>> from tensordict import TensorDict

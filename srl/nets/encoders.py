@@ -362,7 +362,8 @@ def make_encoder(
         **kwargs: passed to the encoder class.
 
     Returns:
-        A ``TensorDictModule``; the encoder itself is its ``.module`` (with ``out_dim``).
+        A :class:`~tensordict.nn.TensorDictModule`; the encoder itself is its ``.module``
+        (with ``out_dim``).
 
     Examples:
         >>> from tensordict import TensorDict

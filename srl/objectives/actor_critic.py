@@ -81,7 +81,7 @@ class ActorCriticLoss(LossModule):
     Subclasses implement :meth:`_target_action` and :meth:`_actor_loss`.
 
     Args:
-        actor_network: a ``ProbabilisticTensorDictSequential`` (``get_dist``).
+        actor_network: a :class:`~tensordict.nn.ProbabilisticTensorDictSequential` (``get_dist``).
         qvalue_network: reads observations (or the embedding) and ``action``, writes
             ``state_action_value`` ``(*batch, 1)`` and, if categorical,
             ``state_action_value_logits``.

@@ -16,11 +16,11 @@ class BCLoss(_TorchRLBCLoss):
     r"""Negative log-likelihood of the logged actions: :math:`L = -\mathbb{E}_{(s,a)\sim D_E}[\log\pi(a\mid s)]`.
 
     This is CRR with ``f = 1`` and no critic. With ``encoder_network``, the actor is run
-    as ``encoder -> actor`` (one ``ProbabilisticTensorDictSequential``), so BC trains
-    the encoder too and :attr:`policy` acts from raw observations.
+    as ``encoder -> actor`` (one :class:`~tensordict.nn.ProbabilisticTensorDictSequential`),
+    so BC trains the encoder too and :attr:`policy` acts from raw observations.
 
     Args:
-        actor_network: a ``ProbabilisticTensorDictSequential``, e.g.
+        actor_network: a :class:`~tensordict.nn.ProbabilisticTensorDictSequential`, e.g.
             :func:`~srl.nets.actor.make_actor`.
 
     Keyword Args:

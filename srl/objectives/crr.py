@@ -197,8 +197,8 @@ class CRRLoss(ActorCriticLoss):
     actor and critic read the observation keys themselves.
 
     Args:
-        actor_network: a ``ProbabilisticTensorDictSequential`` (``get_dist``), e.g.
-            :func:`~srl.nets.actor.make_actor`.
+        actor_network: a :class:`~tensordict.nn.ProbabilisticTensorDictSequential`
+            (``get_dist``), e.g. :func:`~srl.nets.actor.make_actor`.
         qvalue_network: reads observations (or the embedding) and ``action``, writes
             ``state_action_value`` ``(*batch, 1)`` and, if categorical,
             ``state_action_value_logits``; e.g. :func:`~srl.nets.critic.make_critic`.

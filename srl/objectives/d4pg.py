@@ -74,7 +74,7 @@ class D4PGLoss(ActorCriticLoss):
     n-step returns: a ``MultiStep`` transform's ``steps_to_next_obs`` gives ``γⁿ``.
 
     Args:
-        actor_network: a ``ProbabilisticTensorDictSequential``, e.g.
+        actor_network: a :class:`~tensordict.nn.ProbabilisticTensorDictSequential`, e.g.
             :func:`~srl.nets.actor.make_actor`.
         qvalue_network: e.g. :func:`~srl.nets.critic.make_critic` with
             ``head="categorical"``.

@@ -113,8 +113,9 @@ class SampleBatch(TrainerHookBase):
 class TargetUpdate(TrainerHookBase):
     """``post_optim``: steps a TorchRL ``SoftUpdate``/``HardUpdate``; keeps its counter.
 
-    ``HardUpdate`` counts calls and copies on every ``(interval + 1)``-th; the counter is
-    saved so that a resumed run copies on the same steps.
+    :class:`~torchrl.objectives.HardUpdate` counts calls and copies on every
+    ``(interval + 1)``-th; the counter is saved so that a resumed run copies on the same
+    steps.
     """
 
     def __init__(self, updater: TargetNetUpdater) -> None:
