@@ -35,11 +35,17 @@ from srl.rewards import RewardRelabel
 __all__ = ["RewardRun", "generate", "learn_reward", "train"]
 
 
+def _quoted(value: str | Path) -> str:
+    """A Hydra override value taken literally (paths hold ``,`` and ``=``)."""
+    return "'" + str(value).replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
 def _dataset_overrides(dataset: str | Path) -> list[str]:
+    """``data.root``/``data.name`` at ``dataset`` and, from its manifest, its ``task``."""
     path = Path(dataset)
     manifest = json.loads((path / "manifest.json").read_text()) if path.is_dir() else {}
     task = manifest.get("task")
-    return [f"data.root={path.parent}", f"data.name={path.name}"] + (
+    return [f"data.root={_quoted(path.parent)}", f"data.name={_quoted(path.name)}"] + (
         [f"task={task}"] if task else []
     )
 
@@ -54,7 +60,7 @@ def generate(
         Its :class:`~srl.data.schema.Manifest`.
     """
     cfg = compose(
-        [f"task={task}", f"obs={obs}", f"scale={scale}", f"data.root={root}", f"seed={seed}",
+        [f"task={task}", f"obs={obs}", f"scale={scale}", f"data.root={_quoted(root)}", f"seed={seed}",
          *overrides]
     )  # fmt: skip
     return run_generate(cfg)
@@ -106,7 +112,7 @@ def train(
     task_override = [f"task={task}"] if task else []
     cfg = compose(
         [*_dataset_overrides(dataset), *task_override, f"obs={obs}", f"scale={scale}",
-         f"agent={agent}", f"train.dataset={dataset}", f"seed={seed}", *overrides]
+         f"agent={agent}", f"train.dataset={_quoted(dataset)}", f"seed={seed}", *overrides]
     )  # fmt: skip
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -21,10 +22,9 @@ def generate_config(cfg: DictConfig) -> GenerateConfig:
     ``scale``, ``generate``, ``behaviour`` and ``data.seed`` of ``cfg``."""
     groups = validate(cfg)
     task, obs, scale, run = groups["task"], groups["obs"], groups["scale"], groups["generate"]
-    behaviour = groups["behaviour"]
-    for key, value in vars(behaviour).items():  # pairs: tuples, as the manifest records them
-        if isinstance(value, list):
-            setattr(behaviour, key, tuple(value))
+    behaviour = groups["behaviour"]  # pairs as tuples, as the manifest records them
+    pairs = {k: tuple(v) for k, v in vars(behaviour).items() if isinstance(v, list)}
+    behaviour = dataclasses.replace(behaviour, **pairs)
     return GenerateConfig(
         task=task.name, episodes=scale.episodes, seed=groups["data"].seed, workers=scale.workers,
         **env_kwargs(task, obs), behaviour=behaviour, frames_per_batch=run.frames_per_batch,

@@ -48,7 +48,8 @@ def test_the_console_script_runs_every_stage_of_four_methods(data_root, tmp_path
         assert (result.reward_dir is None) == (method == "bc")
     iterations = load_result(job / "tgr_i" / "result.json").reward_iterations
     assert [row["iteration"] for row in iterations] == [0, 1, 2]  # reward.iterations=2
-    assert all(set(row["heads"]) == {"A", "B"} for row in iterations)  # TGR-i's own report
+    raw = json.loads((job / "tgr_i" / "result.json").read_text())["reward_iterations"]
+    assert all(set(row["heads"]) == {"A", "B"} for row in raw)  # TGR-i's own report
     # BC reads no reward: no reward learned, no relabelled copy; it trains on the logged data
     assert not (job / "bc" / "reward").exists() and not (job / "bc" / "relabel").exists()
     summary = json.loads((job / "bc" / "train" / "summary.json").read_text())
