@@ -182,6 +182,8 @@ def schema_section(key: str, cls: type) -> list[str]:
     intro, attributes = _docstring_parts(cls)
     for name in re.findall(r"\{class\}`~?([\w.]+)`", intro):  # fields another class documents
         module, _, attr = name.rpartition(".")
+        if not module:  # a bare name: MyST resolves it, there is no module to read here
+            continue
         other = getattr(importlib.import_module(module), attr, None)
         if dataclasses.is_dataclass(other):
             attributes = {**_docstring_parts(other)[1], **attributes}
