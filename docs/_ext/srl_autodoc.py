@@ -2,8 +2,9 @@
 
 Why autodoc needs help: it reads a class's signature from, in this order, a metaclass
 ``__call__``, the class's ``__new__`` and only then ``__init__``. TorchRL and tensordict
-wrap all three: ``EnvBase``'s metaclass (``_EnvPostInit``), ``Sampler``'s (``_SamplerMeta``)
-and the datasets' (``_RayServiceMetaClass``) define ``__call__(cls, *args, **kwargs)``,
+define the first two: ``EnvBase``'s metaclass (``_EnvPostInit``), ``Sampler``'s
+(``_SamplerMeta``) and the datasets' (``_RayServiceMetaClass``) define ``__call__(cls,
+*args, **kwargs)``,
 and ``TensorDictModuleBase`` (so every ``LossModule``) defines ``__new__(cls, *args,
 **kwargs)``. Each is a pass-through to ``__init__``, yet autodoc stops at the first one
 and prints ``(*args, **kwargs)``. :func:`constructor_signature` reads ``__init__``
