@@ -20,8 +20,8 @@ import torch  # noqa: E402
 
 from srl.data.behaviour import VARIANTS  # noqa: E402
 from srl.data.dataset import TrajectoryDataset  # noqa: E402
-from srl.data.schema import PIXEL_KEYS  # noqa: E402
 from srl.data.storage import DatasetError  # noqa: E402
+from srl.envs.layout import PIXEL_KEYS  # noqa: E402
 
 __all__ = ["VariantCount", "behaviour_table", "montage", "statistics", "variant_counts"]
 

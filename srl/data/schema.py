@@ -19,20 +19,19 @@ from pathlib import Path
 
 import torch
 
+from srl.envs.layout import FEATURES_KEY, OBS_KEYS, PROPRIO_KEY
+
 SCHEMA_VERSION = 1
 MANIFEST = "manifest.json"
 
 #: Keys only the annotation simulator and the metrics may read.
 HIDDEN_KEYS = ("gt_success",)
-PIXEL_KEYS = ("pixels_front", "pixels_hand")
-FLOAT_OBS_KEYS = ("proprio", "features")
+FLOAT_OBS_KEYS = (PROPRIO_KEY, FEATURES_KEY)
 
 
 def observation_keys(obs: str) -> tuple[str, ...]:
-    """The observation keys a dataset generated with ``obs`` stores."""
-    keys = {"pixels": (*PIXEL_KEYS, "proprio"), "features": ("proprio", "features")}
-    keys["both"] = (*PIXEL_KEYS, "proprio", "features")
-    return keys[obs]
+    """The observation keys a dataset generated with ``obs`` stores (:mod:`srl.envs.layout`)."""
+    return OBS_KEYS[obs]
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,8 @@
 it reads the two cameras from composer and computes proprioception and features straight
 from the simulator, so the TorchRL layer adds little to the cost of a step.
 
-Observation keys (all at the root of the tensordict, and under ``"next"``):
+Observation keys (all at the root of the tensordict, and under ``"next"``), in the layout
+of :mod:`srl.envs.layout`:
 
 * ``pixels_front``, ``pixels_hand``: ``uint8`` images, **HWC** ``(size, size, 3)``;
 * ``proprio``: ``float32`` ``(36,)``: sin and cos of the 6 arm joint angles (12), arm joint
@@ -34,14 +35,14 @@ from torchrl.data import Bounded, Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import EnvBase
 
 from srl.envs import cameras, gl
+from srl.envs.layout import FEATURES_KEY, IMAGE_SIZE, PIXEL_KEYS, PROPRIO_DIM, PROPRIO_KEY
+from srl.envs.layout import features_dim as _features_dim
 from srl.envs.success import SuccessTracker
 from srl.envs.tasks import get_task
 
 ObsType = Literal["pixels", "features", "both"]
 OBS_TYPES = ("pixels", "features", "both")
-PROPRIO_DIM = 36
-_PROP_FEATURES, _TARGET_FEATURES = 16, 6
-PIXEL_KEYS = {"pixels_front": cameras.FRONT, "pixels_hand": cameras.HAND}
+_CAMERAS = dict(zip(PIXEL_KEYS, (cameras.FRONT, cameras.HAND), strict=True))
 
 
 class BehaviourHook(Protocol):
@@ -96,7 +97,7 @@ class JacoEnv(EnvBase):
         *,
         obs: ObsType = "pixels",
         seed: int | None = None,
-        image_size: int = 64,
+        image_size: int = IMAGE_SIZE,
         max_steps: int = 400,
         steps_after_success: int = 20,
         success_hold: int = 5,
@@ -164,6 +165,11 @@ class JacoEnv(EnvBase):
         """How many props ``features`` describes (16 entries each, before the goal points)."""
         return len(self._prop_qpos)
 
+    @property
+    def num_goals(self) -> int:
+        """How many goal points ``features`` describes (6 entries each, after the props)."""
+        return len(self._targets())
+
     def success_now(self) -> bool:
         """Ground-truth success of the current simulator state."""
         return bool(self.spec_.success(self._env.task, self._env.physics))
@@ -178,7 +184,7 @@ class JacoEnv(EnvBase):
             dtype=torch.float32,
             device=self.device,
         )
-        obs = {"proprio": Unbounded((PROPRIO_DIM,), dtype=torch.float32, device=self.device)}
+        obs = {PROPRIO_KEY: Unbounded((PROPRIO_DIM,), dtype=torch.float32, device=self.device)}
         flag = Categorical(2, shape=(1,), dtype=torch.bool, device=self.device)
         obs["success"], obs["solved"] = flag, flag.clone()
         if self.use_pixels:
@@ -186,8 +192,8 @@ class JacoEnv(EnvBase):
             for key in PIXEL_KEYS:
                 obs[key] = Bounded(0, 255, (size, size, 3), dtype=torch.uint8, device=self.device)
         if self.use_features:
-            dim = _PROP_FEATURES * len(self._prop_qpos) + _TARGET_FEATURES * len(self._targets())
-            obs["features"] = Unbounded((dim,), dtype=torch.float32, device=self.device)
+            dim = _features_dim(self.num_props, self.num_goals)
+            obs[FEATURES_KEY] = Unbounded((dim,), dtype=torch.float32, device=self.device)
         if self.expert is not None:
             obs["expert_action"] = self.action_spec.clone()
         if self.behaviour is not None:
@@ -249,15 +255,15 @@ class JacoEnv(EnvBase):
 
     def _observe(self, timestep, success: bool) -> dict:
         out = {
-            "proprio": torch.from_numpy(self._proprio().astype(np.float32)),
+            PROPRIO_KEY: torch.from_numpy(self._proprio().astype(np.float32)),
             "success": torch.tensor([success]),
             "solved": torch.tensor([self.tracker.solved]),
         }
         if self.use_pixels:
-            for key, camera in PIXEL_KEYS.items():
+            for key, camera in _CAMERAS.items():
                 out[key] = torch.from_numpy(timestep.observation[camera].copy())
         if self.use_features:
-            out["features"] = torch.from_numpy(self._features().astype(np.float32))
+            out[FEATURES_KEY] = torch.from_numpy(self._features().astype(np.float32))
         if self.expert is not None:
             expert_action = self.expert.act()
             out["expert_action"] = torch.from_numpy(expert_action.astype(np.float32))

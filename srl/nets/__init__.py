@@ -1,4 +1,7 @@
-"""Small torch modules shared by the reward nets and the agents: MLPs, encoders, heads."""
+"""Small torch modules shared by the reward nets and the agents: MLPs, encoders, heads.
+
+They read the observation layout of :mod:`srl.envs.layout`.
+"""
 
 from srl.nets.actor import (
     BoundedMeanNormal,
@@ -10,13 +13,9 @@ from srl.nets.actor import (
 from srl.nets.critic import CategoricalQValueHead, QValueHead, make_critic
 from srl.nets.encoders import (
     EMBEDDING_KEY,
-    FEATURES_KEY,
-    PIXEL_KEYS,
-    PROPRIO_KEY,
     FeatureEncoder,
     PixelEncoder,
     RandomShift,
-    hand_frame_terms,
     make_encoder,
 )
 from srl.nets.mlp import make_mlp
@@ -25,9 +24,6 @@ __all__ = [
     "BoundedMeanNormal",
     "FixedStdHead",
     "EMBEDDING_KEY",
-    "FEATURES_KEY",
-    "PIXEL_KEYS",
-    "PROPRIO_KEY",
     "CategoricalQValueHead",
     "ClampedTanhNormal",
     "FeatureEncoder",
@@ -37,7 +33,6 @@ __all__ = [
     "TanhGaussianHead",
     "make_actor",
     "make_critic",
-    "hand_frame_terms",
     "make_encoder",
     "make_mlp",
 ]

@@ -1,7 +1,8 @@
 """Observation encoders shared by the actor and the critic (and the reward nets).
 
 ``PixelEncoder`` reads the two uint8 HWC cameras and ``proprio``; ``FeatureEncoder``
-reads ``features`` and ``proprio``. Both map any leading batch shape to one vector.
+reads ``features``, ``proprio`` and optionally ``hand_frame`` (written by
+:class:`srl.envs.transforms.HandFrame`). Both map any leading batch shape to one vector.
 """
 
 from __future__ import annotations
@@ -14,17 +15,18 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import Tensor, nn
 
+from srl.envs.layout import (
+    FEATURES_KEY,
+    HAND_FRAME_KEY,
+    IMAGE_SIZE,
+    PIXEL_KEYS,
+    PROPRIO_DIM,
+    PROPRIO_KEY,
+)
 from srl.nets.mlp import make_mlp
 
-PIXEL_KEYS = ("pixels_front", "pixels_hand")
-PROPRIO_KEY = "proprio"
-FEATURES_KEY = "features"
+#: Where the encoders write, and the actor and critic read.
 EMBEDDING_KEY = "embedding"
-#: JacoEnv's ``proprio`` size (see :mod:`srl.envs.jaco_env`).
-PROPRIO_DIM = 36
-#: JacoEnv's ``features`` layout: per prop (position 3, quaternion 4, linear and angular
-#: velocity 6, position minus the grip point 3), then per goal point (position 3, minus grip 3).
-PROP_FEATURES, GOAL_FEATURES = 16, 6
 
 EncoderObs = Literal["pixels", "features"]
 ENCODER_OBS = ("pixels", "features")
@@ -115,7 +117,7 @@ class PixelEncoder(nn.Module):
         self,
         *,
         num_cameras: int = len(PIXEL_KEYS),
-        image_size: int = 64,
+        image_size: int = IMAGE_SIZE,
         channels: int = 32,
         num_layers: int = 4,
         feature_dim: int = 50,
@@ -196,64 +198,11 @@ class PixelEncoder(nn.Module):
         return torch.cat([self.projection(maps), self.proprio_mlp(proprio)], dim=-1)
 
 
-def quat_to_mat(q: Tensor) -> Tensor:
-    """``(..., 4)`` unit quaternions ``(w, x, y, z)`` to ``(..., 3, 3)`` rotation matrices."""
-    w, x, y, z = q.unbind(-1)
-    rows = [
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-    ]  # fmt: skip
-    return torch.stack(rows, -1).reshape(*q.shape[:-1], 3, 3)
-
-
-def hand_frame_dim(features_dim: int, num_props: int) -> int:
-    """Size of :func:`hand_frame_terms` for a ``features`` vector of ``features_dim``."""
-    goals, rest = divmod(features_dim - PROP_FEATURES * num_props, GOAL_FEATURES)
-    if num_props < 0 or goals < 0 or rest:
-        raise ValueError(
-            f"features of size {features_dim} do not hold {num_props} props "
-            f"({PROP_FEATURES} each) and whole goal points ({GOAL_FEATURES} each)."
-        )
-    return num_props * (9 + 3) + goals * 3
-
-
-def hand_frame_terms(features: Tensor, proprio: Tensor, num_props: int) -> Tensor:
-    """The object features in the hand's frame, computed from the observation.
-
-    Per prop its rotation relative to the hand (``R_hand^T R_prop``, 9) and its
-    grip-point vector in the hand's frame (3); per goal point its grip-point vector in
-    the hand's frame (3). The experts act on these quantities (grasp yaw, approach
-    offsets), which in the world frame are products of inputs an MLP has to learn; see
-    docs/learnability.md ("hand-frame inputs": lift BC 35 → 42 of 50).
-
-    ``proprio``'s last 9 entries are the pinch site's rotation matrix (row-major).
-    """
-    hand_t = proprio[..., -9:].reshape(*proprio.shape[:-1], 3, 3).transpose(-1, -2)
-    parts, vectors = [], []
-    for i in range(num_props):
-        base = PROP_FEATURES * i
-        parts.append((hand_t @ quat_to_mat(features[..., base + 3 : base + 7])).flatten(-2))
-        vectors.append(features[..., base + 13 : base + 16])
-    for start in range(PROP_FEATURES * num_props + 3, features.shape[-1], GOAL_FEATURES):
-        vectors.append(features[..., start : start + 3])
-    parts += [(hand_t @ v.unsqueeze(-1)).squeeze(-1) for v in vectors]
-    return torch.cat(parts, -1)
-
-
-def feature_inputs(features: Tensor, proprio: Tensor, hand_frame_props: int = 0) -> Tensor:
-    """``cat(features, proprio)`` and, with ``hand_frame_props > 0``, the
-    :func:`hand_frame_terms` of that many props: :class:`FeatureEncoder`'s input vector,
-    over which its standardisation statistics are taken."""
-    parts = [features, proprio]
-    if hand_frame_props:
-        parts.append(hand_frame_terms(features, proprio, hand_frame_props))
-    return torch.cat(parts, dim=-1)
-
-
 class FeatureEncoder(nn.Module):
     """Object features and proprioception to one vector: their concatenation, or an MLP of it.
 
+    ``forward`` takes ``features``, ``proprio`` and then one vector per ``extra_dims``
+    entry (``hand_frame``, from :class:`srl.envs.transforms.HandFrame`, for the agents).
     The concatenation is standardised first, ``(x - loc) / scale``, with buffers that
     start as the identity (0 and 1) and are set from data by :meth:`set_normalization`;
     being buffers, they travel with the state_dict and the checkpoint. Raw Jaco features
@@ -263,14 +212,14 @@ class FeatureEncoder(nn.Module):
     Args:
         features_dim: size of ``features``.
         proprio_dim: size of ``proprio``.
+        extra_dims: sizes of the vectors after ``proprio``.
         embed_dim: output size of the MLP; ``None`` skips the MLP (identity on the
             concatenation).
         hidden_dims: the MLP's hidden widths.
         layer_norm: LayerNorm in the MLP.
-        hand_frame_props: with ``n > 0``, :func:`hand_frame_terms` of the first ``n``
-            props are appended to the concatenation (before standardising).
 
     Attributes:
+        in_dims: the sizes of the vectors ``forward`` takes, in order.
         in_dim: size of the (standardised) input vector :meth:`inputs` builds.
         out_dim: ``embed_dim``, or ``in_dim`` without an MLP.
 
@@ -288,19 +237,16 @@ class FeatureEncoder(nn.Module):
         features_dim: int,
         proprio_dim: int = PROPRIO_DIM,
         *,
+        extra_dims: Sequence[int] = (),
         embed_dim: int | None = 256,
         hidden_dims: Sequence[int] = (256,),
         layer_norm: bool = True,
-        hand_frame_props: int = 0,
     ) -> None:
         super().__init__()
-        in_dim = features_dim + proprio_dim
-        if hand_frame_props:
-            in_dim += hand_frame_dim(features_dim, hand_frame_props)
-        self.features_dim = features_dim
-        self.proprio_dim = proprio_dim
-        self.hand_frame_props = hand_frame_props
-        self.in_dim = in_dim
+        self.in_dims = (features_dim, proprio_dim, *extra_dims)
+        if any(dim < 1 for dim in self.in_dims):
+            raise ValueError(f"FeatureEncoder's input sizes must be >= 1, got {self.in_dims}.")
+        self.in_dim = in_dim = sum(self.in_dims)
         self.register_buffer("loc", torch.zeros(in_dim))
         self.register_buffer("scale", torch.ones(in_dim))
         if embed_dim is None:
@@ -329,26 +275,28 @@ class FeatureEncoder(nn.Module):
         self.loc.copy_(loc)
         self.scale.copy_(scale.clamp(min=min_scale))
 
-    def inputs(self, features: Tensor, proprio: Tensor) -> Tensor:
-        """The raw input vector, ``(*batch, in_dim)``: :func:`feature_inputs`, after
-        checking the sizes. Standardisation statistics are taken over this."""
-        if features.shape[-1] != self.features_dim or proprio.shape[-1] != self.proprio_dim:
+    def inputs(self, *vectors: Tensor) -> Tensor:
+        """The raw input vector, ``(*batch, in_dim)``: the concatenation of ``vectors``,
+        after checking their sizes. Standardisation statistics are taken over this."""
+        sizes = tuple(vector.shape[-1] for vector in vectors)
+        if sizes != self.in_dims:
             raise ValueError(
-                f"FeatureEncoder expects features (..., {self.features_dim}) and proprio "
-                f"(..., {self.proprio_dim}), got {tuple(features.shape)} and "
-                f"{tuple(proprio.shape)}."
+                f"FeatureEncoder expects vectors of sizes {self.in_dims} (features, proprio, "
+                f"then the extra ones), got {[tuple(v.shape) for v in vectors]}."
             )
-        return feature_inputs(features, proprio, self.hand_frame_props)
+        return torch.cat(vectors, dim=-1)
 
-    def forward(self, features: Tensor, proprio: Tensor) -> Tensor:
-        """Maps ``(*batch, features_dim)``, ``(*batch, proprio_dim)`` to ``(*batch, out_dim)``."""
-        return self.mlp((self.inputs(features, proprio) - self.loc) / self.scale)
+    def forward(self, *vectors: Tensor) -> Tensor:
+        """Maps ``features``, ``proprio`` and the extra vectors, each ``(*batch, size)``,
+        to ``(*batch, out_dim)``."""
+        return self.mlp((self.inputs(*vectors) - self.loc) / self.scale)
 
 
 def make_encoder(
     obs: EncoderObs,
     *,
     features_dim: int | None = None,
+    hand_frame_dim: int = 0,
     out_key: str = EMBEDDING_KEY,
     **kwargs,
 ) -> TensorDictModule:
@@ -356,8 +304,11 @@ def make_encoder(
 
     Args:
         obs: ``"pixels"`` reads ``pixels_front``, ``pixels_hand`` and ``proprio``;
-            ``"features"`` reads ``features`` and ``proprio``.
+            ``"features"`` reads ``features``, ``proprio`` and, with ``hand_frame_dim``,
+            ``hand_frame``.
         features_dim: size of ``features`` (required for ``obs="features"``).
+        hand_frame_dim: size of ``hand_frame`` (:func:`srl.envs.hand_frame_dim`); 0 reads
+            none. The env and the batches must carry it (:class:`srl.envs.HandFrame`).
         out_key: where the embedding is written.
         **kwargs: passed to the encoder class.
 
@@ -379,9 +330,10 @@ def make_encoder(
     if obs == "features":
         if features_dim is None:
             raise ValueError('make_encoder("features") needs features_dim.')
+        extra = {HAND_FRAME_KEY: hand_frame_dim} if hand_frame_dim else {}
         return TensorDictModule(
-            FeatureEncoder(features_dim, **kwargs),
-            in_keys=[FEATURES_KEY, PROPRIO_KEY],
+            FeatureEncoder(features_dim, extra_dims=tuple(extra.values()), **kwargs),
+            in_keys=[FEATURES_KEY, PROPRIO_KEY, *extra],
             out_keys=[out_key],
         )
     raise ValueError(f"obs={obs!r} is not allowed; choose one of: {', '.join(ENCODER_OBS)}.")

@@ -11,8 +11,8 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-from srl.nets import FEATURES_KEY, PIXEL_KEYS, PROPRIO_KEY, FeatureEncoder, PixelEncoder, make_mlp
-from srl.nets.encoders import PROPRIO_DIM
+from srl.envs.layout import FEATURES_KEY, PIXEL_KEYS, PROPRIO_DIM, PROPRIO_KEY
+from srl.nets import FeatureEncoder, PixelEncoder, make_mlp
 
 __all__ = ["RewardHead", "input_keys"]
 

@@ -12,8 +12,8 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from srl.envs import PAPER_TASKS, TASKS, ExpertPolicy, JacoEnv, make_env
-from srl.envs.jaco_env import PROPRIO_DIM
+from srl.envs import PAPER_TASKS, TASKS, ExpertPolicy, JacoEnv, layout, make_env
+from srl.envs.layout import PROPRIO_DIM
 
 
 @pytest.mark.parametrize("task", sorted(TASKS))
@@ -24,6 +24,35 @@ def test_specs_pass_torchrl_checks_with_features(task):
     assert td["proprio"].shape == (PROPRIO_DIM,) and td["proprio"].dtype == torch.float32
     assert td["features"].shape == env.observation_spec["features"].shape
     assert "pixels_front" not in td.keys()
+    env.close()
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+def test_observations_follow_the_layout(task):
+    env = make_env(task, obs="both", seed=0, image_size=16)
+    spec = env.observation_spec
+    assert set(layout.OBS_KEYS["both"]) <= set(spec.keys())
+    for key in layout.PIXEL_KEYS:
+        assert spec[key].shape == (16, 16, 3)
+    assert spec[layout.PROPRIO_KEY].shape == (layout.PROPRIO_DIM,)
+    size = layout.features_dim(env.num_props, env.num_goals)
+    assert env.num_props >= 1 and spec[layout.FEATURES_KEY].shape == (size,)
+    td = env.reset()
+    data = env.physics.data
+    # the slices the hand-frame terms read hold what the layout says they hold
+    hand = td["proprio"][layout.PROPRIO_HAND_ROTATION].double()
+    np.testing.assert_allclose(hand.numpy(), data.site_xmat[env._tcp], atol=1e-6)
+    features, grips = td["features"], []
+    for i, qadr in enumerate(env._prop_qpos):
+        prop = features[layout.PROP_FEATURES * i : layout.PROP_FEATURES * (i + 1)]
+        quat = data.qpos[qadr + 3 : qadr + 7]
+        np.testing.assert_allclose(prop[layout.PROP_QUATERNION].numpy(), quat, atol=1e-6)
+        grips.append(prop[:3] - prop[layout.PROP_GRIP])
+    for start in range(layout.PROP_FEATURES * env.num_props, size, layout.GOAL_FEATURES):
+        goal = features[start : start + layout.GOAL_FEATURES]
+        grips.append(goal[:3] - goal[layout.GOAL_GRIP])
+    # every grip-point vector is measured from the same grip point
+    torch.testing.assert_close(torch.stack(grips), grips[0].expand(len(grips), 3))
     env.close()
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import doctest
 import math
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -15,6 +16,7 @@ import srl.nets.actor
 import srl.nets.critic
 import srl.nets.encoders
 import srl.nets.mlp
+from srl.envs import HandFrame, hand_frame_dim
 from srl.nets import (
     CategoricalQValueHead,
     ClampedTanhNormal,
@@ -27,6 +29,7 @@ from srl.nets import (
     make_encoder,
     make_mlp,
 )
+from tests.envs.hand_frame_reference import expected_terms, random_observation
 
 
 def images(*batch: int, size: int = 64) -> torch.Tensor:
@@ -173,8 +176,21 @@ def test_feature_encoder_identity_and_mlp():
     assert torch.equal(identity(features, proprio), torch.cat([features, proprio], -1))
     mlp = FeatureEncoder(7, embed_dim=12)
     assert mlp.out_dim == 12 and mlp(features, proprio).shape == (3, 12)
-    with pytest.raises(ValueError, match=r"features \(\.\.\., 7\)"):
+    with pytest.raises(ValueError, match=r"expects vectors of sizes \(7, 36\)"):
         mlp(torch.randn(3, 6), proprio)
+    with pytest.raises(ValueError, match=r"expects vectors of sizes \(7, 36\)"):
+        mlp(features, proprio, torch.randn(3, 2))
+
+
+def test_feature_encoder_concatenates_extra_vectors_in_order():
+    features, proprio, extra = torch.randn(3, 7), torch.randn(3, 36), torch.randn(3, 5)
+    enc = FeatureEncoder(7, extra_dims=(5,), embed_dim=None)
+    assert enc.in_dims == (7, 36, 5) and enc.in_dim == enc.out_dim == 48
+    assert torch.equal(enc(features, proprio, extra), torch.cat([features, proprio, extra], -1))
+    with pytest.raises(ValueError, match=r"sizes \(7, 36, 5\)"):
+        enc(features, proprio)
+    with pytest.raises(ValueError, match="must be >= 1"):
+        FeatureEncoder(7, extra_dims=(0,))
 
 
 def test_make_encoder_keys_and_errors():
@@ -186,12 +202,34 @@ def test_make_encoder_keys_and_errors():
         TensorDict(features=torch.zeros(2, 7), proprio=torch.zeros(2, 36), batch_size=[2])
     )
     assert td["z"].shape == (2, features.module.out_dim)
+    with_hand = make_encoder("features", features_dim=7, hand_frame_dim=3)
+    assert with_hand.in_keys == ["features", "proprio", "hand_frame"]
+    assert with_hand.module.in_dims == (7, 36, 3)
     with pytest.raises(ValueError, match="needs features_dim"):
         make_encoder("features")
     with pytest.raises(
         ValueError, match="obs='state' is not allowed; choose one of: pixels, features"
     ):
         make_encoder("state")
+
+
+def test_the_encoder_after_hand_frame_computes_what_the_fused_encoder_did():
+    # Before HandFrame, FeatureEncoder built mlp((cat(features, proprio, terms) - loc) / scale)
+    # itself; the policy must act the same for the same weights.
+    rng = np.random.default_rng(0)
+    pairs = [random_observation(rng, 2, 2) for _ in range(5)]
+    features = torch.tensor(np.stack([f for f, _ in pairs]), dtype=torch.float32)
+    proprio = torch.tensor(np.stack([p for _, p in pairs]), dtype=torch.float32)
+    terms = torch.tensor(np.stack([expected_terms(f, p, 2) for f, p in pairs]))
+    encoder = make_encoder(
+        "features", features_dim=44, hand_frame_dim=hand_frame_dim(44, 2), embed_dim=16
+    )
+    loc, scale = torch.randn(44 + 36 + 30), torch.rand(44 + 36 + 30) + 0.5
+    encoder.module.set_normalization(loc, scale)
+    td = HandFrame(2)(TensorDict(features=features, proprio=proprio, batch_size=[5]))
+    out = encoder(td)["embedding"]
+    fused = torch.cat([features, proprio, terms.float()], -1)
+    torch.testing.assert_close(out, encoder.module.mlp((fused - loc) / scale))
 
 
 LOW = torch.tensor([-2.0, 0.0, -0.5] * 3)
@@ -255,27 +293,6 @@ def test_fixed_std_actor_is_an_mse_likelihood_inside_the_bounds():
         make_actor(4, LOW, HIGH, std=0.0)
 
 
-def test_hand_frame_terms_rotate_into_the_hand_frame():
-    # a hand turned 90° about z: hand x = world y, hand y = -world x
-    hand = torch.tensor([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    proprio = torch.cat([torch.zeros(27), hand.flatten()])
-    prop = torch.zeros(16)
-    prop[3] = 1.0  # identity quaternion (w, x, y, z)
-    prop[13:16] = torch.tensor([1.0, 2.0, 3.0])  # prop minus grip, world frame
-    goal = torch.tensor([0.0, 0.0, 0.0, 0.0, 5.0, 0.0])  # goal minus grip = (0, 5, 0)
-    features = torch.cat([prop, goal])
-    out = srl.nets.encoders.hand_frame_terms(features, proprio, 1)
-    assert out.shape == (9 + 3 + 3,)
-    assert torch.allclose(out[:9], hand.T.flatten())  # R_hand^T R_prop with R_prop = I
-    assert torch.allclose(out[9:12], torch.tensor([2.0, -1.0, 3.0]))
-    assert torch.allclose(out[12:], torch.tensor([5.0, 0.0, 0.0]))
-    enc = FeatureEncoder(22, hand_frame_props=1)
-    assert enc.in_dim == 22 + 36 + 15 and enc.out_dim == 256
-    assert torch.allclose(enc.inputs(features, proprio)[58:], out)
-    with pytest.raises(ValueError, match="do not hold 2 props"):
-        FeatureEncoder(22, hand_frame_props=2)
-
-
 def test_actor_rejects_bad_bounds():
     with pytest.raises(ValueError, match="high > low"):
         make_actor(4, HIGH, LOW)
@@ -321,10 +338,3 @@ def test_actor_and_critic_share_one_encoder_output():
 def test_docstring_examples_run(module):
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0
-
-
-def test_proprio_size_agrees_with_the_env():
-    from srl.envs.jaco_env import PROPRIO_DIM as ENV_PROPRIO_DIM
-    from srl.nets.encoders import PROPRIO_DIM
-
-    assert PROPRIO_DIM == ENV_PROPRIO_DIM

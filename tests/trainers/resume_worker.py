@@ -5,11 +5,14 @@ Run by tests/trainers/test_resume.py: ``python resume_worker.py <hydra overrides
 
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 
 from srl.cli.train import main
-from srl.jobs import train
+
+# The module, not srl.jobs.train(), the function of the same name srl.jobs exports.
+train = importlib.import_module("srl.jobs.train")
 
 KILL_AT = int(os.environ.get("SRL_TEST_KILL_AT", "0"))
 _build = train.build
