@@ -18,10 +18,9 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from srl.config import compose, env_kwargs, validate
-from srl.envs import make_env
+from srl.config import compose, validate
 from srl.evaluation import evaluate
-from srl.jobs.train import build
+from srl.jobs.train import build, make_policy_env
 
 __all__ = ["evaluate_run", "run_config"]
 
@@ -114,8 +113,8 @@ def evaluate_run(
             f"with other options, or configs whose defaults changed since):\n{error}"
         ) from None
     seed = schemas["train"].eval_seed if seed is None else seed
-    task, obs = schemas["task"], schemas["obs"]
-    env = make_env(task.name, seed=seed, **env_kwargs(task, obs))
+    # the env as the run's own evaluations saw it (with the policy's observation transform)
+    env = make_policy_env(schemas["task"], schemas["obs"], schemas["agent"], seed=seed)
     try:
         result = evaluate(agent.policy, env, episodes)
     finally:

@@ -24,7 +24,7 @@ def _overrides(dataset, *extra):
     return [
         "task=lift", "obs=features", "scale=tiny", f"train.dataset={dataset}", "train.steps=6",
         "train.batch=8", "train.eval_every=0", "train.eval_episodes=1", "train.progress=false",
-        "task.max_steps=5", "agent.hidden_dims=[8,8]", *extra,
+        "task.max_steps=5", *extra,
     ]  # fmt: skip
 
 
@@ -91,8 +91,8 @@ def test_cli_errors_exit_2_naming_the_problem(run_dir, tmp_path, capsys):
     assert "absent.pt: no such weights file" in capsys.readouterr().err
     assert main([str(run_dir), "--episodes", "0"]) == 2
     assert "episodes must be >= 1" in capsys.readouterr().err
-    # weights of another agent: the config builds 8-wide nets
-    assert main([str(run_dir), "--override", "agent.hidden_dims=[16,16]"]) == 2
+    # CRR's weights into the BC agent the override builds: no critic to load them into
+    assert main([str(run_dir), "--override", "agent=bc"]) == 2
     assert "does not fit the agent" in capsys.readouterr().err
 
 
