@@ -14,15 +14,16 @@ import dataclasses
 import functools
 import json
 import logging
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
 from omegaconf import DictConfig
+from torchrl.envs import EnvBase, Transform, TransformedEnv
 
 from srl.config import env_kwargs, validate
 from srl.data import TrajectoryDataset
-from srl.envs import make_env
-from srl.nets.encoders import feature_inputs
+from srl.envs import FEATURES_KEY, PROPRIO_KEY, HandFrame, make_env
 from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
     DatasetNotReadyError,
@@ -37,6 +38,8 @@ __all__ = [
     "build",
     "episode_ids",
     "feature_normalization",
+    "make_policy_env",
+    "policy_transform",
     "run_train",
     "training_dataset",
     "training_device",
@@ -47,15 +50,39 @@ log = logging.getLogger(__name__)
 NORMALIZATION_ROWS = 50_000
 
 
-def feature_normalization(dataset: TrajectoryDataset, seed: int, *, hand_frame_props: int = 0):
-    """Mean and std of the feature encoder's input vector (``cat(features, proprio)``, and
-    the hand-frame terms of ``hand_frame_props`` props) over a fixed random subset of rows."""
+def policy_transform(agent_cfg, obs: str, num_props: int) -> Transform | None:
+    """What turns observations into the policy encoder's inputs, on the env and the batches:
+    :class:`~srl.envs.HandFrame` for a ``features`` policy with ``hand_frame``, else ``None``."""
+    if obs == "features" and agent_cfg.hand_frame:
+        return HandFrame(num_props)
+    return None
+
+
+def make_policy_env(task, obs, agent_cfg, *, seed: int | None) -> EnvBase:
+    """The task's env as the agent's policy reads it: ``make_env`` with the ``task`` and
+    ``obs`` schemas, in a ``TransformedEnv`` with :func:`policy_transform` if there is one."""
+    env = make_env(task.name, seed=seed, **env_kwargs(task, obs))
+    transform = policy_transform(agent_cfg, obs.policy, env.num_props)
+    return env if transform is None else TransformedEnv(env, transform)
+
+
+def feature_normalization(
+    dataset: TrajectoryDataset,
+    seed: int,
+    *,
+    keys: Sequence[str] = (FEATURES_KEY, PROPRIO_KEY),
+    transform: Transform | None = None,
+):
+    """Mean and std of the feature encoder's input vector, ``cat`` of ``keys`` (after
+    ``transform``, e.g. ``HandFrame``'s ``hand_frame``), over a fixed random subset of rows."""
     generator = torch.Generator().manual_seed(seed)
     rows = torch.randint(
         len(dataset), (min(NORMALIZATION_ROWS, len(dataset)),), generator=generator
     )
     data = dataset.storage.get(rows)
-    x = feature_inputs(data.get("features"), data.get("proprio"), hand_frame_props)
+    if transform is not None:
+        data = transform(data)
+    x = torch.cat([data.get(key) for key in keys], dim=-1)
     return x.mean(0), x.std(0)
 
 
@@ -132,10 +159,13 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     features_dim = None
     normalization = None
     proprio_dim = dataset.manifest.keys["steps"]["proprio"].shape[-1]
+    transform = policy_transform(agent_cfg, obs.policy, num_props)
+    if transform is not None:
+        dataset.append_transform(transform)
     if obs.policy == "features":
         features_dim = dataset.manifest.keys["steps"]["features"].shape[-1]
-        hand_frame_props = num_props if agent_cfg.hand_frame else 0
-        normalization = feature_normalization(plain, root.seed, hand_frame_props=hand_frame_props)
+        keys = (FEATURES_KEY, PROPRIO_KEY, *(transform.out_keys if transform else ()))
+        normalization = feature_normalization(plain, root.seed, keys=keys, transform=transform)
     agent = make_agent(
         agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=root.gamma,
         features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,
@@ -145,7 +175,9 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     batch_transform = None
     if getattr(agent.loss, "needs_return_to_go", False):
         batch_transform = ReturnToGo(plain.returns_to_go(root.gamma))
-    make_eval_env = functools.partial(make_env, task.name, seed=train_cfg.eval_seed, **env_options)
+    make_eval_env = functools.partial(
+        make_policy_env, task, obs, agent_cfg, seed=train_cfg.eval_seed
+    )
     trainer = make_offline_trainer(
         train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
         lr=agent_cfg.lr, lr_schedule=agent_cfg.lr_schedule, clip_norm=agent_cfg.clip_norm, resume=root.resume,

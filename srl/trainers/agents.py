@@ -10,8 +10,8 @@ from torch import Tensor
 from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
+from srl.envs.layout import PROPRIO_DIM, hand_frame_dim
 from srl.nets import make_actor, make_critic, make_encoder
-from srl.nets.encoders import PROPRIO_DIM
 from srl.objectives import (
     ActorPolicy,
     BCLoss,
@@ -63,7 +63,9 @@ def make_agent(
         gamma: discount.
         features_dim: size of ``features`` (``obs="features"``).
         proprio_dim: size of ``proprio``.
-        num_props: props in ``features`` (the env's ``num_props``), for ``cfg.hand_frame``.
+        num_props: props in ``features`` (the env's ``num_props``), for ``cfg.hand_frame``:
+            the encoder then reads ``hand_frame`` too, which the env and the batches must
+            carry (:func:`srl.jobs.train.policy_transform`).
         normalization: ``(loc, scale)`` of the feature encoder's
             :meth:`~srl.nets.FeatureEncoder.inputs`, set before the loss copies the
             targets (:func:`srl.jobs.train.feature_normalization` computes them).
@@ -74,7 +76,7 @@ def make_agent(
     if obs == "features":
         encoder = make_encoder(
             "features", features_dim=features_dim, proprio_dim=proprio_dim, embed_dim=None,
-            hand_frame_props=num_props if cfg.hand_frame else 0,
+            hand_frame_dim=hand_frame_dim(features_dim, num_props) if cfg.hand_frame else 0,
         )  # fmt: skip
         if normalization is not None:
             encoder.module.set_normalization(*normalization)
