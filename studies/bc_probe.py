@@ -31,8 +31,7 @@ import torch
 from torch import nn
 
 from srl.data import EpisodeSubsetSampler, TrajectoryDataset
-from srl.envs import make_env
-from srl.nets import hand_frame_terms
+from srl.envs import hand_frame_terms, make_env
 
 OBS = ("proprio", "features")
 

@@ -19,9 +19,11 @@ from pathlib import Path
 
 import torch
 
+from srl.config import validate
 from srl.data import TrajectoryDataset
+from srl.envs import make_env
 from srl.jobs.evaluate import run_config
-from srl.jobs.train import build
+from srl.jobs.train import build, policy_transform
 
 
 def main() -> None:
@@ -41,6 +43,12 @@ def main() -> None:
     solved = ds.episodes.get("gt_solved").reshape(-1).bool()
     rows = torch.randint(len(ds), (args.rows,), generator=torch.Generator().manual_seed(0))
     batch = ds.storage.get(rows)
+    schemas = validate(cfg)
+    probe = make_env(schemas["task"].name)
+    transform = policy_transform(schemas["agent"], schemas["obs"].policy, probe.num_props)
+    probe.close()
+    if transform is not None:  # e.g. HandFrame: the inputs the run's batches carried
+        batch = transform(batch)
     if agent.loss.needs_return_to_go:  # advantage_q=return: A reads the logged G_t
         batch.set("return_to_go", ds.returns_to_go(cfg.gamma)[rows].unsqueeze(-1))
     in_solved = solved[batch.get("episode").reshape(-1)]

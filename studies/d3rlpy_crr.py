@@ -22,8 +22,7 @@ import numpy as np
 import torch
 
 from srl.data import TrajectoryDataset, to_d3rlpy
-from srl.envs import make_env
-from srl.nets import hand_frame_terms
+from srl.envs import hand_frame_terms, make_env
 
 
 def observation(td, num_props: int) -> torch.Tensor:
