@@ -15,7 +15,7 @@ rounds; a speedup is the median of the rounds' ratios, each listed in the JSON. 
 srl is also measured with its loss under ``torch.compile`` (srl-train's ``train.compile=true``),
 in the same ABBA pattern around d3rlpy; its compile time (the first update) is reported apart
 and left out of the rate. ``--no-compile`` skips it. With pixels, srl is also measured with
-its conv trunk in bfloat16 autocast (``agent.pixel_precision=bf16``), against d3rlpy's whole
+its conv trunk in bfloat16 autocast (``agent.model.pixel_precision=bf16``), against d3rlpy's whole
 update under the same autocast (d3rlpy has no precision option; the wrapper is ours) and
 against d3rlpy in fp32, with GFLOP/s against a bf16 ``torch.mm`` peak.
 

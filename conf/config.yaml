@@ -8,7 +8,7 @@ defaults:
   - obs: pixels     # pixels | features | both: what the env emits and the nets read
   - scale: cpu      # tiny (tests) | cpu (this 2-core machine) | paper (a GPU)
   - generate: local # local (worker processes here) | ray (TorchRL's RayCollector)
-  - agent: crr      # crr | bc | d4pg: the offline learner of `srl-train`
+  - agent: crr      # crr (Wang et al.'s CRR) | crr_mc (our variant, what the presets use) | bc | d4pg
   - reward: tgr_i   # tgr_i | tgr | oril | sqil | sup_and_flat | sup_demo | gt (srl-reward) | compare (srl-pipeline)
   - supervision: episode  # episode (D_E, p=1/16) | timestep (D_0, p=1/128, step labels)
   - _self_

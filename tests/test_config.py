@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import asdict, fields
 from pathlib import Path
+from typing import Literal, get_args, get_origin, get_type_hints
 
 import pytest
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 
-import srl.config  # noqa: F401  (registers the schemas)
-from srl.config import validate
+from srl.config import BCAgentConfig, CRRAgentConfig, D4PGAgentConfig, validate
+from srl.config.agent import AGENT_SCHEMAS, CRRLossSchema, D4PGLossSchema
+from srl.objectives import CRRConfig, D4PGConfig
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -54,7 +57,7 @@ def test_wrong_type_fails_at_composition_naming_the_key():
     "override, key",
     [
         ("obs.env=rgb", "obs.env"),
-        ("agent.weight=softmax", "agent.weight"),
+        ("agent.loss.weight=softmax", "agent.loss.weight"),
         ("scale.name=huge", "scale.name"),
         ("generate.backend=slurm", "generate.backend"),
         ("train.steps=many", "train.steps"),
@@ -85,8 +88,8 @@ def test_top_level_and_plain_nodes_are_validated_naming_the_key(override, match)
 
 
 def test_validated_options_compare_and_print_as_their_strings():
-    objects = validate(make(["obs=features", "agent.weight=binary"]))
-    assert objects["obs"].policy == "features" and f"{objects['agent'].weight}" == "binary"
+    objects = validate(make(["obs=features", "agent.loss.weight=binary"]))
+    assert objects["obs"].policy == "features" and f"{objects['agent'].loss.weight}" == "binary"
     assert objects["root"].seed == 0 and objects["data"].name == "box-features-cpu-seed0"
 
 
@@ -127,3 +130,107 @@ def test_tgr_t0_defaults_to_the_tasks_and_an_override_wins(method):
     assert validate(make(["task=slide", f"reward={method}", "reward.t0=30"]))["reward"].t0 == 30
     with pytest.raises(ValueError, match="task.tgr_t0 must be >= 0"):
         validate(make(["task.tgr_t0=-1"]))
+
+
+# --- agent: Wang et al.'s CRR, our variant, and the loss's options under agent.loss ---
+
+
+def agent(name: str, *overrides: str):
+    return validate(make([f"agent={name}", *overrides]))["agent"]
+
+
+def test_agent_crr_composes_to_the_papers_crr():
+    crr = agent("crr")
+    assert isinstance(crr, CRRAgentConfig) and isinstance(crr.loss, CRRConfig)
+    loss, model, optim = crr.loss, crr.model, crr.optim
+    # A = Q(s, a) - mean_j Q(s, a_j) over 4 policy samples, f = min(exp(A), 20), TD critic
+    assert (loss.weight, loss.advantage, loss.advantage_q) == ("exp", "mean", "critic")
+    assert (loss.beta, loss.max_weight, loss.num_action_samples) == (1.0, 20.0, 4)
+    assert loss.return_weight == 0.0
+    assert model.actor_std is None and model.critic == "categorical"  # learned σ; C51
+    assert (optim.lr, optim.lr_schedule) == (1e-4, "constant")
+    assert (crr.target_update, crr.hard_interval, crr.policy) == ("hard", 99, "actor")
+    # CRRConfig's own defaults are the same CRR
+    assert asdict(loss) == asdict(CRRConfig())
+
+
+def test_agent_crr_mc_composes_to_our_tuned_variant():
+    mc = agent("crr_mc")
+    assert isinstance(mc, CRRAgentConfig) and mc.name == "crr_mc"
+    assert (mc.loss.weight, mc.loss.advantage, mc.loss.advantage_q) == ("binary", "mean", "return")
+    assert mc.loss.return_weight == 1.0 and mc.model.critic == "categorical"
+    assert mc.model.actor_std == 0.1 and mc.optim.lr_schedule == "cosine"
+    assert (mc.target_update, mc.tau) == ("soft", 0.005)
+
+
+def test_each_agent_has_its_own_schema():
+    assert options("agent") == ["bc", "crr", "crr_mc", "d4pg"]
+    bc, d4pg = agent("bc"), agent("d4pg")
+    assert isinstance(bc, BCAgentConfig) and not hasattr(bc, "loss") and not bc.reads_reward
+    assert isinstance(d4pg, D4PGAgentConfig) and isinstance(d4pg.loss, D4PGConfig)
+    assert d4pg.reads_reward and d4pg.model.critic == "categorical"
+    assert {name: schema.__name__ for name, schema in AGENT_SCHEMAS.items()} == {
+        "crr": "CRRAgentConfig", "crr_mc": "CRRAgentConfig",
+        "d4pg": "D4PGAgentConfig", "bc": "BCAgentConfig",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "schema, config", [(CRRLossSchema, CRRConfig), (D4PGLossSchema, D4PGConfig)]
+)
+def test_a_loss_schema_keeps_its_configs_fields_defaults_and_values(schema, config):
+    assert issubclass(schema, config)
+    assert [f.name for f in fields(schema)] == [f.name for f in fields(config)]
+    assert asdict(schema()) == asdict(config())
+    hints, schema_hints = get_type_hints(config), get_type_hints(schema)
+    for name, hint in hints.items():
+        if get_origin(hint) is Literal:  # a named option: the same values, as an enum
+            assert [str(v) for v in schema_hints[name]] == list(get_args(hint)), name
+        else:
+            assert schema_hints[name] == hint, name
+
+
+def test_a_bad_loss_option_fails_at_composition_naming_agent_loss_weight():
+    with pytest.raises(ConfigCompositionException) as error:
+        make(["agent.loss.weight=softmax"])
+    text = str(error.value) + str(error.value.__cause__)
+    assert "full_key: agent.loss.weight" in text and "'softmax'" in text
+    assert "[exp, binary, bc]" in text
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        (["agent.optim.lr_schedule=linear"], "agent.optim.lr_schedule"),
+        (["agent.model.critic=quantile"], "agent.model.critic"),
+        (["agent=bc", "agent.policy=cwp"], "agent.policy"),  # CWP is CRR's
+        (["agent=bc", "agent.loss.weight=exp"], "agent.loss"),  # BC has no loss options
+        (["agent=d4pg", "agent.loss.weight=exp"], "agent.loss.weight"),
+        (["agent.name=bc"], "agent.name"),  # crr's schema: crr | crr_mc
+    ],
+)
+def test_agent_keys_and_options_are_checked_at_composition(overrides, key):
+    with pytest.raises(ConfigCompositionException) as error:
+        make(overrides)
+    assert f"full_key: {key}" in str(error.value) + str(error.value.__cause__)
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        (["agent.loss.beta=0"], r"agent.loss.beta must be > 0, got 0.0"),
+        (["agent.loss.return_weight=2"], r"agent.loss.return_weight must be in \[0, 1\]"),
+        (["agent.loss.num_action_samples=0"], "agent.loss.num_action_samples must be an integer"),
+        (["agent=d4pg", "agent.loss.num_qvalue_nets=0"], "agent.loss.num_qvalue_nets must be"),
+        (["agent.model.v_max=-1"], "agent.model.v_min must be < agent.model.v_max"),
+        (["agent.model.actor_std=0"], "agent.model.actor_std must be > 0 or null"),
+        (["agent=bc", "agent.model.hidden_dims=[]"], "agent.model.hidden_dims must be widths"),
+        (["agent.optim.lr=0"], "agent.optim.lr must be > 0"),
+        (["agent.optim.clip_norm=-1"], "agent.optim.clip_norm must be > 0 or null"),
+        (["agent.tau=0"], r"agent.tau must be in \(0, 1\]"),
+        (["agent.cwp_samples=0"], "agent.cwp_samples must be >= 1"),
+    ],
+)
+def test_agent_values_are_validated_naming_the_key(overrides, match):
+    with pytest.raises(ValueError, match=match):
+        validate(make(overrides))

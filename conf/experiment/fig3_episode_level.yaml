@@ -8,7 +8,7 @@ defaults:
   - override /obs: pixels
   - override /scale: paper
   - override /supervision: episode
-  - override /agent: crr
+  - override /agent: crr_mc  # the CRR variant that learns on this data (docs/training.md)
   - _self_
 
 data:

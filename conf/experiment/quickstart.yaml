@@ -10,6 +10,7 @@ defaults:
   - override /obs: features
   - override /scale: quick
   - override /reward: compare
+  - override /agent: crr_mc  # our CRR variant, the one that learns on lift in minutes (docs/training.md)
   - _self_
 
 supervision:

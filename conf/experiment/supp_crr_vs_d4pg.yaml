@@ -5,6 +5,7 @@ defaults:
   - override /obs: pixels
   - override /scale: paper
   - override /supervision: episode
+  - override /agent: crr_mc  # without -m; the sweep runs crr_mc and d4pg
   - _self_
 
 data:
@@ -15,6 +16,6 @@ hydra:
   sweeper:
     params:
       task: box,insertion,slide,stack_banana
-      agent: crr,d4pg
+      agent: crr_mc,d4pg  # crr_mc: the CRR that learns on this data; add crr for Wang et al.'s
       reward: gt,tgr_i
       seed: 0,1,2

@@ -7,8 +7,8 @@ name: cpu
 demo_episodes: 10
 episodes: 1000     # dataset size (see docs/datasets.md for the time it takes here)
 workers: 2
-train_steps: 30000       # srl-train updates (CRR on lift features: 30-40 min here at batch 512)
-train_batch: 512         # CRR-GT on lift: 78, 62, 74% at 512 against 74, 62, 58% at 256 (docs/training.md)
+train_steps: 30000       # srl-train updates (crr_mc on lift features: 30-40 min here at batch 512)
+train_batch: 512         # crr_mc-GT on lift: 78, 62, 74% at 512 against 74, 62, 58% at 256 (docs/training.md)
 train_eval_every: 5000
 train_eval_episodes: 20
 train_checkpoint_every: 1000

@@ -8,7 +8,7 @@ demo_episodes: 50
 episodes: 8000     # the paper's dataset size per task
 workers: 16
 train_steps: 1000000     # srl-train updates
-train_batch: 1024        # the paper's batch (lr 1e-4: agent.lr=1e-4)
+train_batch: 1024        # the paper's batch (its lr 1e-4: agent=crr has it; crr_mc: agent.optim.lr=1e-4)
 train_eval_every: 50000
 train_eval_episodes: 50
 train_checkpoint_every: 10000

@@ -8,7 +8,7 @@ name: quick
 demo_episodes: 5
 episodes: 300      # dataset size: 2.5-4 minutes to generate here with 2 workers
 workers: 2
-train_steps: 10000       # srl-train updates per method (CRR, features: 4-9 min here)
+train_steps: 10000       # srl-train updates per method (crr_mc, features: 4-9 min here)
 train_batch: 256
 train_eval_every: 2500
 train_eval_episodes: 10

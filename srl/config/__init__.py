@@ -22,7 +22,13 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from srl.config.agent import AgentConfig
+from srl.config.agent import (
+    AGENT_SCHEMAS,
+    AgentConfig,
+    BCAgentConfig,
+    CRRAgentConfig,
+    D4PGAgentConfig,
+)
 from srl.config.groups import (
     DataConfig,
     GenerateRunConfig,
@@ -44,7 +50,10 @@ __all__ = [
     "STAGES",
     "TIMESTEP_METHODS",
     "AgentConfig",
+    "BCAgentConfig",
     "BehaviourConfig",
+    "CRRAgentConfig",
+    "D4PGAgentConfig",
     "DataConfig",
     "GenerateRunConfig",
     "ObsConfig",
@@ -91,6 +100,9 @@ def register_schemas() -> None:
     for group, node in SCHEMAS.items():
         if group != "behaviour":
             store.store(group=group, name="schema", node=node)
+    for schema in dict.fromkeys(AGENT_SCHEMAS.values()):  # agent/schema_crr, ..._d4pg, ..._bc
+        name = schema.__name__.removesuffix("AgentConfig").lower()
+        store.store(group="agent", name=f"schema_{name}", node=schema)
 
 
 def _checked(key: str, schema: type, node) -> object:
@@ -135,6 +147,8 @@ def validate(cfg: DictConfig) -> dict:
     groups = {"root": _checked("", RootConfig, top)}  # first: other nodes interpolate them
     for key, schema in SCHEMAS.items():
         if key in cfg:
+            if hasattr(schema, "schema_for"):  # a group whose options have their own schemas
+                schema = schema.schema_for(cfg[key])
             groups[key] = _checked(key, schema, cfg[key])
     return groups
 

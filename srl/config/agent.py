@@ -1,82 +1,227 @@
-"""The ``agent`` group's schema: the offline learner, its nets, optimiser and policy."""
+"""The ``agent`` group's schemas: the offline learner, its nets, optimiser and policy.
+
+One schema per learner, picked by ``agent.name`` and registered for the YAML files as
+``agent/schema_crr`` (``crr``, ``crr_mc``), ``agent/schema_d4pg`` and ``agent/schema_bc``.
+Each nests the loss's own options under ``agent.loss`` (:class:`srl.objectives.CRRConfig`,
+:class:`srl.objectives.D4PGConfig`: one source of truth per option), the nets under
+``agent.model`` and the optimiser under ``agent.optim``.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from dataclasses import dataclass, field
-from typing import Optional, get_args
+from typing import Any, Literal, Optional, get_args
 
-from srl.config.choices import check_positive, choice
+from srl.config.choices import check_choice, check_positive, choice
 from srl.nets.encoders import ConvPrecision
+from srl.objectives import CRRConfig, D4PGConfig
 
-__all__ = ["AgentConfig", "AgentName", "LrSchedule"]
+__all__ = [
+    "AGENT_SCHEMAS",
+    "AgentConfig",
+    "AgentName",
+    "BCAgentConfig",
+    "CRRAgentConfig",
+    "CRRLossSchema",
+    "CriticModelConfig",
+    "D4PGAgentConfig",
+    "D4PGLossSchema",
+    "LrSchedule",
+    "ModelConfig",
+    "OptimConfig",
+    "loss_schema",
+]
 
-AgentName = choice("AgentName", ("crr", "bc", "d4pg"))
+#: ``crr``: Wang et al.'s CRR, the paper's agent; ``crr_mc``: our variant that learns on
+#: this project's data (Monte-Carlo critic, return-based advantage); ``bc``; ``d4pg``.
+AgentName = choice("AgentName", ("crr", "crr_mc", "bc", "d4pg"))
+CRRName = choice("CRRName", ("crr", "crr_mc"))
+BCName = choice("BCName", ("bc",))
+D4PGName = choice("D4PGName", ("d4pg",))
 LrSchedule = choice("LrSchedule", ("constant", "cosine"))
-Weight = choice("Weight", ("exp", "binary", "bc"))
-Advantage = choice("Advantage", ("mean", "max"))
-AdvantageQ = choice("AdvantageQ", ("critic", "return"))
-EnsembleReduce = choice("EnsembleReduce", ("min", "mean"))
-EncoderUpdate = choice("EncoderUpdate", ("critic", "actor", "both"))
 CriticHead = choice("CriticHead", ("scalar", "categorical"))
 TargetUpdate = choice("TargetUpdate", ("soft", "hard"))
 PolicyKind = choice("PolicyKind", ("actor", "cwp"))
 Precision = choice("Precision", get_args(ConvPrecision))
 
 
-@dataclass
-class AgentConfig:
-    """``agent``: the offline learner (:mod:`srl.objectives`), its nets, optimiser and policy.
+def loss_schema(config: type, *, key: str) -> type:
+    """A loss's options dataclass as a Hydra schema: a subclass of ``config`` whose
+    ``Literal`` fields are :class:`~srl.config.choices.Choice` enums of the same values.
 
-    CRR's options (``weight`` .. ``encoder_update``) are :class:`srl.objectives.CRRConfig`'s;
-    D4PG reads the critic and ensemble ones; BC only the actor's and the optimiser's.
+    Composing then checks each named option (``agent.loss.weight=softmax`` fails naming
+    ``agent.loss.weight``), and ``config``'s own checks, run on instantiation, name their
+    keys under ``key``. Fields, defaults and checks stay ``config``'s: an instance is a
+    ``config``, so the loss takes it as it is.
+
+    Examples:
+        >>> from srl.objectives import CRRConfig
+        >>> schema = loss_schema(CRRConfig, key="agent.loss")
+        >>> options = schema(weight="binary")
+        >>> isinstance(options, CRRConfig), f"{schema().weight}", options.num_action_samples
+        (True, 'exp', 4)
+        >>> schema(beta=0.0)
+        Traceback (most recent call last):
+        ...
+        ValueError: agent.loss.beta must be > 0, got 0.0.
     """
+    hints = typing.get_type_hints(config)
+    fields = []
+    for f in dataclasses.fields(config):
+        if typing.get_origin(hints[f.name]) is Literal:
+            name = "".join(part.title() for part in f.name.split("_"))
+            enum = choice(name, get_args(hints[f.name]))
+            fields.append((f.name, enum, field(default=enum(f.default))))
+    schema = dataclasses.make_dataclass(
+        f"{config.__name__.removesuffix('Config')}LossSchema",
+        fields,
+        bases=(config,),
+        namespace={"_config_key": key, "__doc__": config.__doc__},
+    )
+    schema.__module__ = __name__
+    return schema
 
-    name: AgentName = AgentName.crr
-    weight: Weight = Weight.exp  # CRR's f: exp | binary | bc
-    advantage: Advantage = Advantage.mean
-    advantage_q: AdvantageQ = AdvantageQ.critic  # A's first term: Q(s, a) | the return-to-go
-    beta: float = 1.0
-    max_weight: float = 20.0
-    num_action_samples: int = 4
-    num_qvalue_nets: int = 1
-    target_ensemble: EnsembleReduce = EnsembleReduce.min
-    encoder_update: EncoderUpdate = EncoderUpdate.critic
-    return_weight: float = 0.0  # share of the logged return-to-go in the critic target (0: TD)
+
+#: ``agent.loss`` of CRR (``crr``, ``crr_mc``): :class:`srl.objectives.CRRConfig`.
+CRRLossSchema = loss_schema(CRRConfig, key="agent.loss")
+#: ``agent.loss`` of D4PG: :class:`srl.objectives.D4PGConfig`.
+D4PGLossSchema = loss_schema(D4PGConfig, key="agent.loss")
+
+
+@dataclass
+class ModelConfig:
+    """``agent.model``: the encoder and the actor (every agent has them)."""
+
+    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])  # actor (and critic) MLPs
+    # None: tanh-Gaussian with learned σ (CRR's); a float: fixed-σ Gaussian, σ a fraction
+    # of the half range (BC with it is MSE)
+    actor_std: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    hand_frame: bool = True  # features: append the object terms in the hand's frame
+    pixel_precision: Precision = Precision.fp32  # pixels: the conv trunk's arithmetic
+
+    def __post_init__(self) -> None:
+        if not self.hidden_dims or min(self.hidden_dims) < 1:
+            raise ValueError(
+                f"agent.model.hidden_dims must be widths >= 1, got {self.hidden_dims}."
+            )
+        if self.actor_std is not None and not self.actor_std > 0:
+            raise ValueError(f"agent.model.actor_std must be > 0 or null, got {self.actor_std}.")
+
+
+@dataclass
+class CriticModelConfig(ModelConfig):
+    """``agent.model`` of an actor-critic agent: also the critic's head."""
+
     critic: CriticHead = CriticHead.scalar  # scalar (MSE) | categorical (C51)
     num_atoms: int = 51  # categorical critic: atoms of the support
     v_min: float = 0.0  # categorical critic: lowest atom
     v_max: float = 25.0  # categorical critic: highest atom
-    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])  # actor and critic MLPs
-    # None: tanh-Gaussian with learned σ; a float: fixed-σ Gaussian (BC with it is MSE)
-    actor_std: Optional[float] = None  # noqa: UP045
-    hand_frame: bool = True  # features: append the object terms in the hand's frame
-    pixel_precision: Precision = Precision.fp32  # pixels: the conv trunk's arithmetic
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_positive("agent.model.num_atoms", self.num_atoms, 2)
+        if not self.v_min < self.v_max:
+            raise ValueError(
+                f"agent.model.v_min must be < agent.model.v_max, got {self.v_min}, {self.v_max}."
+            )
+
+
+@dataclass
+class OptimConfig:
+    """``agent.optim``: Adam over every parameter of the loss."""
+
     lr: float = 3e-4  # Adam's learning rate
     lr_schedule: LrSchedule = LrSchedule.constant  # constant | cosine (to 0 over train.steps)
-    clip_norm: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
-    target_update: TargetUpdate = TargetUpdate.soft
-    tau: float = 0.005  # soft target update rate
-    hard_interval: int = 100  # hard updates: copy every hard_interval + 1 updates
-    policy: PolicyKind = PolicyKind.actor  # what acts in evaluation: actor (its mode) | cwp
-    cwp_samples: int = 4  # policy=cwp: actor samples ranked by Q
+    clip_norm: Optional[float] = None  # noqa: UP045 (global gradient-norm clip; null: none)
+
+    def __post_init__(self) -> None:
+        if not self.lr > 0:
+            raise ValueError(f"agent.optim.lr must be > 0, got {self.lr}.")
+        if self.clip_norm is not None and not self.clip_norm > 0:
+            raise ValueError(f"agent.optim.clip_norm must be > 0 or null, got {self.clip_norm}.")
+
+
+@dataclass
+class AgentConfig:
+    """``agent``: the offline learner (:mod:`srl.objectives`); the fields every agent has.
+
+    Each agent's schema extends it: :class:`CRRAgentConfig` (``crr``, ``crr_mc``),
+    :class:`D4PGAgentConfig` and :class:`BCAgentConfig`; :meth:`schema_for` picks it.
+    """
+
+    name: AgentName = AgentName.crr  # crr | crr_mc | bc | d4pg
+    model: ModelConfig = field(default_factory=ModelConfig)
+    optim: OptimConfig = field(default_factory=OptimConfig)
 
     @property
     def reads_reward(self) -> bool:
         """Whether training reads ``("next", "reward")`` (BC does not: it needs no relabelling)."""
-        return self.name != "bc"
+        return True
+
+    @staticmethod
+    def schema_for(node: Any) -> type[AgentConfig]:
+        """The schema of the ``agent`` node ``node`` (a mapping), by its ``name``."""
+        name = str(node.get("name"))
+        check_choice("agent.name", name, AGENT_SCHEMAS)
+        return AGENT_SCHEMAS[name]
+
+
+@dataclass
+class BCAgentConfig(AgentConfig):
+    """``agent=bc``: behaviour cloning, the NLL of the logged actions; no critic, no reward."""
+
+    name: BCName = BCName.bc
+
+    @property
+    def reads_reward(self) -> bool:
+        return False
+
+
+@dataclass
+class _ActorCriticAgentConfig(AgentConfig):
+    """The fields of an agent with a critic: its head, and how target networks follow."""
+
+    model: CriticModelConfig = field(default_factory=CriticModelConfig)
+    target_update: TargetUpdate = TargetUpdate.soft  # soft (tau) | hard (hard_interval)
+    tau: float = 0.005  # soft target update rate
+    hard_interval: int = 100  # hard updates: copy every hard_interval + 1 updates
 
     def __post_init__(self) -> None:
-        for key in ("num_action_samples", "num_qvalue_nets", "num_atoms", "hard_interval"):
-            check_positive(f"agent.{key}", getattr(self, key))
+        check_positive("agent.hard_interval", self.hard_interval)
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"agent.tau must be in (0, 1], got {self.tau}.")
+
+
+@dataclass
+class CRRAgentConfig(_ActorCriticAgentConfig):
+    """``agent=crr`` (Wang et al.'s CRR) and ``agent=crr_mc`` (our variant): CRR's loss
+    (:class:`srl.objectives.CRRConfig` under ``agent.loss``) and what acts in evaluation."""
+
+    name: CRRName = CRRName.crr
+    loss: CRRLossSchema = field(default_factory=CRRLossSchema)
+    policy: PolicyKind = PolicyKind.actor  # what acts in evaluation: actor (its mode) | cwp
+    cwp_samples: int = 4  # policy=cwp: actor samples ranked by Q
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
         check_positive("agent.cwp_samples", self.cwp_samples)
-        if not 0.0 <= self.return_weight <= 1.0:
-            raise ValueError(f"agent.return_weight must be in [0, 1], got {self.return_weight}.")
-        if self.actor_std is not None and not self.actor_std > 0:
-            raise ValueError(f"agent.actor_std must be > 0 or null, got {self.actor_std}.")
-        for key in ("beta", "max_weight", "lr", "tau"):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"agent.{key} must be > 0, got {getattr(self, key)}.")
-        if not self.v_min < self.v_max:
-            raise ValueError(f"agent.v_min must be < agent.v_max, got {self.v_min}, {self.v_max}.")
-        if self.policy == "cwp" and self.name != "crr":
-            raise ValueError(f"agent.policy='cwp' needs agent.name='crr', got {str(self.name)!r}.")
+
+
+@dataclass
+class D4PGAgentConfig(_ActorCriticAgentConfig):
+    """``agent=d4pg``: distributional DDPG (:class:`srl.objectives.D4PGConfig` under
+    ``agent.loss``), the paper's supplementary comparison."""
+
+    name: D4PGName = D4PGName.d4pg
+    loss: D4PGLossSchema = field(default_factory=D4PGLossSchema)
+
+
+#: Each agent's schema, by ``agent.name``.
+AGENT_SCHEMAS: dict[str, type[AgentConfig]] = {
+    "crr": CRRAgentConfig,
+    "crr_mc": CRRAgentConfig,
+    "d4pg": D4PGAgentConfig,
+    "bc": BCAgentConfig,
+}

@@ -1,6 +1,6 @@
 """Named options of the config schemas: string enums that Hydra checks at composition.
 
-A field typed with one of these takes exactly its values (``agent.weight=softmax`` fails
+A field typed with one of these takes exactly its values (``agent.loss.weight=softmax`` fails
 while the config composes, naming the key and the allowed values), compares equal to the
 plain string and prints as it (``f"{cfg.weight}"`` is ``"exp"``), so code reads it as a str.
 """

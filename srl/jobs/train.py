@@ -53,7 +53,7 @@ NORMALIZATION_ROWS = 50_000
 def policy_transform(agent_cfg, obs: str, num_props: int) -> Transform | None:
     """What turns observations into the policy encoder's inputs, on the env and the batches:
     :class:`~srl.envs.HandFrame` for a ``features`` policy with ``hand_frame``, else ``None``."""
-    if obs == "features" and agent_cfg.hand_frame:
+    if obs == "features" and agent_cfg.model.hand_frame:
         return HandFrame(num_props)
     return None
 
@@ -180,7 +180,8 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     )
     trainer = make_offline_trainer(
         train_cfg, agent=agent, dataset=dataset, make_eval_env=make_eval_env, run_dir=run_dir,
-        lr=agent_cfg.lr, lr_schedule=agent_cfg.lr_schedule, clip_norm=agent_cfg.clip_norm, resume=root.resume,
+        lr=agent_cfg.optim.lr, lr_schedule=agent_cfg.optim.lr_schedule,
+        clip_norm=agent_cfg.optim.clip_norm, resume=root.resume,
         batch_transform=batch_transform, device=device,
     )  # fmt: skip
     for stage, hook in extra_hooks:

@@ -2,13 +2,18 @@
 
 ``CRRLoss`` is a TorchRL ``LossModule``: a weighted-likelihood actor loss and a TD
 critic loss (MSE or categorical); ``CriticWeightedPolicy`` acts with the trained pair.
+
+Equations are cited by Wang et al.'s numbers (arXiv:2006.15134): eq. 1 the critic's
+policy evaluation, eq. 2 the weighted regression of the policy, eq. 3 its binary ``f``
+and eq. 4 its exponential ``f``, both of the advantage estimate ``Â`` from ``m`` policy
+samples (their Sec. 3.2; the mean and max baselines are Table 1's CRR variants).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, Protocol, get_args
+from typing import ClassVar, Literal, Protocol, get_args
 
 import torch
 from tensordict import TensorDictBase
@@ -42,7 +47,7 @@ class WeightFn(Protocol):
 
 
 def exp_weight(advantage: Tensor, *, beta: float, max_weight: float) -> Tensor:
-    """CRR-exp: ``f = min(exp(A / β), max_weight)`` (Wang et al. 2020, Sec. 3).
+    """CRR-exp: ``f = min(exp(A / β), max_weight)`` (Wang et al. 2020, eq. 4, clipped).
 
     The clip (20 by default) is Acme's and d3rlpy's; clamping the exponent at
     ``log(max_weight)`` gives the same values without overflowing to ``inf`` first.
@@ -51,12 +56,12 @@ def exp_weight(advantage: Tensor, *, beta: float, max_weight: float) -> Tensor:
 
 
 def binary_weight(advantage: Tensor, *, beta: float, max_weight: float) -> Tensor:
-    """CRR-binary: ``f = 1[A > 0]`` (Wang et al. 2020, Sec. 3); ignores ``beta``, ``max_weight``."""
+    """CRR-binary: ``f = 1[A > 0]`` (Wang et al. 2020, eq. 3); ignores ``beta``, ``max_weight``."""
     return (advantage > 0).to(advantage.dtype)
 
 
 def bc_weight(advantage: Tensor, *, beta: float, max_weight: float) -> Tensor:
-    """Behaviour cloning: ``f = 1``, so the actor loss is the data's negative log-likelihood."""
+    """Behaviour cloning: ``f = 1`` in eq. 2 (Wang et al. 2020), the data's negative log-likelihood."""
     return torch.ones_like(advantage)
 
 
@@ -73,12 +78,13 @@ class BaselineFn(Protocol):
 
 
 def mean_baseline(sampled_q: Tensor) -> Tensor:
-    """CRR(mean): ``(1/m) Σ_j Q(s, a_j)``, ``a_j ~ π(·|s)`` (Wang et al. 2020, Sec. 3)."""
+    """CRR(mean): ``(1/m) Σ_j Q(s, a_j)``, ``a_j ~ π(·|s)``, the baseline of Wang et al.'s
+    advantage estimate ``Â`` (Sec. 3.2, used in eqs. 3-4)."""
     return sampled_q.mean(dim=0)
 
 
 def max_baseline(sampled_q: Tensor) -> Tensor:
-    """CRR(max): ``max_j Q(s, a_j)``, ``a_j ~ π(·|s)`` (Wang et al. 2020, Sec. 3 and Table 1)."""
+    """CRR(max): ``max_j Q(s, a_j)``, ``a_j ~ π(·|s)`` (Wang et al. 2020, Sec. 3.2 and Table 1)."""
     return sampled_q.amax(dim=0)
 
 
@@ -89,7 +95,7 @@ BASELINE_FNS: dict[str, BaselineFn] = {"mean": mean_baseline, "max": max_baselin
 class CRRConfig:
     r"""Options of :class:`CRRLoss`; the maths they select.
 
-    Actor loss, over a batch of logged ``(s, a)``:
+    Actor loss, over a batch of logged ``(s, a)`` (Wang et al. 2020, eq. 2):
 
     .. math::
 
@@ -98,10 +104,12 @@ class CRRConfig:
         a_j \sim \pi(\cdot \mid s)
 
     with no gradient through ``A``; Q is the online critic, averaged over the ensemble.
+    The defaults are Wang et al.'s main variant: CRR-exp, mean baseline, ``β = 1``,
+    ``m = 4``, a TD critic (``agent=crr``).
 
     Attributes:
-        weight: ``f``. ``"exp"``: :math:`\min(e^{A/\beta}, \text{max\_weight})`;
-            ``"binary"``: :math:`1[A > 0]`; ``"bc"``: 1 (behaviour cloning).
+        weight: ``f``. ``"exp"``: :math:`\min(e^{A/\beta}, \text{max\_weight})` (eq. 4,
+            clipped); ``"binary"``: :math:`1[A > 0]` (eq. 3); ``"bc"``: 1 (behaviour cloning).
         advantage: the baseline ``b``: ``"mean"`` or ``"max"`` over the ``m`` samples.
         beta: ``β`` of ``"exp"`` (> 0).
         max_weight: upper clip of ``"exp"`` (> 0; Acme and d3rlpy use 20).
@@ -116,11 +124,15 @@ class CRRConfig:
             output detached. ``"critic"`` (DrQ's choice), ``"actor"`` or ``"both"``.
         return_weight: share ``w`` in ``[0, 1]`` of the logged return-to-go in the
             critic's target (:class:`~srl.objectives.actor_critic.ActorCriticLoss`);
-            0 is the paper's TD target.
+            0 is CRR's TD target (eq. 1). Departure from CRR: ``w > 0`` (``agent=crr_mc``
+            uses 1, a Monte-Carlo critic) makes Q the behaviour policy's value, not the
+            learned policy's.
         advantage_q: the first term of ``A``. ``"critic"``: :math:`Q(s, a)`, CRR's;
             ``"return"``: the logged discounted return-to-go :math:`G` from ``(s, a)``
             (key ``return_to_go``), as in AWR (Peng et al. 2019): a one-sample estimate
             of the behaviour's :math:`Q(s, a)` that knows whether this episode succeeded.
+            Departure from CRR: ``"return"`` (``agent=crr_mc``) filters on how the
+            logged episode ended, where CRR's ``Â`` reads the critic only.
 
     Examples:
         >>> CRRConfig(weight="binary", advantage="max").num_action_samples
@@ -130,6 +142,10 @@ class CRRConfig:
         ...
         ValueError: CRRConfig.weight='softmax' is not allowed; choose one of: exp, binary, bc.
     """
+
+    #: How the checks name this config's keys (a Hydra schema built from it names the
+    #: node it validates, e.g. ``agent.loss``).
+    _config_key: ClassVar[str] = "CRRConfig"
 
     weight: WeightType = "exp"
     advantage: AdvantageType = "mean"
@@ -143,35 +159,34 @@ class CRRConfig:
     advantage_q: AdvantageQ = "critic"
 
     def __post_init__(self) -> None:
+        key = self._config_key
         if not 0.0 <= self.return_weight <= 1.0:
-            raise ValueError(
-                f"CRRConfig.return_weight must be in [0, 1], got {self.return_weight!r}."
-            )
-        _check_choice("CRRConfig.weight", self.weight, tuple(WEIGHT_FNS))
-        _check_choice("CRRConfig.advantage", self.advantage, tuple(BASELINE_FNS))
-        _check_choice("CRRConfig.advantage_q", self.advantage_q, get_args(AdvantageQ))
-        _check_choice("CRRConfig.target_ensemble", self.target_ensemble, get_args(EnsembleReduce))
-        _check_choice("CRRConfig.encoder_update", self.encoder_update, get_args(EncoderUpdate))
-        for key in ("beta", "max_weight"):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"CRRConfig.{key} must be > 0, got {getattr(self, key)!r}.")
-        for key in ("num_action_samples", "num_qvalue_nets"):
-            value = getattr(self, key)
+            raise ValueError(f"{key}.return_weight must be in [0, 1], got {self.return_weight!r}.")
+        _check_choice(f"{key}.weight", self.weight, tuple(WEIGHT_FNS))
+        _check_choice(f"{key}.advantage", self.advantage, tuple(BASELINE_FNS))
+        _check_choice(f"{key}.advantage_q", self.advantage_q, get_args(AdvantageQ))
+        _check_choice(f"{key}.target_ensemble", self.target_ensemble, get_args(EnsembleReduce))
+        _check_choice(f"{key}.encoder_update", self.encoder_update, get_args(EncoderUpdate))
+        for name in ("beta", "max_weight"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{key}.{name} must be > 0, got {getattr(self, name)!r}.")
+        for name in ("num_action_samples", "num_qvalue_nets"):
+            value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
-                raise ValueError(f"CRRConfig.{key} must be an integer >= 1, got {value!r}.")
+                raise ValueError(f"{key}.{name} must be an integer >= 1, got {value!r}.")
 
 
 class CRRLoss(ActorCriticLoss):
     r"""CRR's actor and critic losses (Wang et al. 2020), as used by Konyushkova et al. (Sec. 3.4).
 
-    Actor (see :class:`CRRConfig` for ``f`` and the baseline):
+    Actor, Wang et al.'s eq. 2 (see :class:`CRRConfig` for ``f`` and the baseline):
 
     .. math::
 
         L_\pi = -\,\mathbb{E}_{(s,a)\sim\mathcal{D}}\bigl[f(A(s,a)) \log\pi(a\mid s)\bigr].
 
-    Critic, with targets from the target actor and critic and ``d`` = ``terminated``
-    (a truncated step still bootstraps):
+    Critic, Wang et al.'s policy evaluation (eq. 1), with targets from the target actor
+    and critic and ``d`` = ``terminated`` (a truncated step still bootstraps):
 
     .. math::
 
@@ -274,7 +289,13 @@ class CRRLoss(ActorCriticLoss):
     # --- losses ---
 
     def _advantage(self, tensordict: TensorDictBase, dist: Distribution) -> Tensor:
-        """``A = Q(s, a) - b(Q(s, a_j))`` with the online critic's ensemble mean; no grad."""
+        """``Â = Q(s, a) - b(Q(s, a_j))`` (Wang et al. Sec. 3.2) with the online critic's
+        ensemble mean; no grad.
+
+        Departure from CRR: with ``advantage_q="return"`` (``agent=crr_mc``) the first
+        term is the logged return-to-go ``G``, not ``Q(s, a)``, so ``f`` keeps the actions
+        of episodes that went better than the policy's average, as the critic rates it.
+        """
         params = self.qvalue_network_params
         samples = dist.sample(torch.Size([self.config.num_action_samples]))  # (m, *B, A)
         if self._last_qvalue is not None:  # Q(s, a) from the critic loss of this batch

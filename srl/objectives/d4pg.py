@@ -6,8 +6,8 @@ actor climbs the critic wherever it extrapolates, which is what that comparison 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import get_args
+from dataclasses import dataclass
+from typing import ClassVar, get_args
 
 from tensordict import TensorDictBase
 from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule
@@ -38,21 +38,24 @@ class D4PGConfig:
         1
     """
 
+    #: How the checks name this config's keys (a Hydra schema built from it names the
+    #: node it validates, e.g. ``agent.loss``).
+    _config_key: ClassVar[str] = "D4PGConfig"
+
     num_qvalue_nets: int = 1
     target_ensemble: EnsembleReduce = "min"
-    encoder_update: EncoderUpdate = field(default="critic")
+    encoder_update: EncoderUpdate = "critic"
     return_weight: float = 0.0
 
     def __post_init__(self) -> None:
+        key = self._config_key
         if not 0.0 <= self.return_weight <= 1.0:
-            raise ValueError(
-                f"D4PGConfig.return_weight must be in [0, 1], got {self.return_weight!r}."
-            )
-        check_choice("D4PGConfig.target_ensemble", self.target_ensemble, get_args(EnsembleReduce))
-        check_choice("D4PGConfig.encoder_update", self.encoder_update, get_args(EncoderUpdate))
+            raise ValueError(f"{key}.return_weight must be in [0, 1], got {self.return_weight!r}.")
+        check_choice(f"{key}.target_ensemble", self.target_ensemble, get_args(EnsembleReduce))
+        check_choice(f"{key}.encoder_update", self.encoder_update, get_args(EncoderUpdate))
         if not isinstance(self.num_qvalue_nets, int) or self.num_qvalue_nets < 1:
             raise ValueError(
-                f"D4PGConfig.num_qvalue_nets must be an integer >= 1, got {self.num_qvalue_nets!r}."
+                f"{key}.num_qvalue_nets must be an integer >= 1, got {self.num_qvalue_nets!r}."
             )
 
 

@@ -55,8 +55,9 @@ METHOD_COLORS: dict[str, str] = {
     "sup_demo": "#8c564b",
     "sup_and_flat": "#1f77b4",
 }
-# The agent a method is trained with unless an experiment swaps it (the D4PG comparison).
-DEFAULT_AGENT: dict[str, str] = {m: ("bc" if m == "bc" else "crr") for m in METHODS}
+# The agent a method is trained with unless an experiment swaps it (the D4PG comparison):
+# the presets' crr_mc (conf/experiment/).
+DEFAULT_AGENT: dict[str, str] = {m: ("bc" if m == "bc" else "crr_mc") for m in METHODS}
 METRIC_LABELS: dict[str, str] = {
     "auc_pr": "AUC-PR",
     "precision": "precision",

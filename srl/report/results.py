@@ -29,7 +29,7 @@ SCHEMA_VERSION = 1
 # Paper order (Table 1): references first, then episode-level, then timestep-level methods.
 METHODS: tuple[str, ...] = ("gt", "bc", "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
 REFERENCE_METHODS: tuple[str, ...] = ("gt", "bc")
-AGENTS: tuple[str, ...] = ("crr", "bc", "d4pg")
+AGENTS: tuple[str, ...] = ("crr", "crr_mc", "bc", "d4pg")
 SUPERVISIONS: tuple[str, ...] = ("episode", "timestep")
 QUALITY_METRICS: tuple[str, ...] = ("auc_pr", "precision", "recall", "f_score", "roc_auc")
 

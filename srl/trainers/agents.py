@@ -18,7 +18,6 @@ from srl.objectives import (
     CriticWeightedPolicy,
     CRRConfig,
     CRRLoss,
-    D4PGConfig,
     D4PGLoss,
 )
 
@@ -55,8 +54,14 @@ def make_agent(
 ) -> Agent:
     """Builds the encoder, actor and critic of ``cfg`` and the loss that trains them.
 
+    The loss is the one ``cfg.loss`` configures, taking those options as they are
+    (:class:`~srl.objectives.CRRConfig`: :class:`~srl.objectives.CRRLoss`;
+    :class:`~srl.objectives.D4PGConfig`: :class:`~srl.objectives.D4PGLoss`; none, as for
+    ``agent=bc``: :class:`~srl.objectives.BCLoss`); ``cfg.model`` sizes the nets.
+
     Args:
-        cfg: the ``agent`` config.
+        cfg: the ``agent`` config: a :class:`~srl.config.CRRAgentConfig`,
+            :class:`~srl.config.D4PGAgentConfig` or :class:`~srl.config.BCAgentConfig`.
         obs: ``"features"`` or ``"pixels"``: what the policy reads.
         action_low: the env's lower action bounds.
         action_high: the env's upper action bounds.
@@ -73,54 +78,36 @@ def make_agent(
     Returns:
         An :class:`Agent`.
     """
+    model = cfg.model
     if obs == "features":
         encoder = make_encoder(
             "features", features_dim=features_dim, proprio_dim=proprio_dim, embed_dim=None,
-            hand_frame_dim=hand_frame_dim(features_dim, num_props) if cfg.hand_frame else 0,
+            hand_frame_dim=hand_frame_dim(features_dim, num_props) if model.hand_frame else 0,
         )  # fmt: skip
         if normalization is not None:
             encoder.module.set_normalization(*normalization)
     else:
-        encoder = make_encoder("pixels", proprio_dim=proprio_dim, precision=cfg.pixel_precision)
-    dim, hidden = encoder.module.out_dim, tuple(cfg.hidden_dims)
-    actor = make_actor(dim, action_low, action_high, hidden_dims=hidden, std=cfg.actor_std)
-    if cfg.name == "bc":
+        encoder = make_encoder("pixels", proprio_dim=proprio_dim, precision=model.pixel_precision)
+    dim, hidden = encoder.module.out_dim, tuple(model.hidden_dims)
+    actor = make_actor(dim, action_low, action_high, hidden_dims=hidden, std=model.actor_std)
+    options = getattr(cfg, "loss", None)
+    if options is None:  # BC: no critic, no loss options
         loss = BCLoss(actor, encoder_network=encoder)
         return Agent(loss, None, ActorPolicy(loss))
     kwargs = (
-        {"num_atoms": cfg.num_atoms, "v_min": cfg.v_min, "v_max": cfg.v_max}
-        if cfg.critic == "categorical"
+        {"num_atoms": model.num_atoms, "v_min": model.v_min, "v_max": model.v_max}
+        if model.critic == "categorical"
         else {}
     )
-    critic = make_critic(dim, action_low.numel(), head=cfg.critic, hidden_dims=hidden, **kwargs)
-    if cfg.name == "crr":
-        config = CRRConfig(
-            weight=cfg.weight,
-            advantage=cfg.advantage,
-            advantage_q=cfg.advantage_q,
-            beta=cfg.beta,
-            max_weight=cfg.max_weight,
-            num_action_samples=cfg.num_action_samples,
-            num_qvalue_nets=cfg.num_qvalue_nets,
-            target_ensemble=cfg.target_ensemble,
-            encoder_update=cfg.encoder_update,
-            return_weight=cfg.return_weight,
-        )
-        loss = CRRLoss(actor, critic, encoder_network=encoder, config=config)
-    else:
-        config = D4PGConfig(
-            num_qvalue_nets=cfg.num_qvalue_nets,
-            target_ensemble=cfg.target_ensemble,
-            encoder_update=cfg.encoder_update,
-            return_weight=cfg.return_weight,
-        )
-        loss = D4PGLoss(actor, critic, encoder_network=encoder, config=config)
+    critic = make_critic(dim, action_low.numel(), head=model.critic, hidden_dims=hidden, **kwargs)
+    loss_cls = CRRLoss if isinstance(options, CRRConfig) else D4PGLoss
+    loss = loss_cls(actor, critic, encoder_network=encoder, config=options)
     loss.make_value_estimator(gamma=gamma)
     if cfg.target_update == "soft":
         updater = SoftUpdate(loss, tau=cfg.tau)
     else:
         updater = HardUpdate(loss, value_network_update_interval=cfg.hard_interval)
-    if cfg.policy == "cwp":
+    if getattr(cfg, "policy", "actor") == "cwp":  # CRR's critic-weighted policy
         policy = CriticWeightedPolicy(loss, num_samples=cfg.cwp_samples, selection="argmax")
     else:
         policy = ActorPolicy(loss)

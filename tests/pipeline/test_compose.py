@@ -35,7 +35,7 @@ def test_the_groups_of_the_design_have_their_options():
         "fig6_tgr_i_iterations", "supp_crr_vs_d4pg", "supp_budgets",
     ])  # fmt: skip
     assert options("reward") == sorted(["compare", *(m for m in METHODS if m != "bc")])
-    assert options("agent") == ["bc", "crr", "d4pg"]
+    assert options("agent") == ["bc", "crr", "crr_mc", "d4pg"]
     assert options("scale") == ["cpu", "paper", "quick", "tiny"]
     assert set(options("hydra/launcher")) == {"parallel", "slurm", "ray_cluster"}
 
@@ -90,6 +90,18 @@ def test_every_experiment_composes_on_every_task(hydra_ctx, task, experiment):
         assert "seed" in cfg_hydra(experiment).sweeper.params
 
 
+@pytest.mark.parametrize("experiment", options("experiment"))
+def test_every_experiment_names_its_agent_and_why(hydra_ctx, experiment):
+    lines = (CONF / "experiment" / f"{experiment}.yaml").read_text().splitlines()
+    (line,) = [line for line in lines if line.strip().startswith("- override /agent:")]
+    choice, _, why = line.split(":", 1)[1].partition("#")
+    assert choice.strip() == "crr_mc" and why.strip()  # the CRR that learns on this data
+    cfg = compose("pipeline", overrides=[f"experiment={experiment}"])
+    assert validate(cfg)["agent"].name == "crr_mc"
+    if experiment == "supp_crr_vs_d4pg":  # its sweep compares the agents
+        assert cfg_hydra(experiment).sweeper.params.agent == "crr_mc,d4pg"
+
+
 def cfg_hydra(experiment):
     return compose(
         "pipeline", overrides=[f"experiment={experiment}"], return_hydra_config=True
@@ -123,11 +135,11 @@ def run_dir(overrides, *, multirun=False) -> str:
 
 def test_run_folders_name_the_choices_methods_budget_and_seed(hydra_ctx):
     assert run_dir([]) == (
-        "runs/pipeline/task=lift,obs=features,method=gt+bc+tgr_i+sup_and_flat,agent=crr,"
+        "runs/pipeline/task=lift,obs=features,method=gt+bc+tgr_i+sup_and_flat,agent=crr_mc,"
         "supervision=episode,budget=8,scale=quick,seed=0"
     )
     assert run_dir(["reward=oril", "seed=2", "supervision.budget=4"], multirun=True) == (
-        "task=lift,obs=features,method=oril,agent=crr,supervision=episode,budget=4,"
+        "task=lift,obs=features,method=oril,agent=crr_mc,supervision=episode,budget=4,"
         "scale=quick,seed=2"
     )
     assert run_dir(["agent=bc"], multirun=True).startswith(
@@ -135,10 +147,10 @@ def test_run_folders_name_the_choices_methods_budget_and_seed(hydra_ctx):
     )
     # sup_* run on timestep labels, and the folder says so; other overrides are appended
     assert run_dir(["reward=sup_and_flat", "reward.lr=0.001"], multirun=True) == (
-        "task=lift,obs=features,method=sup_and_flat,agent=crr,supervision=timestep,budget=8,"
+        "task=lift,obs=features,method=sup_and_flat,agent=crr_mc,supervision=timestep,budget=8,"
         "scale=quick,seed=0,reward.lr=0.001"
     )
-    long = [f"agent.hidden_dims=[{','.join(['512'] * 30)}]"]
+    long = [f"agent.model.hidden_dims=[{','.join(['512'] * 30)}]"]
     assert run_dir(long, multirun=True).endswith(
         ",seed=0,overrides=" + run_dir(long, multirun=True)[-10:]
     )

@@ -18,7 +18,7 @@ def srl_train(run_dir: Path, dataset: Path, *extra: str, kill_at: int = 0) -> in
         "task=lift", "obs=features", "scale=tiny", f"train.dataset={dataset}",
         f"train.steps={STEPS}", f"train.checkpoint_every={EVERY}", "train.batch=16",
         "train.eval_episodes=1", "train.progress=false", "train.logger=csv",
-        "task.max_steps=10", "agent.hidden_dims=[16,16]", "agent.target_update=hard",
+        "task.max_steps=10", "agent.model.hidden_dims=[16,16]", "agent.target_update=hard",
         "agent.hard_interval=7", f"hydra.run.dir={run_dir}", *extra,
     ]  # fmt: skip
     env = {**os.environ, "SRL_TEST_KILL_AT": str(kill_at), "PYTHONWARNINGS": "ignore"}

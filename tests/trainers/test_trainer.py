@@ -13,12 +13,14 @@ from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from torchrl.objectives import HardUpdate
 
-import srl.config  # noqa: F401  (registers the schemas)
 import srl.trainers.offline
-from srl.jobs.train import build, run_train
+from srl.config import BCAgentConfig, CRRAgentConfig, validate
+from srl.config import compose as compose_config
+from srl.config.agent import CriticModelConfig, ModelConfig
 from srl.data import TrajectoryDataset
+from srl.jobs.train import build, run_train
 from srl.nets import make_actor, make_critic
-from srl.objectives import CRRLoss
+from srl.objectives import BCLoss, CriticWeightedPolicy, CRRConfig, CRRLoss, D4PGLoss
 from srl.rewards.ground_truth import ground_truth_dataset
 from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
@@ -27,6 +29,7 @@ from srl.trainers import (
     OfflineCollector,
     TargetUpdate,
     TrainConfig,
+    make_agent,
 )
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
@@ -37,7 +40,7 @@ def make_cfg(dataset: Path, *overrides: str):
         "task=lift", "obs=features", "scale=tiny", f"train.dataset={dataset}", "train.steps=12",
         "train.batch=8", "train.checkpoint_every=4", "train.eval_episodes=1",
         "train.progress=false", "train.logger=csv", "task.max_steps=5",
-        "agent.hidden_dims=[8,8]",
+        "agent.model.hidden_dims=[8,8]",
     ]  # fmt: skip
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         return compose("config", overrides=[*base, *overrides])
@@ -168,12 +171,14 @@ def test_target_update_hook_keeps_the_hard_update_counter():
     "agent",
     [
         "agent=crr",
+        "agent=crr_mc",
         "agent=bc",
         "agent=d4pg",
         "agent=crr agent.policy=cwp",
-        "agent=crr agent.actor_std=0.1 agent.return_weight=1.0 agent.hand_frame=false",
-        "agent=crr agent.weight=binary agent.advantage_q=return",
-        "agent=d4pg agent.actor_std=0.1 agent.return_weight=0.5",
+        "agent=crr agent.model.actor_std=0.1 agent.loss.return_weight=1.0 "
+        "agent.model.hand_frame=false",
+        "agent=crr_mc agent.loss.weight=exp agent.model.critic=scalar",
+        "agent=d4pg agent.model.actor_std=0.1 agent.loss.return_weight=0.5",
     ],
 )
 def test_every_agent_trains_evaluates_logs_and_checkpoints(tmp_path, relabelled_dir, agent):
@@ -200,12 +205,11 @@ def test_train_config_names_bad_keys():
 @pytest.mark.parametrize(
     "override, match",
     [
-        ("agent.weight=softmax", "agent.weight='softmax' is not allowed"),
-        ("agent.policy=cwp agent.name=bc", "agent.policy='cwp' needs agent.name='crr'"),
-        ("agent.v_max=-1", "agent.v_min must be < agent.v_max"),
-        ("agent.return_weight=2", "agent.return_weight must be in"),
-        ("agent.actor_std=0", "agent.actor_std must be > 0"),
-        ("agent.lr_schedule=linear", "agent.lr_schedule='linear' is not allowed"),
+        ("agent.model.v_max=-1", "agent.model.v_min must be < agent.model.v_max"),
+        ("agent.loss.return_weight=2", "agent.loss.return_weight must be in"),
+        ("agent=d4pg agent.loss.num_qvalue_nets=0", "agent.loss.num_qvalue_nets must be"),
+        ("agent.model.actor_std=0", "agent.model.actor_std must be > 0"),
+        ("agent=bc agent.optim.lr=-1", "agent.optim.lr must be > 0"),
         ("device=tpu0", "device='tpu0' is not a torch device"),
         pytest.param(
             "device=cuda",
@@ -255,26 +259,84 @@ def test_in_process_resume_matches_only_with_the_whole_state(tmp_path, relabelle
     assert same == restore_rng
 
 
-@pytest.mark.parametrize("name", ["crr", "bc", "d4pg"])
-def test_make_agent_builds_pixel_agents_that_act_and_learn(name):
-    from srl.config import AgentConfig
-    from srl.trainers import make_agent
+def tiny_batch(obs) -> TensorDict:
+    """Four transitions of ``obs()``'s observations, with rewards and returns-to-go."""
+    return TensorDict(
+        {**obs(), "action": torch.rand(4, 9) * 2 - 1, "return_to_go": torch.rand(4, 1) * 5,
+         "next": {**obs(), "reward": torch.rand(4, 1),
+                  "done": torch.zeros(4, 1, dtype=torch.bool),
+                  "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4],
+    )  # fmt: skip
 
-    agent = make_agent(
-        AgentConfig(name=name, hidden_dims=[8], critic="categorical"), obs="pixels",
-        action_low=-torch.ones(9), action_high=torch.ones(9), gamma=0.99, proprio_dim=36,
-    )  # fmt: skip
-    pix = lambda: torch.randint(0, 256, (4, 64, 64, 3), dtype=torch.uint8)
-    obs = lambda: {"pixels_front": pix(), "pixels_hand": pix(), "proprio": torch.randn(4, 36)}
-    batch = TensorDict(
-        {**obs(), "action": torch.rand(4, 9) * 2 - 1, "next": {**obs(),
-         "reward": torch.rand(4, 1), "done": torch.zeros(4, 1, dtype=torch.bool),
-         "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4],
-    )  # fmt: skip
+
+def composed_agent(name: str, *overrides: str):
+    overrides = [f"agent={name}", "agent.model.hidden_dims=[8]", *overrides]
+    return validate(compose_config(overrides))["agent"]
+
+
+@pytest.mark.parametrize(
+    "name, loss_cls, options",
+    [
+        ("crr", CRRLoss, {"weight": "exp", "advantage_q": "critic", "return_weight": 0.0}),
+        ("crr_mc", CRRLoss, {"weight": "binary", "advantage_q": "return", "return_weight": 1.0}),
+        ("d4pg", D4PGLoss, {"return_weight": 0.0}),
+        ("bc", BCLoss, None),
+    ],
+)
+@pytest.mark.parametrize("obs", ["features", "pixels"])
+def test_make_agent_builds_each_agent_that_acts_and_learns(name, loss_cls, options, obs):
+    cfg = composed_agent(name, "agent.model.hand_frame=false")  # features: 5 plain numbers
+    if obs == "features":
+        agent = make_agent(
+            cfg, obs="features", action_low=-torch.ones(9), action_high=torch.ones(9),
+            gamma=0.99, features_dim=5, proprio_dim=36,
+        )  # fmt: skip
+        batch = tiny_batch(lambda: {"features": torch.randn(4, 5), "proprio": torch.randn(4, 36)})
+    else:
+        agent = make_agent(
+            cfg, obs="pixels", action_low=-torch.ones(9), action_high=torch.ones(9),
+            gamma=0.99, proprio_dim=36,
+        )  # fmt: skip
+        pix = lambda: torch.randint(0, 256, (4, 64, 64, 3), dtype=torch.uint8)
+        batch = tiny_batch(
+            lambda: {"pixels_front": pix(), "pixels_hand": pix(), "proprio": torch.randn(4, 36)}
+        )
+    assert type(agent.loss) is loss_cls
+    if options is not None:  # the loss runs with the config's own options object
+        assert agent.loss.config is cfg.loss
+        assert {key: getattr(agent.loss.config, key) for key in options} == options
+    assert getattr(agent.loss, "needs_return_to_go", False) == (name == "crr_mc")
     out = agent.loss(batch)
-    sum(v for k, v in out.items() if k.startswith("loss")).backward()
+    total = sum(v for k, v in out.items() if k.startswith("loss"))
+    assert torch.isfinite(total)
+    total.backward()
     assert agent.policy(batch[:1].exclude("action", "next"))["action"].shape == (1, 9)
     assert (agent.updater is None) == (name == "bc")
+    if name == "crr":  # the paper's: hard target copies every 100 updates
+        assert isinstance(agent.updater, HardUpdate)
+        assert agent.updater.value_network_update_interval == 99
+
+
+def test_make_agent_takes_agent_configs_built_in_python():
+    """The schemas' defaults are CRR's; a plain CRRConfig serves as agent.loss too."""
+    cfg = CRRAgentConfig(
+        model=CriticModelConfig(hidden_dims=[8], hand_frame=False),
+        loss=CRRConfig(weight="binary"),
+        policy="cwp",
+    )
+    agent = make_agent(
+        cfg, obs="features", action_low=-torch.ones(9), action_high=torch.ones(9), gamma=0.99,
+        features_dim=5, proprio_dim=36,
+    )  # fmt: skip
+    assert agent.loss.config.weight == "binary" and isinstance(agent.policy, CriticWeightedPolicy)
+    assert agent.loss.qvalue_network is not None and not agent.loss.distributional  # scalar head
+    bc = make_agent(
+        BCAgentConfig(model=ModelConfig(hidden_dims=[8], actor_std=0.1, hand_frame=False)),
+        obs="features",
+        action_low=-torch.ones(9), action_high=torch.ones(9), gamma=0.99, features_dim=5,
+        proprio_dim=36,
+    )  # fmt: skip
+    assert isinstance(bc.loss, BCLoss) and bc.updater is None
 
 
 def test_episode_lists_come_from_json_lists_or_annotations(tmp_path):
@@ -303,7 +365,7 @@ def test_the_trainer_keeps_a_bounded_log_history(tmp_path, relabelled_dir, monke
 def test_cosine_lr_schedule_decays_to_zero_and_resumes_on_its_curve(tmp_path, relabelled_dir):
     overrides = (
         "train.steps=12", "train.checkpoint_every=6", "train.eval_every=0",
-        "agent.lr_schedule=cosine", "agent.lr=1e-3",
+        "agent.optim.lr_schedule=cosine", "agent.optim.lr=1e-3",
     )  # fmt: skip
     straight, _ = build(make_cfg(relabelled_dir, *overrides), tmp_path / "a")
     lrs = []
