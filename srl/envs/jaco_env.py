@@ -35,13 +35,20 @@ from torchrl.data import Bounded, Categorical, Composite, TensorSpec, Unbounded
 from torchrl.envs import EnvBase
 
 from srl.envs import cameras, gl
-from srl.envs.layout import FEATURES_KEY, IMAGE_SIZE, PIXEL_KEYS, PROPRIO_DIM, PROPRIO_KEY
+from srl.envs.layout import (
+    FEATURES_KEY,
+    IMAGE_SIZE,
+    OBS_KEYS,
+    PIXEL_KEYS,
+    PROPRIO_DIM,
+    PROPRIO_KEY,
+)
 from srl.envs.layout import features_dim as _features_dim
 from srl.envs.success import SuccessTracker
 from srl.envs.tasks import get_task
 
 ObsType = Literal["pixels", "features", "both"]
-OBS_TYPES = ("pixels", "features", "both")
+OBS_TYPES = tuple(OBS_KEYS)  # ("pixels", "features", "both"), as ObsType spells them
 _CAMERAS = dict(zip(PIXEL_KEYS, (cameras.FRONT, cameras.HAND), strict=True))
 
 
