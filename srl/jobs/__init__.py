@@ -104,11 +104,14 @@ def learn_reward(
 
 
 def train(
-    dataset: str | Path, *, run_dir: str | Path, task: str | None = None, agent: str = "crr",
+    dataset: str | Path, *, run_dir: str | Path, task: str | None = None, agent: str = "crr_mc",
     obs: str = "features", scale: str = "tiny", seed: int = 0, overrides: list[str] = (),
 ) -> dict:  # fmt: skip
     """Trains ``agent`` on the relabelled ``dataset`` into ``run_dir`` and evaluates it in
-    ``task``'s env (default: the dataset's task); returns ``summary.json``'s dict."""
+    ``task``'s env (default: the dataset's task); returns ``summary.json``'s dict.
+
+    ``agent`` is a ``conf/agent`` option: ``crr_mc`` (default, the CRR variant that learns
+    on this project's data), ``crr`` (Wang et al.'s), ``bc`` or ``d4pg``."""
     task_override = [f"task={task}"] if task else []
     cfg = compose(
         [*_dataset_overrides(dataset), *task_override, f"obs={obs}", f"scale={scale}",

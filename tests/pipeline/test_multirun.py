@@ -58,7 +58,7 @@ def check_sweep(sweep: Path, jobs: list[tuple[str, str, int]]) -> None:
 def test_a_multirun_over_methods_with_the_bc_baseline(data_root, tmp_path):
     sweep = tmp_path / "sweep"
     multirun(data_root, sweep, "pipeline.methods=[sqil],[bc]")
-    check_sweep(sweep, [("sqil", "crr", 0), ("bc", "bc", 0)])
+    check_sweep(sweep, [("sqil", "crr_mc", 0), ("bc", "bc", 0)])
 
 
 @pytest.mark.slow
@@ -68,9 +68,9 @@ def test_a_joblib_multirun_generates_one_shared_dataset(tmp_path):
     sweep = tmp_path / "sweep"
     # two parallel jobs, one dataset: the second waits for the first's generation (a lock)
     multirun(tmp_path / "data", sweep, "hydra/launcher=parallel", reward="gt,sqil")
-    check_sweep(sweep, [("gt", "crr", 0), ("sqil", "crr", 0)])
+    check_sweep(sweep, [("gt", "crr_mc", 0), ("sqil", "crr_mc", 0)])
     assert len(list((tmp_path / "data").iterdir())) == 2  # the dataset and its lock file
-    logs = [(job_dir(sweep, m, "crr") / "pipeline.log").read_text() for m in ("gt", "sqil")]
+    logs = [(job_dir(sweep, m, "crr_mc") / "pipeline.log").read_text() for m in ("gt", "sqil")]
     assert sum("ready (" in log for log in logs) == 1  # one job generated it
     assert sum("cached (same generator configuration)" in log for log in logs) == 1
 

@@ -36,9 +36,9 @@ def test_the_console_script_runs_every_stage_of_four_methods(data_root, tmp_path
         timeout=600, cwd=ROOT, env=env,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
-    for method, agent, supervision in [("gt", "crr", "episode"), ("bc", "bc", "episode"),
-                                       ("tgr_i", "crr", "episode"),
-                                       ("sup_and_flat", "crr", "timestep")]:  # fmt: skip
+    for method, agent, supervision in [("gt", "crr_mc", "episode"), ("bc", "bc", "episode"),
+                                       ("tgr_i", "crr_mc", "episode"),
+                                       ("sup_and_flat", "crr_mc", "timestep")]:  # fmt: skip
         result = load_result(job / method / "result.json")  # srl-report's schema check
         assert (result.method, result.agent, result.supervision) == (method, agent, supervision)
         assert (result.task, result.scale, result.budget, result.seed) == ("lift", "tiny", 8, 0)
