@@ -68,7 +68,7 @@ def make_agent(
         gamma: discount.
         features_dim: size of ``features`` (``obs="features"``).
         proprio_dim: size of ``proprio``.
-        num_props: props in ``features`` (the env's ``num_props``), for ``cfg.hand_frame``:
+        num_props: props in ``features`` (the env's ``num_props``), for ``cfg.model.hand_frame``:
             the encoder then reads ``hand_frame`` too, which the env and the batches must
             carry (:func:`srl.jobs.train.policy_transform`).
         normalization: ``(loc, scale)`` of the feature encoder's
