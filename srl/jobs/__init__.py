@@ -2,7 +2,8 @@
 
 :mod:`~srl.jobs.generate` writes a logged dataset, :mod:`~srl.jobs.reward` annotates it
 and learns a reward, :mod:`~srl.jobs.train` trains an offline RL policy and evaluates
-it, :mod:`~srl.jobs.demo` runs the scripted expert. The console scripts (:mod:`srl.cli`)
+it, :mod:`~srl.jobs.evaluate` evaluates a finished run's weights on more episodes
+(``srl-eval``), :mod:`~srl.jobs.demo` runs the scripted expert. The console scripts (:mod:`srl.cli`)
 are Hydra mains over these; :mod:`srl.pipeline` chains them with a cache.
 
 The functions below are the same jobs called from Python with keywords (what the
@@ -27,12 +28,13 @@ from pathlib import Path
 
 from srl.config import compose
 from srl.data.schema import Manifest
+from srl.jobs.evaluate import evaluate_run
 from srl.jobs.generate import run_generate
 from srl.jobs.reward import reward_dir_name, run_reward
 from srl.jobs.train import run_train
 from srl.rewards import RewardRelabel
 
-__all__ = ["RewardRun", "generate", "learn_reward", "train"]
+__all__ = ["RewardRun", "evaluate_run", "generate", "learn_reward", "train"]
 
 
 def _quoted(value: str | Path) -> str:

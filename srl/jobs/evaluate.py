@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from srl.config import compose, validate
 from srl.evaluation import evaluate
-from srl.jobs.train import build, make_policy_env
+from srl.jobs.train import RUN_CONFIG, build, make_policy_env
 
 __all__ = ["evaluate_run", "run_config"]
 
@@ -28,20 +28,28 @@ log = logging.getLogger(__name__)
 
 
 def run_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictConfig:
-    """The config an ``srl-train`` run composed, from its ``.hydra/overrides.yaml``.
+    """The config a training run used: its ``config.yaml`` (written by every
+    :func:`~srl.jobs.train.run_train`, the pipeline's and :func:`srl.jobs.train`'s
+    included), or for runs older than that file, its ``.hydra/overrides.yaml`` composed
+    again with today's configs.
 
-    The run's Hydra-only and ``resume`` overrides are dropped; ``overrides`` are applied
-    after the run's own (e.g. ``device=cpu`` for a run trained on a GPU).
+    ``overrides`` are applied after the run's own: ``key=value`` dot-list overrides of
+    plain keys (e.g. ``device=cpu`` for a run trained on a GPU) on a saved config, any
+    Hydra override on a composed one. The run's ``resume`` is dropped.
 
     Raises:
-        FileNotFoundError: ``run_dir`` has no ``.hydra/overrides.yaml`` (it is not the
-            directory of an ``srl-train`` run).
+        FileNotFoundError: ``run_dir`` has neither file (it is not a training run).
     """
+    saved = Path(run_dir) / RUN_CONFIG
+    if saved.is_file():
+        cfg = OmegaConf.load(saved)  # every node build() reads, validated there
+        cfg.resume = False
+        return OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
     path = Path(run_dir) / ".hydra" / "overrides.yaml"
     if not path.is_file():
         raise FileNotFoundError(
-            f"{path} is missing: {run_dir} is not an srl-train run directory "
-            "(srl-train writes its command line there)."
+            f"{run_dir} has no {RUN_CONFIG} and no .hydra/overrides.yaml: it is not the "
+            "directory of a training run (srl-train, srl-pipeline's train stage, srl.jobs.train)."
         )
     own = [o for o in OmegaConf.load(path) if not str(o).startswith(("hydra.", "resume="))]
     return compose([*own, *overrides])

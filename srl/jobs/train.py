@@ -18,10 +18,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import EnvBase, Transform, TransformedEnv
 
-from srl.config import env_kwargs, validate
+from srl.config import SCHEMAS, env_kwargs, resolve_defaults, validate
 from srl.data import TrajectoryDataset
 from srl.envs import FEATURES_KEY, PROPRIO_KEY, HandFrame, make_env
 from srl.rewards.relabel import ground_truth_relabelled
@@ -189,9 +189,26 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     return trainer, agent
 
 
+#: The run's own config, resolved, beside its weights (what ``srl-eval`` rebuilds from).
+RUN_CONFIG = "config.yaml"
+
+
+def save_run_config(cfg: DictConfig, run_dir: Path) -> Path:
+    """Writes ``cfg``'s nodes that decide a run (every schema's and the top-level keys),
+    resolved, to ``run_dir/config.yaml``: plain YAML, readable without Hydra's run."""
+    keys = [*SCHEMAS, "seed", "device", "gamma"]
+    resolved = resolve_defaults(cfg)
+    node = {k: OmegaConf.to_container(resolved[k], resolve=True) if isinstance(resolved[k], DictConfig)
+            else resolved[k] for k in keys if k in resolved}  # fmt: skip
+    path = Path(run_dir) / RUN_CONFIG
+    OmegaConf.save(OmegaConf.create(node), path)
+    return path
+
+
 def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
     """Builds and trains; returns the summary (also written to ``summary.json``)."""
     trainer, agent = build(cfg, run_dir, extra_hooks=extra_hooks)
+    save_run_config(cfg, run_dir)
     trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
     return write_summary(

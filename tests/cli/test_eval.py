@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 
@@ -84,16 +85,33 @@ def test_cli_prints_the_result(run_dir, capsys):
 
 def test_cli_errors_exit_2_naming_the_problem(run_dir, tmp_path, capsys):
     assert main([str(tmp_path)]) == 2
-    assert "is not an srl-train run directory" in capsys.readouterr().err
+    assert "is not the directory of a training run" in capsys.readouterr().err
     assert main([str(run_dir), "--weights", "checkpoints/last.pt"]) == 2
     assert "last.pt is not a loss state dict (a trainer checkpoint?)" in capsys.readouterr().err
     assert main([str(run_dir), "--weights", "absent.pt"]) == 2
     assert "absent.pt: no such weights file" in capsys.readouterr().err
     assert main([str(run_dir), "--episodes", "0"]) == 2
     assert "episodes must be >= 1" in capsys.readouterr().err
-    # CRR's weights into the BC agent the override builds: no critic to load them into
-    assert main([str(run_dir), "--override", "agent=bc"]) == 2
+    # CRR's weights into the BC agent the override builds: no critic to load them into.
+    # A run older than config.yaml is composed again from its command line, so a group
+    # override applies to it.
+    legacy = tmp_path / "legacy"
+    shutil.copytree(run_dir, legacy)
+    (legacy / "config.yaml").unlink()
+    assert main([str(legacy), "--override", "agent=bc"]) == 2
     assert "does not fit the agent" in capsys.readouterr().err
+
+
+def test_a_run_without_hydra_files_is_rebuilt_from_its_saved_config(run_dir, tmp_path):
+    """What the pipeline and srl.jobs.train make: config.yaml, no .hydra/."""
+    bare = tmp_path / "bare"
+    shutil.copytree(run_dir, bare, ignore=shutil.ignore_patterns(".hydra"))
+    saved = yaml.safe_load((bare / "config.yaml").read_text())
+    assert saved["task"]["name"] == "lift" and saved["train"]["steps"] == 6
+    assert "hydra" not in saved and "run_name" not in saved  # only what decides the run
+    out = evaluate_run(bare, episodes=1, overrides=["device=cpu"])
+    again = evaluate_run(run_dir, episodes=1)
+    assert out["success_rate"] == again["success_rate"] and out["lengths"] == again["lengths"]
 
 
 @pytest.mark.slow
