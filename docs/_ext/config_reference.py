@@ -78,15 +78,66 @@ def _myst(text: str) -> str:
 
 
 def _source_comments(cls: type) -> dict[str, str]:
-    """``field: type = default  # comment`` lines of the class body."""
+    """``field: type = default  # comment`` lines of the class body and its bases' (a class
+    made at run time, without source, has none)."""
     comments = {}
-    for line in inspect.getsource(cls).splitlines():
-        match = re.match(r"^\s+(\w+)\s*:[^#]*#\s*(.*)$", line)
-        if match:
-            text = _NOQA.sub("", match[2]).strip()
-            if text:
-                comments[match[1]] = text
+    for owner in reversed([c for c in cls.__mro__ if dataclasses.is_dataclass(c)]):
+        try:
+            source = inspect.getsource(owner)
+        except (OSError, TypeError):
+            continue
+        for line in source.splitlines():
+            match = re.match(r"^\s+(\w+)\s*:[^#]*#\s*(.*)$", line)
+            if match:
+                text = _NOQA.sub("", match[2]).strip()
+                if text:
+                    comments[match[1]] = text
     return comments
+
+
+def _variants(key: str, cls: type) -> dict[type, list[str]]:
+    """The schemas of ``key``'s options, each with the options it validates: ``cls`` alone,
+    or where the group's options have their own (``cls.schema_for``, e.g. ``agent``) each."""
+    from omegaconf import OmegaConf
+
+    if not hasattr(cls, "schema_for"):
+        return {cls: []}
+    variants: dict[type, list[str]] = {}
+    for path in sorted((CONF / key).glob("*.yaml")):
+        variants.setdefault(cls.schema_for(OmegaConf.load(path)), []).append(path.stem)
+    return variants
+
+
+def _flat(values: dict, prefix: str = "") -> dict:
+    """A nested mapping's leaves by dotted name."""
+    out = {}
+    for name, value in values.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{name}."))
+        else:
+            out[f"{prefix}{name}"] = value
+    return out
+
+
+def _field_rows(key: str, cls: type, attributes: dict, comments: dict) -> list[tuple[str, str]]:
+    """``(name, row)`` of every field of ``cls`` under ``key``; a nested schema's own
+    fields follow its row."""
+    hints = typing.get_type_hints(cls)
+    rows = []
+    for field in dataclasses.fields(cls):
+        name, hint = f"{key}.{field.name}", hints[field.name]
+        if dataclasses.is_dataclass(hint):
+            intro, nested = _docstring_parts(hint)
+            text = attributes.get(field.name) or intro.split("\n\n")[0]
+            rows.append(
+                (name, f"| `{name}` | {_cell(_type_name(hint))} | (a node) | {_cell(text)} |")
+            )
+            rows += _field_rows(name, hint, nested, _source_comments(hint))
+            continue
+        text = attributes.get(field.name) or comments.get(field.name) or ""
+        rows.append((name, f"| `{name}` | {_cell(_type_name(hint))} | "
+                           f"{_cell(_value(_default(field)))} | {_cell(text)} |"))  # fmt: skip
+    return rows
 
 
 def _yaml_comments(group: str) -> dict[str, str]:
@@ -160,14 +211,15 @@ def _options(key: str, cls: type) -> list[str]:
     folder = CONF / key
     if not folder.is_dir():
         return []
-    defaults = {f.name: _default(f) for f in dataclasses.fields(cls)}
     out = ["", f"Options (`conf/{key}/`; pick one with `{key}=NAME`):", "",
            "| option | what it is | sets |", "| --- | --- | --- |"]  # fmt: skip
     for path in sorted(folder.glob("*.yaml")):
         values = OmegaConf.to_container(OmegaConf.load(path))
         values.pop("defaults", None)
+        schema = cls.schema_for(values) if hasattr(cls, "schema_for") else cls
+        defaults = _flat(OmegaConf.to_container(OmegaConf.structured(schema)))
         changed = []
-        for name, value in values.items():
+        for name, value in _flat(values).items():
             default = defaults.get(name, dataclasses.MISSING)
             if isinstance(default, tuple):
                 default = list(default)
@@ -187,18 +239,27 @@ def schema_section(key: str, cls: type) -> list[str]:
         other = getattr(importlib.import_module(module), attr, None)
         if dataclasses.is_dataclass(other):
             attributes = {**_docstring_parts(other)[1], **attributes}
-    comments = {**_yaml_comments(key), **_source_comments(cls)}
-    hints = typing.get_type_hints(cls)
-    out = [f"## `{key}`", "", f"Schema: `{cls.__module__}.{cls.__qualname__}`.", ""]
+    variants = _variants(key, cls)
+    out = [f"## `{key}`", "", f"Schema: `{cls.__module__}.{cls.__qualname__}`", ""]
+    if len(variants) > 1:  # each option's own schema
+        out[-2] += "; each option's: " + ", ".join(
+            f"`{v.__qualname__}` ({', '.join(names)})" for v, names in variants.items()
+        )
+    out[-2] += "."
     if intro:
         out += [intro, ""]
     out += ["| field | type | default | description |", "| --- | --- | --- | --- |"]
-    for field in dataclasses.fields(cls):
-        text = attributes.get(field.name) or comments.get(field.name) or ""
-        out.append(
-            f"| `{key}.{field.name}` | {_cell(_type_name(hints[field.name]))} | "
-            f"{_cell(_value(_default(field)))} | {_cell(text)} |"
-        )
+    every = sum(variants.values(), [])
+    rows: dict[tuple[str, str], tuple[str, list[str]]] = {}
+    for variant, names in [(cls, every), *variants.items()]:
+        docs = {**_docstring_parts(variant)[1], **attributes}
+        comments = {**_yaml_comments(key), **_source_comments(variant)}
+        for name, row in _field_rows(key, variant, docs, comments):
+            node = row.split(" | ")[1] if "| (a node) |" in row else ""  # a node's type: a row each
+            seen = rows.setdefault((name, node), (row, []))[1]
+            seen.extend(n for n in names if n not in seen)
+    for row, names in rows.values():  # a field only some options have says which
+        out.append(row if sorted(names) == sorted(every) else f"{row[:-2]} ({', '.join(names)}) |")
     out += _options(key, cls)
     return out + [""]
 

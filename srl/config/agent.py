@@ -92,14 +92,21 @@ D4PGLossSchema = loss_schema(D4PGConfig, key="agent.loss")
 
 @dataclass
 class ModelConfig:
-    """``agent.model``: the encoder and the actor (every agent has them)."""
+    """``agent.model``: the encoder and the actor (every agent has them).
 
-    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])  # actor (and critic) MLPs
-    # None: tanh-Gaussian with learned σ (CRR's); a float: fixed-σ Gaussian, σ a fraction
-    # of the half range (BC with it is MSE)
+    Attributes:
+        hidden_dims: the actor's (and the critic's) MLP widths.
+        actor_std: ``null``: a tanh-Gaussian with learned σ (CRR's); a float: a Gaussian
+            with that fixed σ, a fraction of each action's half range (BC with it is MSE).
+        hand_frame: features: also the object terms in the hand's frame
+            (:class:`srl.envs.HandFrame`).
+        pixel_precision: pixels: the conv trunk's arithmetic, ``fp32`` or ``bf16`` (autocast).
+    """
+
+    hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     actor_std: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
-    hand_frame: bool = True  # features: append the object terms in the hand's frame
-    pixel_precision: Precision = Precision.fp32  # pixels: the conv trunk's arithmetic
+    hand_frame: bool = True
+    pixel_precision: Precision = Precision.fp32
 
     def __post_init__(self) -> None:
         if not self.hidden_dims or min(self.hidden_dims) < 1:
@@ -130,11 +137,17 @@ class CriticModelConfig(ModelConfig):
 
 @dataclass
 class OptimConfig:
-    """``agent.optim``: Adam over every parameter of the loss."""
+    """``agent.optim``: Adam over every parameter of the loss.
 
-    lr: float = 3e-4  # Adam's learning rate
-    lr_schedule: LrSchedule = LrSchedule.constant  # constant | cosine (to 0 over train.steps)
-    clip_norm: Optional[float] = None  # noqa: UP045 (global gradient-norm clip; null: none)
+    Attributes:
+        lr: Adam's learning rate.
+        lr_schedule: ``constant``, or ``cosine``: decays to 0 over ``train.steps``.
+        clip_norm: the global gradient-norm clip (``null``: none).
+    """
+
+    lr: float = 3e-4
+    lr_schedule: LrSchedule = LrSchedule.constant
+    clip_norm: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
 
     def __post_init__(self) -> None:
         if not self.lr > 0:
@@ -147,8 +160,10 @@ class OptimConfig:
 class AgentConfig:
     """``agent``: the offline learner (:mod:`srl.objectives`); the fields every agent has.
 
-    Each agent's schema extends it: :class:`CRRAgentConfig` (``crr``, ``crr_mc``),
-    :class:`D4PGAgentConfig` and :class:`BCAgentConfig`; :meth:`schema_for` picks it.
+    Each agent's schema extends it: :class:`~srl.config.agent.CRRAgentConfig` (``crr``,
+    ``crr_mc``), :class:`~srl.config.agent.D4PGAgentConfig` and
+    :class:`~srl.config.agent.BCAgentConfig`, picked by ``name``
+    (:meth:`AgentConfig.schema_for`). ``agent.loss`` is the loss's own options class.
     """
 
     name: AgentName = AgentName.crr  # crr | crr_mc | bc | d4pg

@@ -93,7 +93,7 @@ BASELINE_FNS: dict[str, BaselineFn] = {"mean": mean_baseline, "max": max_baselin
 
 @dataclass
 class CRRConfig:
-    r"""Options of :class:`CRRLoss`; the maths they select.
+    r"""Options of :class:`~srl.objectives.CRRLoss`; the maths they select.
 
     Actor loss, over a batch of logged ``(s, a)`` (Wang et al. 2020, eq. 2):
 

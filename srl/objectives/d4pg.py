@@ -23,7 +23,7 @@ from srl.objectives.actor_critic import (
 
 @dataclass
 class D4PGConfig:
-    r"""Options of :class:`D4PGLoss`.
+    r"""Options of :class:`~srl.objectives.D4PGLoss`.
 
     Attributes:
         num_qvalue_nets: critic ensemble size (>= 1; D4PG uses one).
