@@ -23,7 +23,7 @@ parser.add_argument("--out", default="runs/python_api", help="where the runs go"
 args = parser.parse_args()
 
 # 1. A logged dataset of mixed quality (reused if it is already there).
-manifest = jobs.generate(args.task, obs="features", scale=args.scale, root=args.root)
+manifest = jobs.generate_dataset(args.task, obs="features", scale=args.scale, root=args.root)
 dataset = f"{args.root}/{args.task}-features-{args.scale}-seed0"
 print(f"dataset: {dataset}, {manifest.episodes} episodes, {manifest.success_fraction:.0%} solved")
 
@@ -37,7 +37,7 @@ reward = jobs.learn_reward(
 print(f"{args.method}: V AUC-PR {reward.metrics['quality']['auc_pr']:.3f} ({reward.dir})")
 
 # 3. Offline RL on the relabelled dataset, evaluated in the env.
-summary = jobs.train(
+summary = jobs.train_policy(
     reward.relabelled, agent=args.agent, scale=args.scale, run_dir=f"{args.out}/train",
     overrides=[f"train.steps={args.steps}", "train.progress=false"],
 )  # fmt: skip

@@ -7,13 +7,14 @@ it, :mod:`~srl.jobs.evaluate` evaluates a finished run's weights on more episode
 are Hydra mains over these; :mod:`srl.pipeline` chains them with a cache.
 
 The functions below are the same jobs called from Python with keywords (what the
-console scripts take as Hydra overrides), the way d3rlpy's ``fit`` is::
+console scripts take as Hydra overrides), the way d3rlpy's ``fit`` is (named apart from
+the modules ``generate`` and ``train``, which they call)::
 
     from srl import jobs
 
-    manifest = jobs.generate("lift", obs="features", scale="tiny", root="data")
+    manifest = jobs.generate_dataset("lift", obs="features", scale="tiny", root="data")
     reward = jobs.learn_reward("data/lift-features-tiny-seed0", method="tgr", out_dir="runs/r")
-    summary = jobs.train(reward.relabelled, task="lift", obs="features", run_dir="runs/t",
+    summary = jobs.train_policy(reward.relabelled, task="lift", obs="features", run_dir="runs/t",
                          overrides=["train.steps=500"])
 
 Every keyword is a Hydra override, so anything ``srl-train --help`` lists can be given
@@ -34,7 +35,7 @@ from srl.jobs.reward import reward_dir_name, run_reward
 from srl.jobs.train import run_train
 from srl.rewards import RewardRelabel
 
-__all__ = ["RewardRun", "evaluate_run", "generate", "learn_reward", "train"]
+__all__ = ["RewardRun", "evaluate_run", "generate_dataset", "learn_reward", "train_policy"]
 
 
 def _quoted(value: str | Path) -> str:
@@ -52,7 +53,7 @@ def _dataset_overrides(dataset: str | Path) -> list[str]:
     )
 
 
-def generate(
+def generate_dataset(
     task: str, *, obs: str = "features", scale: str = "tiny", root: str | Path = "data",
     seed: int = 0, overrides: list[str] = (),
 ) -> Manifest:  # fmt: skip
@@ -105,7 +106,7 @@ def learn_reward(
     )  # fmt: skip
 
 
-def train(
+def train_policy(
     dataset: str | Path, *, run_dir: str | Path, task: str | None = None, agent: str = "crr_mc",
     obs: str = "features", scale: str = "tiny", seed: int = 0, overrides: list[str] = (),
 ) -> dict:  # fmt: skip

@@ -79,5 +79,7 @@ def test_unknown_backend_fails_before_any_work(tmp_path):
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert proc.returncode != 0
-    assert "generate.backend='slurm' is not allowed; choose one of: local, ray" in proc.stderr
+    # Hydra refuses the named option while composing, naming the key and the choices
+    assert "Invalid value 'slurm', expected one of [local, ray]" in proc.stderr
+    assert "full_key: generate.backend" in proc.stderr
     assert not any(tmp_path.iterdir())

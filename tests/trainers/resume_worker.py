@@ -5,14 +5,11 @@ Run by tests/trainers/test_resume.py: ``python resume_worker.py <hydra overrides
 
 from __future__ import annotations
 
-import importlib
 import os
 import signal
 
 from srl.cli.train import main
-
-# The module, not srl.jobs.train(), the function of the same name srl.jobs exports.
-train = importlib.import_module("srl.jobs.train")
+from srl.jobs import train
 
 KILL_AT = int(os.environ.get("SRL_TEST_KILL_AT", "0"))
 _build = train.build
