@@ -22,7 +22,7 @@ p.add_argument("--seeds", default="0,1", help="seeds, comma-separated")
 p.add_argument("--task", default="lift")
 p.add_argument("--scale", default="quick", help="tiny (seconds) | quick (minutes) | cpu | paper")
 p.add_argument("--out", default="multirun/run_sweep", help="sweep, datasets and report go here")
-p.add_argument("overrides", nargs="*", help="more srl-pipeline overrides, e.g. agent.loss.beta=0.5")
+p.add_argument("overrides", nargs="*", help="more srl-pipeline overrides, e.g. agent.optim.lr=1e-4")
 args = p.parse_args()
 out = Path(args.out).resolve()
 
