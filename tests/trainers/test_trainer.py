@@ -318,7 +318,7 @@ def test_make_agent_builds_each_agent_that_acts_and_learns(name, loss_cls, optio
 
 
 def test_make_agent_takes_agent_configs_built_in_python():
-    """The schemas' defaults are CRR's; a plain CRRConfig serves as agent.loss too."""
+    """Agent configs built in Python, not composed: a plain CRRConfig serves as agent.loss."""
     cfg = CRRAgentConfig(
         model=CriticModelConfig(hidden_dims=[8], hand_frame=False),
         loss=CRRConfig(weight="binary"),
