@@ -30,6 +30,19 @@ def test_expert_rollout_example(tmp_path):
     assert out.stat().st_size > 1000
 
 
+def test_python_api_example(tmp_path):
+    """generate_dataset -> learn_reward -> train_policy, at tiny scale, into tmp_path."""
+    stdout = run(
+        "python_api.py", "--root", tmp_path / "data", "--out", tmp_path / "runs", "--steps", 20,
+        timeout=600,
+    )  # fmt: skip
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert summary["steps"] == 20 and 0.0 <= summary["final_success_rate"] <= 1.0
+    assert "tgr: V AUC-PR" in stdout
+    train = tmp_path / "runs" / "train"
+    assert (train / "final.pt").is_file() and (train / "config.yaml").is_file()
+
+
 @pytest.mark.slow  # 45-100 s here: generating the tiny dataset is half of it
 def test_run_sweep_example(tmp_path):
     """Two methods x two seeds of srl-pipeline at tiny scale, one dataset, then srl-report."""
