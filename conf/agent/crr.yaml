@@ -1,7 +1,7 @@
 # CRR as Wang et al. (2020) define it, the paper's agent (Sec. 3.4): a TD critic,
 # A = Q(s, a) - mean_j Q(s, a_j) over 4 policy samples, exp weights (beta 1, clip 20), a
 # tanh-Gaussian actor with learned sigma, constant lr. It has not learned on this project's
-# CPU data (docs/training.md), so the study presets use crr_mc.
+# CPU data (docs/results/training.md), so the study presets use crr_mc.
 defaults:
   - schema_crr
   - _self_

@@ -1,4 +1,4 @@
-# Our CRR variant, the one that learns on this project's data (docs/training.md): binary
+# Our CRR variant, the one that learns on this project's data (docs/results/training.md): binary
 # weights on the logged return's advantage over the policy's mean Q, a Monte-Carlo C51
 # critic, a fixed-sigma actor, cosine lr. Its departures from Wang et al.'s CRR (agent=crr)
 # are stated where the code makes them (srl.objectives.crr, .actor_critic, srl.nets.actor).

@@ -8,7 +8,7 @@ defaults:
   - override /obs: pixels
   - override /scale: paper
   - override /supervision: episode
-  - override /agent: crr_mc  # the CRR variant that learns on this data (docs/training.md)
+  - override /agent: crr_mc  # the CRR variant that learns on this data (docs/results/training.md)
   - override /reward: tgr_i
   - _self_
 

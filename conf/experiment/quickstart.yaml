@@ -10,7 +10,7 @@ defaults:
   - override /obs: features
   - override /scale: quick
   - override /reward: compare
-  - override /agent: crr_mc  # our CRR variant, the one that learns on lift in minutes (docs/training.md)
+  - override /agent: crr_mc  # our CRR variant, the one that learns on lift in minutes (docs/results/training.md)
   - _self_
 
 supervision:

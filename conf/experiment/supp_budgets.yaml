@@ -6,7 +6,7 @@ defaults:
   - override /obs: pixels
   - override /scale: paper
   - override /supervision: timestep
-  - override /agent: crr_mc  # the CRR variant that learns on this data (docs/training.md)
+  - override /agent: crr_mc  # the CRR variant that learns on this data (docs/results/training.md)
   - _self_
 
 data:

@@ -1,5 +1,5 @@
 # The built-in default of `srl-pipeline` (`make run`): the whole pipeline, four methods,
-# in under 30 minutes on a 2-core CPU with features (see docs/pipeline.md for the timing).
+# in under 30 minutes on a 2-core CPU with features (docs/results/pipeline.md: the timing).
 defaults:
   - schema
   - _self_
@@ -13,6 +13,6 @@ train_batch: 256
 train_eval_every: 2500
 train_eval_episodes: 10
 train_checkpoint_every: 2500
-train_compile: false     # eager: the figures in docs/pipeline.md were made so
+train_compile: false     # eager: the figures in docs/results/pipeline.md were made so
 reward_steps: 1000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256

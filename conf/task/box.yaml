@@ -8,5 +8,5 @@ max_steps: 400            # truncation (the paper's 400 steps)
 steps_after_success: 20   # termination delay after being solved
 success_hold: 5           # consecutive successful steps that count as solved
 # TGR's t0 (reward.t0 of tgr and tgr_i, step mode), selected on V as the paper does:
-# box-features-cpu-seed0, seed 0, 1x: V AUC-PR 0.13, 0.28, 0.44, 0.14 at t0 = 50, 100, 150, 200 (docs/rewards.md "t0").
+# box-features-cpu-seed0, seed 0, 1x: V AUC-PR 0.13, 0.28, 0.44, 0.14 at t0 = 50, 100, 150, 200 (docs/results/rewards.md, "t0").
 tgr_t0: 150

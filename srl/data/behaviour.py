@@ -92,7 +92,7 @@ class BehaviourConfig:
         success_band: target success fraction at the start and the end of the dataset;
             the failure-variant probability is ``1 - target(p) / ok_success``.
         ok_success: expected success fraction of expert and sub-optimal episodes under
-            the overlays (measured on the six tasks, see docs/behaviour.md).
+            the overlays (measured on the six tasks, docs/results/behaviour.md).
         suboptimal: share of the non-failure episodes that run a sub-optimal variant.
         noise: Gaussian action noise, a fraction of each action bound (at most 0.05).
         pushes: mean number of external pushes per episode (Poisson).

@@ -49,7 +49,7 @@ def hand_frame_terms(features: Tensor, proprio: Tensor, num_props: int) -> Tenso
     grip-point vector in the hand's frame (3); then per goal point its grip-point vector in
     the hand's frame (3): ``(*batch, hand_frame_dim(features_size, num_props))``. The
     experts act on these quantities (grasp yaw, approach offsets), which in the world
-    frame are products of inputs an MLP has to learn; see docs/learnability.md
+    frame are products of inputs an MLP has to learn; see docs/results/learnability.md
     ("hand-frame inputs": lift BC 35 → 42 of 50).
 
     Args:

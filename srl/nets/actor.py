@@ -8,7 +8,7 @@ Two forms, both from ``make_actor``:
   around a tanh-bounded mean (:class:`BoundedMeanNormal`). Its log-likelihood is
   ``-‖a - μ(s)‖² / 2σ²`` up to a constant, so BC with it is MSE regression and CRR's
   policy loss is an advantage-weighted MSE. On this project's Jaco data MSE BC imitates
-  much better than tanh-Gaussian NLL (docs/training.md). Departure from CRR: Wang et
+  much better than tanh-Gaussian NLL (docs/results/training.md). Departure from CRR: Wang et
   al.'s policy learns its ``σ`` (``agent=crr``); ``agent=crr_mc`` and ``agent=bc`` fix it.
 
 ``make_actor`` returns a TorchRL ``ProbabilisticActor``, so losses read

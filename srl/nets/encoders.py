@@ -99,7 +99,7 @@ class PixelEncoder(nn.Module):
         pad: the shift's padding.
         precision: ``"bf16"`` runs the conv trunk under ``torch.autocast`` in bfloat16
             (on this machine's AMX CPU: 2.7-3x the fp32 encoder, 1.9-2.3x a whole CRR update,
-            docs/training.md; not measured on a GPU); its
+            docs/results/speed.md; not measured on a GPU); its
             output is cast back to float32 before the projection. ``"fp32"`` (default)
             leaves any autocast of the caller's in force.
 
@@ -207,7 +207,7 @@ class FeatureEncoder(nn.Module):
     start as the identity (0 and 1) and are set from data by :meth:`set_normalization`;
     being buffers, they travel with the state_dict and the checkpoint. Raw Jaco features
     mix metres, quaternions and velocities, so standardising them matters to every
-    learner on this data (docs/learnability.md standardises too).
+    learner on this data (docs/results/learnability.md standardises too).
 
     Args:
         features_dim: size of ``features``.

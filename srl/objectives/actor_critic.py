@@ -76,7 +76,7 @@ class ActorCriticLoss(LossModule):
     projected distribution and a projected point mass at :math:`G`). :math:`w = 1`
     regresses Q on Monte-Carlo returns: the value of the behaviour policy, which
     propagates a sparse success reward through a 300-step episode at once, where TD(0)
-    needs tens of thousands of updates (docs/training.md). Departure from CRR: Wang et
+    needs tens of thousands of updates (docs/results/training.md). Departure from CRR: Wang et
     al.'s critic is the TD target alone (their eq. 1, ``w = 0``, ``agent=crr``); the
     Monte-Carlo critic of ``agent=crr_mc`` (``w = 1``) evaluates the data's behaviour,
     not the policy being learned.

@@ -50,7 +50,7 @@ class RewardConfig:
         iterations: tgr_i: refinement iterations i (eq. 5-6); 0 is TGR on halves.
         combine: tgr_i: the final model. ``distill``: one fresh model trained on all of D
             with the cross-applied labels, D^A's rows scored by R^B_i and D^B's by R^A_i;
-            ``mean``: (R^A_i + R^B_i) / 2 (docs/rewards.md, "TGR-i's final model"). The
+            ``mean``: (R^A_i + R^B_i) / 2 (docs/results/rewards.md, "TGR-i's final model"). The
             paper does not say how the two make one reward: both are departures.
         learned: gt: train a classifier on the true labels of D instead of reading them.
         flat_weight: sup_and_flat: the weight of eq. 8's flat term E_{D_U}[-log(1 - R)]
@@ -67,7 +67,7 @@ class RewardConfig:
         augment: random shifts of the images while training (pixels).
         pixel_channels: the conv encoder's width (pixels).
         pixel_precision: the conv encoder's arithmetic, ``fp32`` or ``bf16`` (autocast;
-            about 2x faster on CPUs with AMX, docs/rewards.md).
+            about 2x faster on CPUs with AMX, docs/results/speed.md).
         threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
         relabel: ``srl-reward`` also writes a relabelled copy of the whole dataset D'.
         progress: tqdm bars.
