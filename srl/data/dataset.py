@@ -17,12 +17,15 @@ from torchrl.data.replay_buffers import ImmutableDatasetWriter, RandomSampler, S
 
 from srl.data.schema import HIDDEN_KEYS, Manifest, observation_keys
 from srl.data.storage import (
+    PARTS,
     DatasetError,
     TrajectoryStorage,
     check_finite,
     content_hash,
     load_part,
+    part_rows,
     read_manifest,
+    verify_files,
 )
 
 
@@ -77,13 +80,22 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
         transform: applied to sampled batches (e.g. ``RewardRelabel``).
         with_ground_truth: also return the hidden keys.
         check_values: scan float observations for NaN or infinity when opening.
-        verify_hash: recompute the content hash (reads every byte; slow on big data).
+        verify: check every file's sha256 against the manifest when opening (reads every
+            byte, in threads, once per process for unchanged files: about a second per
+            GB per core); ``False`` skips it (``data.verify=false``). Sizes and entries
+            are always checked.
+        verify_hash: also recompute the content hash over every key (slower again).
         prefetch: batches to prefetch in background threads.
+
+    The files are opened read-only (copy-on-write maps): nothing done to the returned
+    tensors, slice views included, reaches the disk, and the storage refuses ``set``.
+    Only the manifest's keys are read; a part holding any other entry is refused.
 
     Raises:
         DatasetError: naming the file and the problem, for a missing or unfinished
-            dataset, a schema-version mismatch, a missing key, a wrong dtype or shape,
-            a truncated file, non-finite observations or a hash mismatch.
+            dataset, a schema-version mismatch, a missing key, an unknown entry, a file
+            shorter or longer than its rows, a checksum mismatch, non-finite
+            observations or a hash mismatch.
 
     Examples:
         On a dataset from ``srl-generate``, ``TrajectoryDataset("data/box-cpu",
@@ -117,16 +129,19 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
         transform=None,
         with_ground_truth: bool = False,
         check_values: bool = True,
+        verify: bool = True,
         verify_hash: bool = False,
         prefetch: int | None = None,
     ) -> None:
         self.root = Path(path)
         self.manifest: Manifest = read_manifest(self.root)
-        keys = self.manifest.keys
-        steps = load_part(self.root, "steps", keys["steps"], self.manifest.steps)
-        final = load_part(self.root, "final", keys["final"], self.manifest.episodes)
-        self._episodes = load_part(self.root, "episodes", keys["episodes"], self.manifest.episodes)
+        steps, final, self._episodes = (
+            load_part(self.root, part, self.manifest.keys[part], part_rows(self.manifest, part))
+            for part in PARTS
+        )
         self._steps = steps
+        if verify:
+            verify_files(self.root, self.manifest.files)
         if check_values:
             check_finite(self.root, "steps", steps)
             check_finite(self.root, "final", final)

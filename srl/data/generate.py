@@ -5,15 +5,18 @@ dataset seed and its index, see :mod:`srl.data.behaviour`); the parent reassembl
 whole episodes from the collector's batches by their ``behaviour_episode`` index and
 hands them to a :class:`~srl.data.writer.ShardWriter`. Killed and run again with the same
 configuration, generation resumes from the episodes already on disk and yields the same
-dataset, byte for byte, as an uninterrupted run.
+dataset, byte for byte, as an uninterrupted run (see :mod:`srl.data.writer` for damaged
+shards). A worker that fails stops the run with its error (:class:`WorkerError`).
 """
 
 from __future__ import annotations
 
 import functools
+import gc
 import json
 import logging
 import time
+import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -21,12 +24,12 @@ import torch
 from tqdm import tqdm
 
 from srl.data.behaviour import BEHAVIOUR_KEYS, BehaviourConfig, BehaviourMix, BehaviourPolicy
-from srl.data.schema import Manifest, observation_keys
+from srl.data.schema import MANIFEST, Manifest, observation_keys
+from srl.data.storage import DatasetError, read_manifest
 from srl.data.writer import ShardWriter, episode_record
 from srl.envs import make_env
 
 log = logging.getLogger(__name__)
-_PLAN = "generator.json"
 #: Where the workers run: processes on this machine, or TorchRL's Ray collector.
 BACKENDS = ("local", "ray")
 # Fields of GenerateConfig that change how a dataset is written, never what it holds.
@@ -83,19 +86,8 @@ def _worker_env(cfg: GenerateConfig, worker: int, first_episode: int):
     )  # fmt: skip
 
 
-def _check_resumable(partial: Path, cfg: GenerateConfig) -> None:
-    plan = partial / _PLAN
-    content = json.loads(json.dumps(cfg.content()))  # tuples as lists, as on disk
-    if plan.exists():
-        previous = json.loads(plan.read_text())
-        if previous != content:
-            changed = sorted(k for k in content if previous.get(k) != content[k])
-            raise ValueError(
-                f"{partial} was started with a different configuration ({', '.join(changed)} "
-                f"differ). Run with the same overrides to resume, or delete {partial}."
-            )
-    else:
-        plan.write_text(json.dumps(content, indent=2))
+class WorkerError(RuntimeError):
+    """A collector worker failed (building its env, or stepping it); the run stopped."""
 
 
 def generate(
@@ -108,21 +100,64 @@ def generate(
     bar's steps/s counts them.
     """
     dest = Path(dest)
-    if (dest / "manifest.json").exists():
-        manifest = Manifest.read(dest)
+    if (dest / MANIFEST).is_file():
+        try:
+            manifest = read_manifest(dest)
+        except DatasetError as error:
+            raise ValueError(
+                f"{dest} holds a dataset this srl cannot read ({error}) Delete it to generate "
+                "it again."
+            ) from error
         if manifest.generator == json.loads(json.dumps(cfg.content())):
             log.info("%s is already complete", dest)
             return manifest
         raise ValueError(
             f"{dest} holds a dataset made with another configuration; delete it first."
         )
-    writer = ShardWriter(dest, shard_steps=cfg.shard_steps)
-    _check_resumable(writer.partial, cfg)
+    writer = ShardWriter(dest, shard_steps=cfg.shard_steps, plan=cfg.content())
     done = writer.completed()
     remaining = [i for i in range(cfg.episodes) if i not in done]
     if remaining:
         _collect(cfg, writer, done, progress=progress, stats={} if stats is None else stats)
     return writer.finalise(task=cfg.task, obs=cfg.obs, generator=cfg.content())
+
+
+def _start_collector(cfg: GenerateConfig, factories: list, policy):
+    """:func:`_make_collector`, with a worker's failure to start raised as a WorkerError."""
+    try:
+        return _make_collector(cfg, factories, policy)
+    except Exception as error:  # TorchRL re-raises the worker's own exception type
+        _release(error)
+        raise WorkerError(
+            f"a collector worker failed while starting: {type(error).__name__}: {error}"
+        ) from error
+
+
+def _batches(collector):
+    """The collector's batches; a worker failing mid-run raises a WorkerError."""
+    iterator = iter(collector)
+    while True:
+        try:
+            data = next(iterator)
+        except StopIteration:
+            return
+        except Exception as error:
+            del iterator, collector
+            _release(error)
+            raise WorkerError(
+                f"a collector worker failed: {error} (its own traceback is printed above)"
+            ) from error
+        yield data
+
+
+def _release(error: BaseException) -> None:
+    """Drops the collector that ``error``'s traceback holds, and collects it now.
+
+    Left to the interpreter's exit, the finaliser of a TorchRL collector whose worker
+    failed (its weight-sync scheme's ``shutdown``) waits forever for a thread to start.
+    """
+    traceback.clear_frames(error.__traceback__)
+    gc.collect()
 
 
 def _make_collector(cfg: GenerateConfig, factories: list, policy):
@@ -177,10 +212,10 @@ def _collect(
     solved = written = 0  # over the episodes this run writes
     todo = cfg.episodes - len(done)
     bar = tqdm(total=todo, desc=f"generating {cfg.task}", unit="episode", disable=not progress)
-    collector = _make_collector(cfg, factories, BehaviourPolicy())
+    collector = _start_collector(cfg, factories, BehaviourPolicy())
     steps, start = 0, None
     try:
-        for data in collector:
+        for data in _batches(collector):
             if start is None:  # the clock starts once the workers are up
                 start = time.perf_counter()
             else:
@@ -208,6 +243,8 @@ def _collect(
             stats.update(steps=steps, seconds=time.perf_counter() - start)
         collector.shutdown()
         bar.close()
+        del collector  # collected now, not at exit (see _release)
+        gc.collect()
     writer.flush()
 
 

@@ -2,10 +2,14 @@
 
 A dataset directory holds::
 
-    manifest.json        schema version, task, counts, success fraction, keys, content hash
-    steps/               TensorDict memmap, one row per step (TorchRL's TED layout)
-    final/               TensorDict memmap, one row per episode: its last next-observation
-    episodes/            TensorDict memmap, one row per episode: start, length, plan info
+    manifest.json        schema version, task, counts, keys, each file's size and sha256
+    steps/               one raw array file per key, one row per step (TorchRL's TED layout)
+    final/               the same, one row per episode: its last next-observation
+    episodes/            the same, one row per episode: start, length, plan info
+
+Each key is one headerless file, ``<part>/<key path>.memmap``; its dtype and per-row shape
+are in the manifest, which nothing else may contradict or add to (no pickles, no metadata
+a loader would follow).
 
 Observations are stored once: the next observation of step t is row t + 1 of the same
 episode, or ``final`` for the episode's last step; it is rebuilt at sampling.
@@ -21,12 +25,18 @@ import torch
 
 from srl.envs.layout import FEATURES_KEY, OBS_KEYS, PROPRIO_KEY
 
-SCHEMA_VERSION = 1
+# 2: per-file sizes and sha256 in the manifest, no tensordict meta.json in the parts.
+SCHEMA_VERSION = 2
 MANIFEST = "manifest.json"
 
 #: Keys only the annotation simulator and the metrics may read.
 HIDDEN_KEYS = ("gt_success",)
 FLOAT_OBS_KEYS = (PROPRIO_KEY, FEATURES_KEY)
+
+
+def key_file(part: str, key: str) -> str:
+    """Where ``key`` of ``part`` lives, relative to the dataset: ``steps/next/reward.memmap``."""
+    return "/".join((part, *key.split("."))) + ".memmap"
 
 
 def observation_keys(obs: str) -> tuple[str, ...]:
@@ -60,6 +70,8 @@ class Manifest:
     success_fraction: float
     content_hash: str
     keys: dict[str, dict[str, KeySpec]]  # part ("steps", "final", "episodes") -> key -> spec
+    # key_file(part, key) -> {"bytes": exact size, "sha256": hex digest}, for every key
+    files: dict[str, dict] = field(default_factory=dict)
     generator: dict = field(default_factory=dict)
     schema_version: int = SCHEMA_VERSION
 

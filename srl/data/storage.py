@@ -1,14 +1,20 @@
-"""Reading a dataset directory: validated memmaps and a storage that rebuilds next observations.
+"""Reading a dataset directory: validated, read-only memmaps, checksums, and a storage that
+rebuilds next observations.
 
 Nothing here loads the data into RAM: the arrays stay memory-mapped, and only sampled rows
-are gathered.
+are gathered. Only the files the manifest lists are opened, each as raw bytes of the dtype
+and shape the manifest gives; nothing is unpickled, and a part holding anything else is
+refused.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import math
+import os
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -16,13 +22,24 @@ import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
 from torchrl.data.replay_buffers import TensorStorage
 
-from srl.data.schema import FLOAT_OBS_KEYS, MANIFEST, SCHEMA_VERSION, KeySpec, Manifest
+from srl.data.schema import (
+    FLOAT_OBS_KEYS,
+    MANIFEST,
+    SCHEMA_VERSION,
+    KeySpec,
+    Manifest,
+    key_file,
+)
 
 PARTS = ("steps", "final", "episodes")
-_ITEMSIZE = {
-    "uint8": 1, "bool": 1, "int8": 1, "int16": 2, "int32": 4, "int64": 8,
-    "float16": 2, "bfloat16": 2, "float32": 4, "float64": 8,
+DTYPES = {
+    name: getattr(torch, name)
+    for name in ("uint8", "bool", "int8", "int16", "int32", "int64", "float16", "bfloat16",
+                 "float32", "float64")
 }  # fmt: skip
+# Files already checked against their sha256 in this process: (device, inode, size,
+# mtime_ns, sha256). A file changed since has another size or mtime and is read again.
+_VERIFIED: set[tuple] = set()
 
 
 class DatasetError(ValueError):
@@ -42,9 +59,15 @@ def specs_of(td: TensorDictBase) -> dict[str, KeySpec]:
     return {key_name(k): KeySpec.of(v) for k, v in td.items(include_nested=True, leaves_only=True)}
 
 
+def part_rows(manifest: Manifest, part: str) -> int:
+    """Rows of ``part``: one per step in ``steps``, one per episode in ``final`` and ``episodes``."""
+    return manifest.steps if part == "steps" else manifest.episodes
+
+
 def read_manifest(directory: Path) -> Manifest:
     directory = Path(directory)
-    if not (directory / MANIFEST).is_file():
+    path = directory / MANIFEST
+    if not path.is_file():
         if Path(f"{directory}.partial").exists():
             raise DatasetError(
                 f"{directory}: never finalised, generation was interrupted; run the same "
@@ -54,51 +77,159 @@ def read_manifest(directory: Path) -> Manifest:
             raise DatasetError(f"{directory}: no such dataset directory.")
         raise DatasetError(f"{directory}: no {MANIFEST}, so the dataset was never finalised.")
     try:
-        manifest = Manifest.read(directory)
-    except (ValueError, KeyError, TypeError) as error:
-        raise DatasetError(f"{directory / MANIFEST}: unreadable manifest ({error}).") from error
-    if manifest.schema_version != SCHEMA_VERSION:
+        data = json.loads(path.read_text())
+        version = data.get("schema_version") if isinstance(data, dict) else None
+    except (ValueError, OSError) as error:
+        raise DatasetError(f"{path}: unreadable manifest ({error}).") from error
+    if version != SCHEMA_VERSION:
         raise DatasetError(
-            f"{directory / MANIFEST}: schema version {manifest.schema_version}, but this srl reads "
-            f"version {SCHEMA_VERSION}; regenerate the dataset with this version's srl-generate."
+            f"{path}: schema version {version!r}, but this srl reads version {SCHEMA_VERSION}; "
+            "regenerate the dataset with this version's srl-generate."
         )
+    try:
+        manifest = Manifest.read(directory)
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
+        raise DatasetError(f"{path}: unreadable manifest ({error!r}).") from error
+    _check_manifest(path, manifest)
     return manifest
 
 
+def _check_manifest(path: Path, manifest: Manifest) -> None:
+    """The manifest describes the three parts, in known dtypes, and lists every key's file."""
+    if set(manifest.keys) != set(PARTS):
+        raise DatasetError(
+            f"{path}: keys must describe {', '.join(PARTS)}, got {sorted(manifest.keys)}."
+        )
+    for part, specs in manifest.keys.items():
+        for key, spec in specs.items():
+            if spec.dtype not in DTYPES:
+                raise DatasetError(
+                    f"{path}: key {key!r} of {part}/ has the unknown dtype {spec.dtype!r} "
+                    f"(known: {', '.join(DTYPES)})."
+                )
+    expected = {key_file(part, key) for part, specs in manifest.keys.items() for key in specs}
+    if set(manifest.files) != expected:
+        missing, extra = (
+            sorted(expected - set(manifest.files)),
+            sorted(set(manifest.files) - expected),
+        )
+        raise DatasetError(
+            f"{path}: files must list each key's file once (missing {missing}, not keys {extra})."
+        )
+
+
+def check_entries(directory: Path, part: str, specs: dict[str, KeySpec]) -> None:
+    """``directory/part`` holds exactly the files of ``specs`` (and their folders), no more.
+
+    Anything else, a pickle or metadata a loader might follow included, is refused by name.
+    """
+    root = Path(directory, part)
+    if root.is_symlink() or not root.is_dir():
+        raise DatasetError(f"{root}: missing, or not a folder.")
+    files = {key_file(part, key) for key in specs}
+    folders = {part} | {f.rsplit("/", n)[0] for f in files for n in range(1, f.count("/"))}
+    unknown = []
+    for top, dirs, names in os.walk(root):
+        for name in sorted(dirs + names):
+            path = Path(top, name)
+            rel = path.relative_to(directory).as_posix()
+            known = folders if path.is_dir() else files
+            if path.is_symlink() or rel not in known or not (path.is_dir() or path.is_file()):
+                unknown.append(rel)
+        dirs[:] = [d for d in dirs if Path(top, d).relative_to(directory).as_posix() in folders]
+    if unknown:
+        raise DatasetError(
+            f"{root}: unknown entries {', '.join(unknown)}; a dataset part holds only the "
+            "files its manifest lists (it may have been tampered with), so it is not opened."
+        )
+
+
 def check_files(directory: Path, part: str, specs: dict[str, KeySpec], rows: int) -> None:
-    """Every key has its memmap file, at least as large as ``rows`` rows of its spec."""
+    """Every key has its file, of exactly the size of ``rows`` rows of its spec."""
     for key, spec in specs.items():
-        path = Path(directory, part, *key_path(key)[:-1], f"{key_path(key)[-1]}.memmap")
+        path = Path(directory, key_file(part, key))
         if not path.is_file():
             raise DatasetError(f"{path}: missing file for key {key!r} of {part}/.")
-        expected = rows * math.prod(spec.shape) * _ITEMSIZE[spec.dtype]
+        expected = rows * math.prod(spec.shape) * DTYPES[spec.dtype].itemsize
         size = path.stat().st_size
         if size < expected:
             raise DatasetError(
                 f"{path}: truncated, {size} bytes where {rows} rows of {spec.dtype} "
                 f"{list(spec.shape)} need {expected}."
             )
+        if size > expected:
+            raise DatasetError(
+                f"{path}: {size - expected} bytes more than {rows} rows of {spec.dtype} "
+                f"{list(spec.shape)} need ({expected}); trailing data is refused."
+            )
+
+
+def open_array(path: Path, spec: KeySpec, rows: int) -> torch.Tensor:
+    """The file as a ``(rows, *spec.shape)`` tensor, mapped copy-on-write from a read-only
+    descriptor: writes to it stay in this process's memory, never reach the file."""
+    shape = (rows, *spec.shape)
+    dtype = DTYPES[spec.dtype]
+    if not math.prod(shape):
+        return torch.empty(shape, dtype=dtype)
+    return torch.from_file(str(path), shared=False, size=math.prod(shape), dtype=dtype).view(shape)
 
 
 def load_part(directory: Path, part: str, specs: dict[str, KeySpec], rows: int) -> TensorDict:
-    """Opens one memmap part after checking its files, keys, dtypes and shapes."""
+    """Opens one part after checking its entries and file sizes: the keys of ``specs`` only."""
+    check_entries(directory, part, specs)
     check_files(directory, part, specs, rows)
-    try:
-        td = TensorDict.load_memmap(Path(directory, part))
-    except Exception as error:  # tensordict raises many kinds on a damaged meta.json
-        raise DatasetError(f"{Path(directory, part)}: cannot open ({error}).") from error
-    found = specs_of(td)
+    td = TensorDict(batch_size=[rows])
     for key, spec in specs.items():
-        if key not in found:
-            raise DatasetError(f"{Path(directory, part)}: key {key!r} is missing.")
-        if found[key] != spec:
-            raise DatasetError(
-                f"{Path(directory, part)}: key {key!r} is {found[key].dtype} {list(found[key].shape)}, "
-                f"expected {spec.dtype} {list(spec.shape)}."
-            )
-    if td.shape[0] != rows:
-        raise DatasetError(f"{Path(directory, part)}: {td.shape[0]} rows, manifest says {rows}.")
+        td.set(key_path(key), open_array(Path(directory, key_file(part, key)), spec, rows))
     return td
+
+
+def file_sha256(path: Path, chunk: int = 1 << 22) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def file_record(path: Path) -> dict:
+    """What a manifest records of a file: its exact size and sha256."""
+    return {"bytes": Path(path).stat().st_size, "sha256": file_sha256(path)}
+
+
+def verify_files(directory: Path, files: dict[str, dict], *, threads: int | None = None) -> None:
+    """Checks each file's sha256 against ``files`` (:attr:`Manifest.files`), in threads.
+
+    Reads every byte, once per process: a file already verified, and unchanged since (same
+    inode, size and modification time), is not read again.
+
+    Raises:
+        DatasetError: naming the first file that differs, its key and how many others do.
+    """
+    directory = Path(directory)
+
+    def differs(rel: str, record: dict) -> bool:
+        stat = (directory / rel).stat()
+        stamp = (stat.st_dev, stat.st_ino, stat.st_size, stat.st_mtime_ns, record["sha256"])
+        if stamp in _VERIFIED:
+            return False
+        if stat.st_size != record["bytes"] or file_sha256(directory / rel) != record["sha256"]:
+            return True
+        _VERIFIED.add(stamp)
+        return False
+
+    names = sorted(files)
+    workers = max(1, min(threads or os.cpu_count() or 1, 8, len(names)))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        bad = [n for n, d in zip(names, pool.map(lambda n: differs(n, files[n]), names)) if d]
+    if bad:
+        part, key = bad[0].split("/", 1)
+        others = f" ({len(bad) - 1} other files differ too)" if len(bad) > 1 else ""
+        raise DatasetError(
+            f"{directory / bad[0]}: its sha256 differs from the manifest's, so key "
+            f"{key.removesuffix('.memmap').replace('/', '.')!r} of {part}/ is corrupt{others}; "
+            "copy the dataset again or regenerate it."
+        )
 
 
 def check_finite(directory: Path, part: str, td: TensorDictBase, chunk: int = 65536) -> None:
@@ -151,6 +282,9 @@ def gather(td: TensorDictBase, index: torch.Tensor) -> TensorDict:
 class TrajectoryStorage(TensorStorage):
     """A read-only storage over ``steps/`` that adds ``("next", <obs>)`` to what it returns.
 
+    ``set`` raises, and the memmaps are mapped copy-on-write: an in-place op on anything
+    returned (slice views included) changes this process's copy, never the files.
+
     Indexing with integers, index tensors or lists (what samplers hand to the replay
     buffer) gathers those rows and their next observations: row ``i + 1`` within the
     episode, or the episode's ``final`` row after its last step, so no transition ever
@@ -180,6 +314,12 @@ class TrajectoryStorage(TensorStorage):
         # Small per-row columns, held in RAM: the episode id and whether a row ends it.
         self._episode = torch.as_tensor(steps.get("episode")).clone()
         self._last = torch.as_tensor(steps.get(("next", "done"))).reshape(-1).clone()
+
+    def set(self, *args, **kwargs):
+        raise RuntimeError(
+            "TrajectoryStorage is read-only: a dataset on disk is never written. Relabel a "
+            "copy (srl.rewards.relabel.relabel_dataset) or modify the sampled batches."
+        )
 
     def get(self, index):
         if isinstance(index, slice) or index is Ellipsis:

@@ -1,7 +1,8 @@
 """A relabelled copy of a dataset: the same files, with ``("next", "reward")`` from a model.
 
 Unchanged files are hard-linked (copied across file systems), so a copy of a pixel
-dataset costs one reward column; the source is never written.
+dataset costs one reward column; the source is never written (datasets open read-only,
+and the reward file is a new one, not written through the link).
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import numpy as np
 import torch
 
 from srl.data import TrajectoryDataset
-from srl.data.schema import MANIFEST, Manifest
-from srl.data.storage import content_hash, load_part
+from srl.data.schema import MANIFEST, Manifest, key_file
+from srl.data.storage import PARTS, content_hash, file_record, load_part, part_rows
 from srl.rewards.ground_truth import GT_KEY, GroundTruthReward, ground_truth_dataset
 from srl.rewards.transform import RewardRelabel
 
@@ -34,6 +35,22 @@ def _link_or_copy(src: str, dst: str) -> None:
         os.link(src, dst)
     except OSError:
         shutil.copy2(src, dst)
+
+
+def _refuse_foreign(path: Path) -> None:
+    """Raises unless ``path`` is absent or a dataset (or a dataset copy in progress)."""
+    if not (path.exists() or path.is_symlink()):
+        return
+    if (
+        path.is_dir()
+        and not path.is_symlink()
+        and {e.name for e in path.iterdir()} <= {MANIFEST, *PARTS}
+    ):
+        return
+    raise FileExistsError(
+        f"{path} exists and is not a dataset; a relabelled copy never replaces it: move it "
+        "away, or choose another destination."
+    )
 
 
 def relabel_dataset(
@@ -57,8 +74,14 @@ def relabel_dataset(
     src, dest = dataset.root, Path(dest)
     rewards = transform.relabel(source_for(transform, dataset), batch_size=batch_size)
     tmp = Path(f"{dest}.tmp")
+    _refuse_foreign(tmp)
+    _refuse_foreign(dest)
     shutil.rmtree(tmp, ignore_errors=True)
-    shutil.copytree(src, tmp, copy_function=_link_or_copy)
+    own = {MANIFEST, *PARTS}  # not what else lies beside them (a montage, say)
+    shutil.copytree(
+        src, tmp, copy_function=_link_or_copy,
+        ignore=lambda d, names: [n for n in names if Path(d) == src and n not in own],
+    )  # fmt: skip
     # Files that change are unlinked first: writing through a hard link would change the source.
     reward_file = tmp / "steps" / "next" / "reward.memmap"
     reward_file.unlink()
@@ -68,19 +91,9 @@ def relabel_dataset(
     del out
     manifest = Manifest.read(tmp)
     (tmp / MANIFEST).unlink()
-    parts = [
-        (
-            part,
-            load_part(
-                tmp,
-                part,
-                manifest.keys[part],
-                manifest.steps if part == "steps" else manifest.episodes,
-            ),
-        )
-        for part in ("steps", "final", "episodes")
-    ]
+    parts = [(p, load_part(tmp, p, manifest.keys[p], part_rows(manifest, p))) for p in PARTS]
     manifest.content_hash = content_hash(parts)
+    manifest.files[key_file("steps", "next.reward")] = file_record(reward_file)
     manifest.generator = {**manifest.generator, "relabelled": note or transform.model.kind}
     manifest.write(tmp)
     shutil.rmtree(dest, ignore_errors=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import pickle
 import random
 from collections.abc import Callable
 from pathlib import Path
@@ -24,6 +25,12 @@ from torchrl.trainers.trainers import DefaultOptimizationStepper, Trainer, Train
 from srl.evaluation import evaluate
 
 log = logging.getLogger(__name__)
+
+#: What a checkpoint holds beyond tensors and plain types: numpy's RNG state, a uint32
+#: array (the array type, its dtype and numpy's array-rebuilding function).
+RNG_STATE_GLOBALS = (
+    np.ndarray, np.dtype, type(np.dtype(np.uint32)), np.ndarray.__reduce__(np.zeros(1))[0]
+)  # fmt: skip
 
 
 class NonFiniteLossError(RuntimeError):
@@ -324,8 +331,24 @@ class Checkpoint(TrainerHookBase):
 
     @classmethod
     def load(cls, trainer: Trainer, path: str | Path) -> int:
-        """Restores ``trainer`` from ``path``; returns the step it was saved at."""
-        state = torch.load(path, weights_only=False)
+        """Restores ``trainer`` from ``path``; returns the step it was saved at.
+
+        The file is loaded weights-only (tensors, plain types and :data:`RNG_STATE_GLOBALS`):
+        a checkpoint that would run code when unpickled is refused, not run.
+
+        Raises:
+            pickle.UnpicklingError: the file holds anything else.
+        """
+        try:
+            with torch.serialization.safe_globals(list(RNG_STATE_GLOBALS)):
+                state = torch.load(path, map_location="cpu", weights_only=True)
+        except pickle.UnpicklingError as error:
+            reason = str(error).strip().splitlines()[0]
+            raise pickle.UnpicklingError(
+                f"{path}: refusing to load it: a checkpoint may hold only tensors, plain types "
+                f"and RNG states (a weights-only load), and this one holds more ({reason}). "
+                "It was not written by srl-train: delete it, or resume from another run."
+            ) from None
         trainer.load_state_dict(state["trainer"])
         return int(state["step"])
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 import torch
 from torchrl.data.replay_buffers import SliceSampler
@@ -122,7 +123,10 @@ def test_schema_version_mismatch(copy):
     manifest = json.loads((copy / MANIFEST).read_text())
     manifest["schema_version"] = SCHEMA_VERSION + 1
     (copy / MANIFEST).write_text(json.dumps(manifest))
-    with pytest.raises(DatasetError, match="schema version 2, but this srl reads version 1"):
+    with pytest.raises(
+        DatasetError,
+        match=f"schema version {SCHEMA_VERSION + 1}, but this srl reads version {SCHEMA_VERSION}",
+    ):
         TrajectoryDataset(copy)
 
 
@@ -140,41 +144,50 @@ def test_truncated_file(copy):
         TrajectoryDataset(copy)
 
 
+def _edit_manifest(copy, part, key, **spec):
+    manifest = json.loads((copy / MANIFEST).read_text())
+    manifest["keys"][part][key].update(spec)
+    (copy / MANIFEST).write_text(json.dumps(manifest))
+
+
 def test_wrong_dtype(copy):
-    meta = json.loads((copy / "steps" / "meta.json").read_text())
-    meta["action"]["dtype"] = "torch.float16"
-    (copy / "steps" / "meta.json").write_text(json.dumps(meta))
-    with pytest.raises(
-        DatasetError, match="key 'action' is float16 \\[9\\], expected float32 \\[9\\]"
-    ):
+    _edit_manifest(copy, "steps", "action", dtype="float64")
+    with pytest.raises(DatasetError, match=r"action.memmap: truncated, .* rows of float64 \[9\]"):
+        TrajectoryDataset(copy)
+    _edit_manifest(copy, "steps", "action", dtype="complex32")
+    with pytest.raises(DatasetError, match="key 'action' of steps/ has the unknown dtype"):
         TrajectoryDataset(copy)
 
 
 def test_wrong_shape(copy):
-    manifest = json.loads((copy / MANIFEST).read_text())
-    manifest["keys"]["steps"]["features"]["shape"] = [21]
-    (copy / MANIFEST).write_text(json.dumps(manifest))
+    _edit_manifest(copy, "steps", "features", shape=[21])
     with pytest.raises(
-        DatasetError, match="key 'features' is float32 \\[22\\], expected float32 \\[21\\]"
+        DatasetError, match=r"features.memmap: \d+ bytes more than .* rows of float32 \[21\]"
     ):
         TrajectoryDataset(copy)
+
+
+def _poke(copy, name, dtype, shape, row, value):
+    data = np.memmap(copy / "steps" / name, dtype=dtype, mode="r+", shape=shape)
+    data[row] = value
+    data.flush()
+    del data
 
 
 def test_nan_in_observations(copy):
-    from tensordict import TensorDict
-
-    steps = TensorDict.load_memmap(copy / "steps")
-    steps.get("proprio")[7, 3] = float("nan")  # writes through to the memmap
+    rows = TrajectoryDataset(copy).manifest.steps
+    _poke(copy, "proprio.memmap", np.float32, (rows, 36), (7, 3), float("nan"))
     with pytest.raises(
         DatasetError, match=r"proprio.memmap: non-finite value in 'proprio' at row 7"
     ):
+        TrajectoryDataset(copy, verify=False)
+
+
+def test_content_change_is_caught_by_the_checksums_and_the_hash(copy):
+    rows = TrajectoryDataset(copy).manifest.steps
+    _poke(copy, "pixels_hand.memmap", np.uint8, (rows, 64, 64, 3), 3, 1)
+    TrajectoryDataset(copy, verify=False)  # the cheap checks alone do not read every byte
+    with pytest.raises(DatasetError, match="pixels_hand.memmap: its sha256 differs"):
         TrajectoryDataset(copy)
-
-
-def test_content_change_is_caught_by_the_hash(copy):
-    from tensordict import TensorDict
-
-    TensorDict.load_memmap(copy / "steps").get("pixels_hand")[3] += 1
-    TrajectoryDataset(copy)  # a cheap open does not read every byte
     with pytest.raises(DatasetError, match="content hash differs"):
-        TrajectoryDataset(copy, verify_hash=True)
+        TrajectoryDataset(copy, verify=False, verify_hash=True)
