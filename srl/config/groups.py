@@ -141,11 +141,15 @@ class DataConfig:
         seed: the generator's seed (``${seed}`` by default; pin it, ``data.seed=0``, to
             share one dataset across seeds).
         name: the dataset's folder under ``root``: one path component, no ``..``.
+        verify: srl-train and srl-reward check every file of the dataset they read
+            against the manifest's sha256 (about a second per GB per core); ``false``
+            skips it (file sizes and entries are checked regardless).
     """
 
     root: str = "data"
     seed: int = 0
     name: str = "dataset"
+    verify: bool = True  # check the dataset's files against their sha256 when a job opens it
 
     def __post_init__(self) -> None:
         check_positive("data.seed", self.seed, 0)

@@ -69,7 +69,8 @@ def run_reward(
     out = Path(out_dir) / reward_dir_name(cfg)
     out.mkdir(parents=True, exist_ok=True)
     if annotations is None:
-        dataset = TrajectoryDataset(Path(groups["data"].root) / groups["data"].name)
+        data = groups["data"]
+        dataset = TrajectoryDataset(Path(data.root) / data.name, verify=data.verify)
         annotations = annotate(dataset, seed=seed, **supervision.kwargs())
     dataset = annotations.dataset
     annotations.save(out / "annotations.json")

@@ -146,7 +146,8 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     probe_env.close()
 
     sampler = None
-    plain = TrajectoryDataset(train_cfg.dataset, check_values=False)
+    verify = schemas["data"].verify  # checksums read once per process: the second open is free
+    plain = TrajectoryDataset(train_cfg.dataset, check_values=False, verify=verify)
     check_dataset(
         plain, action_dim=low.numel(), observation_shapes=observation_shapes,
         needs_reward=agent_cfg.reads_reward,
@@ -154,8 +155,9 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     if train_cfg.episodes is not None:
         sampler = plain.subset_sampler(episode_ids(train_cfg.episodes))  # global RNG: checkpointed
     dataset = TrajectoryDataset(
-        train_cfg.dataset, batch_size=train_cfg.batch, sampler=sampler, check_values=True
-    )
+        train_cfg.dataset, batch_size=train_cfg.batch, sampler=sampler, check_values=True,
+        verify=verify,
+    )  # fmt: skip
     features_dim = None
     normalization = None
     proprio_dim = dataset.manifest.keys["steps"]["proprio"].shape[-1]
