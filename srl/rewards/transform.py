@@ -11,7 +11,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
-from torchrl.data import Composite, Unbounded
+from torchrl.data import Bounded, Composite
 from torchrl.envs.transforms import Transform
 
 from srl.rewards.models import RewardModel, reward_model_from_dict
@@ -27,6 +27,10 @@ class RewardRelabel(Transform):
     ``("next", "reward")`` becomes R(s') of the next observation (or ``[R >= threshold]``
     in {0, 1}); the reward that was there is kept under ``("next", original_key)``.
     The model runs under ``torch.no_grad`` in eval mode.
+
+    On an env (single or batched, alone or in a ``Compose``) the reward spec becomes a
+    float32 ``Bounded`` in [0, 1] and ``original_key`` an observation with the env's old
+    reward spec (zero on reset); :attr:`out_keys` lists both keys it writes.
 
     Args:
         model: a :class:`~srl.rewards.RewardModel` (``load_reward_model(path)``).
@@ -59,7 +63,8 @@ class RewardRelabel(Transform):
         if threshold is not None and not 0.0 < threshold < 1.0:
             raise ValueError(f"threshold must lie in (0, 1) or be None, got {threshold}.")
         obs_keys = [k[1] for k in model.in_keys if isinstance(k, tuple) and k[0] == "next"]
-        super().__init__(in_keys=obs_keys, out_keys=[reward_key])
+        out_keys = [reward_key] + ([original_key] if original_key is not None else [])
+        super().__init__(in_keys=obs_keys, out_keys=out_keys)
         self.model = model.eval()
         for p in self.model.parameters():
             p.requires_grad_(False)
@@ -92,8 +97,9 @@ class RewardRelabel(Transform):
         self._write(tensordict.get("next"), reward)
         return tensordict
 
-    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        """Env path: the next observation is ``next_tensordict``'s."""
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        """Env path (``env.step``, ``Compose._call``): the next step's TensorDict, its
+        observations at the root, as the model reads them under ``"next"``."""
         transition = TensorDict({"next": next_tensordict}, batch_size=next_tensordict.batch_size)
         return self._write(next_tensordict, self.rewards(transition))
 
@@ -102,17 +108,26 @@ class RewardRelabel(Transform):
     ) -> TensorDictBase:
         # The original reward is declared as an observation (as TorchRL's RewardSum
         # declares its running sum), so a reset state carries it too: zero, no step yet.
+        # The parent's spec already has the env's batch dims (RewardSum's zero() too).
         if self.original_key is not None and self.parent is not None:
             spec = self.parent.full_reward_spec[self.reward_key]  # what the key copies
-            tensordict_reset.set(self.original_key, spec.zero(tensordict_reset.batch_size))
+            tensordict_reset.set(self.original_key, spec.zero())
         return tensordict_reset
 
     def transform_output_spec(self, output_spec: Composite) -> Composite:
+        """The original reward keeps the env's reward spec, as an observation; the new
+        reward is a float32 in [0, 1], every :class:`~srl.rewards.RewardModel`'s range
+        (``{0, 1}`` with ``threshold``)."""
+        reward_spec = output_spec["full_reward_spec"][self.reward_key]
         if self.original_key is not None:
-            reward_spec = output_spec["full_reward_spec"][self.reward_key]
-            output_spec["full_observation_spec"][self.original_key] = Unbounded(
-                shape=reward_spec.shape, dtype=reward_spec.dtype, device=reward_spec.device
-            )
+            output_spec["full_observation_spec"][self.original_key] = reward_spec.clone()
+        output_spec["full_reward_spec"][self.reward_key] = Bounded(
+            low=0.0,
+            high=1.0,
+            shape=reward_spec.shape,
+            dtype=torch.float32,
+            device=reward_spec.device,
+        )
         return output_spec
 
     # ------------------------------------------------------------------ bulk
