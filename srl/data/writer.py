@@ -158,11 +158,18 @@ class ShardWriter:
         self._buffer: list[tuple[int, dict]] = []
         self._shards: dict[Path, dict] = {}  # verified complete shard -> its COMPLETE record
         self._next = 0
-        if self.partial.exists():
+        if self.partial.exists() and not self._just_started():
             self._open_partial()
         else:
-            self.partial.mkdir(parents=True)
+            self.partial.mkdir(parents=True, exist_ok=True)
             _write_atomic(self.partial / PLAN, json.dumps(self.plan, indent=2))
+
+    def _just_started(self) -> bool:
+        """The partial folder of a run stopped before its plan was in place: empty, or
+        holding only the plan's temporary file."""
+        if not self.partial.is_dir() or self.partial.is_symlink():
+            return False
+        return {e.name for e in self.partial.iterdir()} <= {f"{PLAN}.tmp"}
 
     def _open_partial(self) -> None:
         plan = self.partial / PLAN

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from srl.data import TrajectoryDataset
-from srl.data import to_d3rlpy
+from srl.data import TrajectoryDataset, to_d3rlpy
 from tests.data.conftest import LENGTHS
 
 

@@ -129,6 +129,22 @@ def test_a_partial_folder_that_is_not_ours_is_never_deleted(tmp_path):
     assert (foreign / "notes.txt").read_text() == "mine" and (foreign / "shard_00000").is_dir()
 
 
+def test_a_foreign_file_in_a_partial_dataset_is_refused_and_kept(partial):
+    dest, part = partial
+    (part / "notes.txt").write_text("mine")
+    shards = sorted(p.name for p in part.glob("shard_*"))
+    with pytest.raises(FileExistsError, match=r"unknown entries notes.txt"):
+        generate(CFG, dest, progress=False)
+    assert (part / "notes.txt").exists() and sorted(p.name for p in part.glob("shard_*")) == shards
+
+
+def test_a_run_killed_before_writing_its_plan_resumes(reference, tmp_path, caplog):
+    dest = tmp_path / "ds"
+    Path(f"{dest}.partial").mkdir()
+    Path(f"{dest}.partial", "generator.json.tmp").write_text('{"task": "li')
+    _resumes_to_the_reference(dest, reference[0], caplog)
+
+
 def test_a_partial_dataset_with_other_settings_is_refused_and_kept(partial):
     dest, part = partial
     before = sorted(p.name for p in part.iterdir())
