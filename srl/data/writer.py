@@ -49,6 +49,14 @@ _SHARD = re.compile(r"shard_(\d{5,})")
 _DONE_KEYS = ("done", "terminated", "truncated")
 
 
+class DestinationError(FileExistsError, ValueError):
+    """A destination holding what this writer did not make: refused, nothing deleted.
+
+    A ``ValueError`` too, so the command lines report it as a bad setting, without a
+    traceback.
+    """
+
+
 def _write_atomic(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
@@ -139,7 +147,7 @@ class ShardWriter:
             partial dataset started with another plan is refused, not resumed.
 
     Raises:
-        FileExistsError: ``dest`` exists and is not empty, or ``<dest>.partial`` exists
+        DestinationError: ``dest`` exists and is not empty, or ``<dest>.partial`` exists
             and was not made by a ShardWriter (or holds entries it did not write).
         ValueError: ``dest`` does not end in a folder name, or the plans differ.
     """
@@ -174,7 +182,7 @@ class ShardWriter:
     def _open_partial(self) -> None:
         plan = self.partial / PLAN
         if self.partial.is_symlink() or not plan.is_file():
-            raise FileExistsError(
+            raise DestinationError(
                 f"{self.partial} exists but is not an srl partial dataset (no {PLAN}); "
                 "srl-generate never deletes a folder it did not make: move it away, or "
                 "choose another data.name."
@@ -184,7 +192,7 @@ class ShardWriter:
             if not isinstance(previous, dict):
                 raise ValueError("not a JSON object")
         except ValueError as error:
-            raise FileExistsError(
+            raise DestinationError(
                 f"{plan}: unreadable ({error}); delete {self.partial} to start afresh."
             ) from error
         if previous != self.plan:
@@ -200,7 +208,7 @@ class ShardWriter:
             if e.name not in (PLAN, _MERGED) and not (_SHARD.fullmatch(e.name) and e.is_dir())
         ]  # fmt: skip
         if unknown:
-            raise FileExistsError(
+            raise DestinationError(
                 f"{self.partial}: unknown entries {', '.join(unknown)}, not made by srl-generate; "
                 "move them away to resume."
             )
@@ -333,8 +341,8 @@ def _refuse_occupied(dest: Path) -> None:
     if dest.is_dir() and not dest.is_symlink() and not any(dest.iterdir()):
         return
     if (dest / MANIFEST).is_file():
-        raise FileExistsError(f"{dest} already holds a dataset; delete it to write another there.")
-    raise FileExistsError(
+        raise DestinationError(f"{dest} already holds a dataset; delete it to write another there.")
+    raise DestinationError(
         f"{dest} exists and is not an srl dataset (no {MANIFEST}); srl-generate never "
         "replaces what it did not make: move it away, or choose another data.name."
     )

@@ -17,6 +17,7 @@ import torch
 from srl.data import TrajectoryDataset
 from srl.data.schema import MANIFEST, Manifest, key_file
 from srl.data.storage import PARTS, content_hash, file_record, load_part, part_rows
+from srl.data.writer import DestinationError
 from srl.rewards.ground_truth import GT_KEY, GroundTruthReward, ground_truth_dataset
 from srl.rewards.transform import RewardRelabel
 
@@ -47,7 +48,7 @@ def _refuse_foreign(path: Path) -> None:
         and {e.name for e in path.iterdir()} <= {MANIFEST, *PARTS}
     ):
         return
-    raise FileExistsError(
+    raise DestinationError(
         f"{path} exists and is not a dataset; a relabelled copy never replaces it: move it "
         "away, or choose another destination."
     )

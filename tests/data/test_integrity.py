@@ -128,3 +128,14 @@ def test_the_manifest_records_each_file_and_its_checksum(dataset_dir):
     ds = TrajectoryDataset(dataset_dir)
     parts = [("steps", ds._steps), ("final", ds._storage.final), ("episodes", ds._episodes)]
     assert content_hash(parts) == ds.manifest.content_hash
+
+
+def test_a_relabelled_copy_never_replaces_a_folder_that_is_not_a_dataset(dataset_dir, tmp_path):
+    from srl.data.writer import DestinationError
+
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "notes.txt").write_text("mine")
+    with pytest.raises(DestinationError, match=rf"{victim} exists and is not a dataset"):
+        relabel_dataset(RewardRelabel(GroundTruthReward()), dataset_dir, victim)
+    assert (victim / "notes.txt").read_text() == "mine"
