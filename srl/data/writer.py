@@ -203,10 +203,7 @@ class ShardWriter:
                 f"differ). Run with the same overrides to resume, or delete {self.partial}."
             )
         entries = sorted(self.partial.iterdir())
-        unknown = [
-            e.name for e in entries
-            if e.name not in (PLAN, _MERGED) and not (_SHARD.fullmatch(e.name) and e.is_dir())
-        ]  # fmt: skip
+        unknown = [e.name for e in entries if not _ours(e)]
         if unknown:
             raise DestinationError(
                 f"{self.partial}: unknown entries {', '.join(unknown)}, not made by srl-generate; "
@@ -332,6 +329,15 @@ class ShardWriter:
         merged.rename(self.dest)
         shutil.rmtree(self.partial)
         return manifest
+
+
+def _ours(entry: Path) -> bool:
+    """Whether ``entry`` of a partial folder is one a ShardWriter makes there."""
+    if entry.is_symlink():
+        return False
+    if entry.name == PLAN:
+        return entry.is_file()
+    return entry.is_dir() and (entry.name == _MERGED or bool(_SHARD.fullmatch(entry.name)))
 
 
 def _refuse_occupied(dest: Path) -> None:
