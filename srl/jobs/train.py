@@ -4,8 +4,8 @@
 ``Trainer`` (nothing trained); :func:`run_train` trains and writes the run directory:
 ``logs/``, ``eval.jsonl``, ``checkpoints/last.pt``, ``final.pt`` and ``summary.json``.
 With ``reward=gt`` (and an agent that reads rewards) the dataset is relabelled with the
-ground truth first, once, into ``<dataset's parent>/relabelled/<name>-gt`` (CRR-GT, the
-paper's upper bound).
+ground truth first, once, into ``<dataset's parent>/relabelled/<name>-gt`` or
+``train.gt_dir`` (CRR-GT, the paper's upper bound).
 """
 
 from __future__ import annotations
@@ -14,12 +14,14 @@ import dataclasses
 import functools
 import json
 import logging
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import EnvBase, Transform, TransformedEnv
+from tqdm.contrib.logging import logging_redirect_tqdm
 
 from srl.config import SCHEMAS, env_kwargs, resolve_defaults, validate
 from srl.data import TrajectoryDataset
@@ -27,6 +29,7 @@ from srl.envs import FEATURES_KEY, PROPRIO_KEY, HandFrame, make_env
 from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
     DatasetNotReadyError,
+    ResumeError,
     ReturnToGo,
     check_dataset,
     make_agent,
@@ -36,6 +39,7 @@ from srl.trainers import (
 
 __all__ = [
     "build",
+    "check_resumable",
     "episode_ids",
     "feature_normalization",
     "make_policy_env",
@@ -86,16 +90,45 @@ def feature_normalization(
     return x.mean(0), x.std(0)
 
 
-def episode_ids(path: str) -> list[int]:
+def episode_ids(path: str, num_episodes: int | None = None) -> list[int]:
     """Episode ids from a JSON list, or from srl-reward's ``annotations.json`` (its
-    ``demos``: D_E, what BC trains on)."""
-    loaded = json.loads(Path(path).read_text())
+    ``demos``: D_E, what BC trains on); each in ``[0, num_episodes)`` when that is given.
+
+    Raises:
+        DatasetNotReadyError: a missing or unreadable file, no ids, or ids out of range,
+            naming ``train.episodes`` and what to do.
+    """
+    try:
+        loaded = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise DatasetNotReadyError(
+            f"train.episodes={path}: no such file; give a JSON list of episode ids or an "
+            "srl-reward run's annotations.json."
+        ) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise DatasetNotReadyError(
+            f"train.episodes={path}: not readable as JSON ({error}); give a JSON list of "
+            "episode ids or an srl-reward run's annotations.json."
+        ) from None
     if isinstance(loaded, dict):
         if "demos" not in loaded:
             raise DatasetNotReadyError(f"{path}: a dict without 'demos' (D_E); give a JSON list.")
         loaded = loaded["demos"]
+    if not isinstance(loaded, list) or not all(
+        isinstance(i, int) and not isinstance(i, bool) for i in loaded
+    ):
+        raise DatasetNotReadyError(f"train.episodes={path}: not a list of integer episode ids.")
     if not loaded:
         raise DatasetNotReadyError(f"{path}: no episode ids.")
+    if num_episodes is not None:
+        outside = sorted({i for i in loaded if not 0 <= i < num_episodes})
+        if outside:
+            shown = ", ".join(map(str, outside[:10])) + (", ..." if len(outside) > 10 else "")
+            raise DatasetNotReadyError(
+                f"train.episodes={path}: episode ids {shown} are outside this dataset's "
+                f"[0, {num_episodes}): was the list made for another dataset? Use the "
+                "annotations.json of a reward run on train.dataset's dataset."
+            )
     return [int(i) for i in loaded]
 
 
@@ -117,7 +150,17 @@ def training_dataset(cfg: DictConfig) -> str:
     dataset = schemas["train"].dataset
     if schemas["reward"].method != "gt" or not schemas["agent"].reads_reward:
         return dataset
-    gt = ground_truth_relabelled(dataset)
+    gt_dir = schemas["train"].gt_dir
+    dest = (
+        Path(gt_dir) if gt_dir else Path(dataset).parent / "relabelled" / f"{Path(dataset).name}-gt"
+    )
+    problem = writable_problem(dest)
+    if problem is not None:
+        raise DatasetNotReadyError(
+            f"reward=gt writes the ground-truth copy of {dataset} to {dest}, but {problem}; "
+            "set train.gt_dir to a writable folder (e.g. train.gt_dir=runs/gt/<name>)."
+        )
+    gt = ground_truth_relabelled(dataset, dest)
     if not gt.storage.get(slice(None)).get(("next", "reward")).any():
         raise DatasetNotReadyError(
             f"reward=gt: {dataset} has no successful step, so its ground-truth "
@@ -125,6 +168,20 @@ def training_dataset(cfg: DictConfig) -> str:
         )
     log.info("reward=gt: training on %s", gt.root)
     return str(gt.root)
+
+
+def writable_problem(path: str | Path) -> str | None:
+    """Why ``path`` cannot be made or written as a folder (``None``: it can): it, or a
+    folder above it, is a file, or its nearest existing folder is not writable."""
+    path = Path(path).absolute()
+    for parent in (path, *path.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                return f"{parent} is a file, not a folder"
+            if not os.access(parent, os.W_OK | os.X_OK):
+                return f"{parent} is not writable"
+            return None
+    return None
 
 
 def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
@@ -150,10 +207,11 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     plain = TrajectoryDataset(train_cfg.dataset, check_values=False, verify=verify)
     check_dataset(
         plain, action_dim=low.numel(), observation_shapes=observation_shapes,
-        needs_reward=agent_cfg.reads_reward,
+        needs_reward=agent_cfg.reads_reward, task=task.name, obs=obs.env,
     )  # fmt: skip
     if train_cfg.episodes is not None:
-        sampler = plain.subset_sampler(episode_ids(train_cfg.episodes))  # global RNG: checkpointed
+        ids = episode_ids(train_cfg.episodes, plain.num_episodes)
+        sampler = plain.subset_sampler(ids)  # global RNG: checkpointed
     dataset = TrajectoryDataset(
         train_cfg.dataset, batch_size=train_cfg.batch, sampler=sampler, check_values=True,
         verify=verify,
@@ -195,23 +253,81 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
 RUN_CONFIG = "config.yaml"
 
 
-def save_run_config(cfg: DictConfig, run_dir: Path) -> Path:
-    """Writes ``cfg``'s nodes that decide a run (every schema's and the top-level keys),
-    resolved, to ``run_dir/config.yaml``: plain YAML, readable without Hydra's run."""
+def run_config(cfg: DictConfig) -> dict:
+    """``cfg``'s nodes that decide a run (every schema's and the top-level keys), resolved."""
     keys = [*SCHEMAS, "seed", "device", "gamma"]
     resolved = resolve_defaults(cfg)
-    node = {k: OmegaConf.to_container(resolved[k], resolve=True) if isinstance(resolved[k], DictConfig)
+    return {k: OmegaConf.to_container(resolved[k], resolve=True) if isinstance(resolved[k], DictConfig)
             else resolved[k] for k in keys if k in resolved}  # fmt: skip
+
+
+def save_run_config(cfg: DictConfig, run_dir: Path) -> Path:
+    """Writes :func:`run_config` to ``run_dir/config.yaml``: plain YAML, readable without
+    Hydra's run."""
     path = Path(run_dir) / RUN_CONFIG
-    OmegaConf.save(OmegaConf.create(node), path)
+    OmegaConf.save(OmegaConf.create(run_config(cfg)), path)
     return path
 
 
+#: Keys a resumed run may change: how it reports and how fast it runs, not what it learns.
+RESUME_FREE_KEYS = frozenset(
+    {"device", "data.verify"}
+    | {f"train.{k}" for k in ("progress", "threads", "logger", "log_every", "compile",
+                              "wandb_project", "wandb_mode")}
+)  # fmt: skip
+#: The parts of a run's config that decide what it learns (see :func:`check_resumable`).
+RESUME_KEYS = ("agent", "task", "obs", "train", "reward.method", "seed", "gamma")
+
+
+def _flat(node, prefix: str = "") -> dict:
+    if isinstance(node, dict):
+        out = {}
+        for key, value in node.items():
+            out |= _flat(value, f"{prefix}{key}.")
+        return out
+    return {prefix[:-1]: node}
+
+
+def check_resumable(cfg: DictConfig, run_dir: Path) -> None:
+    """With ``resume=true`` and a checkpoint in ``run_dir``, refuses a config that learns
+    otherwise than the run's own ``config.yaml`` (another batch, learning rate, model...).
+
+    Raises:
+        ResumeError: naming each key that differs, with both values, and what to do.
+    """
+    saved_path = Path(run_dir) / RUN_CONFIG
+    if not (Path(run_dir) / "checkpoints" / "last.pt").exists() or not saved_path.exists():
+        return
+    saved = _flat(OmegaConf.to_container(OmegaConf.load(saved_path)))
+    now = _flat(OmegaConf.to_container(OmegaConf.create(run_config(cfg))))
+
+    def decides(key: str) -> bool:
+        return key not in RESUME_FREE_KEYS and any(
+            key == part or key.startswith(part + ".") for part in RESUME_KEYS
+        )
+
+    keys = sorted(k for k in saved.keys() | now.keys() if decides(k) and saved.get(k) != now.get(k))
+    if keys:
+        shown = "; ".join(f"{k}: {saved.get(k)!r} in the run, {now.get(k)!r} now" for k in keys)
+        raise ResumeError(
+            f"resume=true: {run_dir} was trained with another config ({shown}). Resume with "
+            f"the run's own values (its {RUN_CONFIG}), or train in a new run directory."
+        )
+
+
 def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
-    """Builds and trains; returns the summary (also written to ``summary.json``)."""
+    """Builds and trains; returns the summary (also written to ``summary.json``).
+
+    Raises:
+        ResumeError: with ``resume=true``, a run directory whose checkpoint another config
+            made, or one that cannot be read (:func:`check_resumable`).
+    """
+    if validate(cfg)["root"].resume:
+        check_resumable(cfg, run_dir)
     trainer, agent = build(cfg, run_dir, extra_hooks=extra_hooks)
     save_run_config(cfg, run_dir)
-    trainer.train()
+    with logging_redirect_tqdm():  # log lines above the bar, not inside it
+        trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
     return write_summary(
         trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=str(trainer.dataset.root)

@@ -15,6 +15,8 @@ from srl.trainers.hooks import (
 )
 from srl.trainers.offline import (
     DatasetNotReadyError,
+    ProgressBar,
+    ResumeError,
     TrainConfig,
     check_dataset,
     make_offline_trainer,
@@ -30,7 +32,9 @@ __all__ = [
     "LRSchedule",
     "NonFiniteLossError",
     "OfflineCollector",
+    "ProgressBar",
     "RNGState",
+    "ResumeError",
     "ReturnToGo",
     "SampleBatch",
     "TargetUpdate",

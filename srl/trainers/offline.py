@@ -8,8 +8,11 @@ CPU run with a fixed seed ends with the same weights as one never interrupted.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import logging
+import pickle
+import sys
 from collections import defaultdict, deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,6 +22,7 @@ from typing import Optional
 import torch
 from torchrl.envs import EnvBase
 from torchrl.trainers import Trainer
+from tqdm import tqdm
 
 from srl.data import TrajectoryDataset
 from srl.optim import adam
@@ -37,12 +41,27 @@ from srl.trainers.hooks import (
 log = logging.getLogger(__name__)
 
 LOGGERS = ("csv", "tensorboard", "wandb", "none")
+WANDB_MODES = ("offline", "online", "disabled")
+#: the pip extra and the module each optional logger needs
+LOGGER_EXTRAS = {"tensorboard": "tensorboard", "wandb": "wandb"}
+#: seconds between redraws of the progress bar when stderr is not a terminal (a log file)
+BAR_INTERVAL_NOT_A_TTY = 60.0
 #: logged values the trainer keeps per key (TorchRL keeps them all; see make_offline_trainer)
 LOG_HISTORY = 100
 
 
 class DatasetNotReadyError(ValueError):
-    """The dataset cannot train this agent: no rewards yet, or actions of the wrong size."""
+    """The dataset cannot train this agent: no rewards yet, actions of the wrong size, or
+    made for another task or observation set."""
+
+
+class ResumeError(ValueError):
+    """``resume=true`` cannot continue this run: its checkpoint is unreadable or was made
+    by another configuration."""
+
+
+class RefusedCheckpointError(ResumeError, pickle.UnpicklingError):
+    """A checkpoint that holds more than tensors, plain types and RNG states: not loaded."""
 
 
 @dataclass
@@ -58,9 +77,16 @@ class TrainConfig:
         eval_episodes: env episodes per evaluation.
         eval_seed: the evaluation env's seed (the same start states every time).
         checkpoint_every: updates between checkpoints (and one at the end).
-        logger: ``csv`` | ``tensorboard`` | ``wandb`` (offline) | ``none``.
+        gt_dir: with ``reward=gt``, where the ground-truth copy of ``dataset`` is written
+            (default ``None``: ``<dataset's parent>/relabelled/<name>-gt``; set it when the
+            dataset's folder is read-only).
+        logger: ``csv`` | ``tensorboard`` (``pip install -e ".[tensorboard]"``) | ``wandb``
+            (``pip install -e ".[wandb]"``) | ``none``.
+        wandb_project: the W&B project (``None``: W&B's default, ``uncategorized``).
+        wandb_mode: ``offline`` (written under the run directory, ``wandb sync`` later) |
+            ``online`` | ``disabled``.
         log_every: updates between logged losses.
-        progress: show a tqdm bar.
+        progress: show a tqdm bar (redrawn once a minute when stderr is not a terminal).
         threads: ``torch.set_num_threads``.
         compile: ``torch.compile`` the loss module.
     """
@@ -73,7 +99,11 @@ class TrainConfig:
     eval_episodes: int = 20
     eval_seed: int = 1000
     checkpoint_every: int = 1000
+    # reward=gt: the ground-truth copy's folder (null: beside the dataset, in relabelled/)
+    gt_dir: Optional[str] = None  # noqa: UP045
     logger: str = "csv"
+    wandb_project: Optional[str] = None  # noqa: UP045  (train.logger=wandb: the W&B project)
+    wandb_mode: str = "offline"  # train.logger=wandb: offline | online | disabled
     log_every: int = 100
     progress: bool = True
     threads: int = 1
@@ -83,6 +113,11 @@ class TrainConfig:
         if self.logger not in LOGGERS:
             raise ValueError(
                 f"train.logger={self.logger!r} is not allowed; choose one of: {', '.join(LOGGERS)}."
+            )
+        if self.wandb_mode not in WANDB_MODES:
+            raise ValueError(
+                f"train.wandb_mode={self.wandb_mode!r} is not allowed; choose one of: "
+                f"{', '.join(WANDB_MODES)}."
             )
         for key in ("steps", "batch", "eval_episodes", "checkpoint_every", "log_every", "threads"):
             if getattr(self, key) < 1:
@@ -97,15 +132,32 @@ def check_dataset(
     action_dim: int,
     observation_shapes: dict | None = None,
     needs_reward: bool = True,
+    task: str | None = None,
+    obs: str | None = None,
 ) -> None:
-    """Fails before training if the dataset has no usable reward (when ``needs_reward``:
-    BC reads none), or actions or observations of other sizes than the env's
-    (``observation_shapes``: key -> shape).
+    """Fails before training if the dataset was made for another ``task`` or ``obs`` (what
+    the env emits) than the run's, has no usable reward (when ``needs_reward``: BC reads
+    none), or actions or observations of other sizes than the env's (``observation_shapes``:
+    key -> shape). Tasks of one feature size (lift, slide, place_cradle) differ only there.
 
     Raises:
         DatasetNotReadyError: naming the dataset and what to do.
     """
-    keys = dataset.manifest.keys["steps"]
+    manifest = dataset.manifest
+    made = {"task": manifest.task, "obs": manifest.obs}
+    run = {"task": task, "obs": obs}
+    differ = [key for key in made if run[key] is not None and run[key] != made[key]]
+    if differ:
+        raise DatasetNotReadyError(
+            f"{dataset.root} was made with "
+            + ", ".join(f"{key}={made[key]}" for key in differ)
+            + " but this run has "
+            + ", ".join(f"{key}={run[key]}" for key in differ)
+            + ": pass "
+            + " ".join(f"{key}={made[key]}" for key in differ)
+            + f", or a dataset made with {' '.join(f'{key}={run[key]}' for key in differ)}."
+        )
+    keys = manifest.keys["steps"]
     if needs_reward and "next.reward" not in keys:
         raise DatasetNotReadyError(
             f"{dataset.root}: no ('next', 'reward') key: dataset not relabelled; relabel it "
@@ -130,21 +182,81 @@ def check_dataset(
             )
 
 
-def make_logger(kind: str, run_dir: Path):
-    """A TorchRL logger writing under ``run_dir``; ``None`` for ``"none"``."""
+def make_logger(kind: str, run_dir: Path, *, project: str | None = None, mode: str = "offline"):
+    """A TorchRL logger writing under ``run_dir``; ``None`` for ``"none"``.
+
+    Args:
+        kind: one of :data:`LOGGERS`.
+        run_dir: the run's folder.
+        project: ``wandb``'s project.
+        mode: ``wandb``'s mode, one of :data:`WANDB_MODES`.
+
+    Raises:
+        ValueError: ``tensorboard`` or ``wandb`` without its package, naming the extra.
+    """
     if kind == "none":
         return None
     if kind == "csv":
         from torchrl.record.loggers import CSVLogger
 
         return CSVLogger(exp_name="logs", log_dir=str(run_dir))
+    module = LOGGER_EXTRAS[kind]
+    if importlib.util.find_spec(module) is None:
+        raise ValueError(
+            f"train.logger={kind} needs the {module} package, which is not installed: "
+            f'pip install -e ".[{kind}]" (or pip install {module}), or use train.logger=csv.'
+        )
     if kind == "tensorboard":
         from torchrl.record.loggers import TensorboardLogger
 
         return TensorboardLogger(exp_name="logs", log_dir=str(run_dir))
     from torchrl.record.loggers import WandbLogger
 
-    return WandbLogger(exp_name="srl", save_dir=str(run_dir), offline=True)
+    return WandbLogger(
+        exp_name="srl", save_dir=str(run_dir), project=project, offline=mode == "offline",
+        mode=mode,
+    )  # fmt: skip
+
+
+class ProgressBar:
+    """A tqdm bar over the updates (``setup`` to ``shutdown``), with the last evaluation's
+    success rate. On a terminal it redraws as tqdm does; otherwise (a cluster's log file)
+    once every :data:`BAR_INTERVAL_NOT_A_TTY` seconds, not on every update.
+
+    Args:
+        total: the run's updates.
+        file: where the bar goes (default ``sys.stderr``).
+    """
+
+    def __init__(self, total: int, *, file=None) -> None:
+        self.total, self.file = total, file
+        self.bar: tqdm | None = None
+        self._trainer: Trainer | None = None
+
+    def setup(self) -> None:
+        file = self.file if self.file is not None else sys.stderr
+        terminal = bool(getattr(file, "isatty", lambda: False)())
+        self.bar = tqdm(
+            total=self.total, initial=self._trainer._optim_count, file=file, unit="update",
+            mininterval=0.1 if terminal else BAR_INTERVAL_NOT_A_TTY, dynamic_ncols=terminal,
+        )  # fmt: skip
+
+    def __call__(self) -> None:
+        trainer = self._trainer
+        self.bar.update(trainer._optim_count - self.bar.n)
+        evaluation = getattr(trainer, "evaluation", None)
+        if evaluation is not None and evaluation.history:
+            self.bar.set_postfix(success=evaluation.history[-1]["success_rate"], refresh=False)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def register(self, trainer: Trainer) -> None:
+        self._trainer = trainer
+        trainer.register_op("setup", self.setup)
+        trainer.register_op("post_steps", self)
+        trainer.register_op("shutdown", self.close)
 
 
 def make_offline_trainer(
@@ -204,10 +316,10 @@ def make_offline_trainer(
         loss_module=loss_module,
         optimizer=optimizer,
         optimization_stepper=FiniteLossStepper(),
-        logger=make_logger(cfg.logger, run_dir),
+        logger=make_logger(cfg.logger, run_dir, project=cfg.wandb_project, mode=cfg.wandb_mode),
         clip_grad_norm=clip_norm is not None,
         clip_norm=clip_norm,
-        progress_bar=cfg.progress,
+        progress_bar=False,  # TorchRL's bar redraws on every update: ProgressBar throttles
         log_interval=cfg.log_every - 1,
     )
     # TorchRL 0.14's Trainer appends every logged value (0-d tensors, ~8 per update) to
@@ -242,15 +354,45 @@ def make_offline_trainer(
     (run_dir / "checkpoints").mkdir(exist_ok=True)
     if resume:
         if trainer.checkpoint.path.exists():
-            step = Checkpoint.load(trainer, trainer.checkpoint.path)
+            step = resume_from(trainer, trainer.checkpoint.path)
             log.info("resumed from %s at step %d", trainer.checkpoint.path, step)
-            if cfg.progress:
-                trainer.register_op("setup", lambda: trainer._pbar.update(step))
         else:
             log.warning(
                 "resume=true but %s does not exist: starting afresh", trainer.checkpoint.path
             )
+    if cfg.progress:
+        ProgressBar(cfg.steps).register(trainer)
     return trainer
+
+
+def resume_from(trainer: Trainer, path: Path) -> int:
+    """:meth:`Checkpoint.load` with its failures as :class:`ResumeError` naming the file.
+
+    Raises:
+        ResumeError: the file is damaged (e.g. truncated by a full disk or a kill during a
+            copy) or refused, or its tensors do not fit this run's model.
+    """
+    try:
+        return Checkpoint.load(trainer, path)
+    except pickle.UnpicklingError as error:
+        raise RefusedCheckpointError(str(error)) from None
+    except (RuntimeError, ValueError, EOFError, KeyError, OSError) as error:
+        text = str(error).strip()
+        reason = text.splitlines()[0] if text else type(error).__name__
+        unreadable = isinstance(error, EOFError | OSError | KeyError) or any(
+            marker in text for marker in ("PytorchStreamReader", "zip archive", "EOF")
+        )
+        if unreadable:
+            raise ResumeError(
+                f"{path} cannot be read as a checkpoint ({type(error).__name__}: {reason}); "
+                "it may be truncated or damaged: delete it (the run starts afresh) or "
+                "restore it from a copy, then run again."
+            ) from None
+        raise ResumeError(
+            f"{path} was saved by a model of another shape than this run's ({reason[:200]}): "
+            "resume with the run's own config (its config.yaml), or run without "
+            "resume=true in a new run directory."
+        ) from None
 
 
 def write_summary(trainer: Trainer, path: str | Path, **extra) -> dict:
