@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from copy import deepcopy
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
@@ -24,6 +24,7 @@ from srl.objectives.distributional import categorical_projection
 
 EnsembleReduce = Literal["min", "mean"]
 EncoderUpdate = Literal["critic", "actor", "both"]
+Reduction = Literal["mean", "sum", "none"]
 
 NOT_RELABELLED = (
     "the batch has no {key}: dataset not relabelled: run the RewardRelabel transform "
@@ -81,6 +82,16 @@ class ActorCriticLoss(LossModule):
     Monte-Carlo critic of ``agent=crr_mc`` (``w = 1``) evaluates the data's behaviour,
     not the policy being learned.
 
+    As TorchRL's TD3 and SAC losses: ``reduction="none"`` returns per-transition
+    ``loss_*`` terms (the logged ``*_mean`` entries stay batch means); :meth:`forward`
+    writes each transition's priority under ``td_error`` into the caller's batch (the
+    critic loss of the transition, its largest over the ensemble: the squared TD error,
+    or the cross-entropy for a categorical critic), which a
+    :class:`~torchrl.data.TensorDictPrioritizedReplayBuffer` reads with
+    ``update_tensordict_priority``; a batch's ``priority_weight`` (the buffer's
+    importance weights) weights every loss term, as TorchRL's ``_reduce`` does. Nothing
+    else in the caller's batch is written.
+
     Subclasses implement :meth:`_target_action` and :meth:`_actor_loss`.
 
     Args:
@@ -96,6 +107,12 @@ class ActorCriticLoss(LossModule):
         target_ensemble: ``"min"`` or ``"mean"`` over the target ensemble.
         encoder_update: which loss trains the encoder (``"critic"``, ``"actor"``, ``"both"``).
         return_weight: ``w`` in ``[0, 1]``, the share of the return-to-go in the target.
+        reduction: ``"mean"`` (default), ``"sum"`` or ``"none"`` (per transition), as in
+            every TorchRL loss.
+        use_prioritized_weights: ``"auto"`` or ``True``: weight the losses by the batch's
+            ``priority_weight`` when it has one; ``False``: ignore it.
+        deactivate_vmap: run the critic ensemble as a plain loop instead of ``torch.vmap``
+            (TorchRL's option of the same name); the results are the same.
     """
 
     @dataclass
@@ -111,8 +128,12 @@ class ActorCriticLoss(LossModule):
             reward: reward, read under ``"next"``. Defaults to ``"reward"``.
             done: done flag, read under ``"next"``. Defaults to ``"done"``.
             terminated: termination flag, read under ``"next"``. Defaults to ``"terminated"``.
-            return_to_go: the logged discounted return from this step, read with
-                ``return_weight > 0``. Defaults to ``"return_to_go"``.
+            return_to_go: the logged discounted return from this step, read when
+                :attr:`needs_return_to_go`. Defaults to ``"return_to_go"``.
+            priority: where :meth:`forward` writes each transition's priority.
+                Defaults to ``"td_error"``.
+            priority_weight: the importance weights a prioritized buffer samples.
+                Defaults to ``"priority_weight"``.
         """
 
         action: NestedKey = "action"
@@ -123,6 +144,8 @@ class ActorCriticLoss(LossModule):
         done: NestedKey = "done"
         terminated: NestedKey = "terminated"
         return_to_go: NestedKey = "return_to_go"
+        priority: NestedKey = "td_error"
+        priority_weight: NestedKey = "priority_weight"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -149,14 +172,21 @@ class ActorCriticLoss(LossModule):
         target_ensemble: EnsembleReduce = "min",
         encoder_update: EncoderUpdate = "critic",
         return_weight: float = 0.0,
+        reduction: Reduction | None = None,
+        use_prioritized_weights: str | bool = "auto",
+        deactivate_vmap: bool = False,
     ) -> None:
         super().__init__()
         if not 0.0 <= return_weight <= 1.0:
             raise ValueError(f"return_weight must be in [0, 1], got {return_weight!r}.")
+        reduction = "mean" if reduction is None else reduction
+        check_choice("reduction", reduction, get_args(Reduction))
         self.return_weight = float(return_weight)
         self._in_keys = None
         self._last_qvalue: Tensor | None = None
-        self.reduction = "mean"
+        self.reduction = reduction
+        self.use_prioritized_weights = use_prioritized_weights
+        self.deactivate_vmap = deactivate_vmap
         self.target_ensemble = target_ensemble
         self.encoder_update = encoder_update
 
@@ -190,7 +220,10 @@ class ActorCriticLoss(LossModule):
             self._vmap_qvalue = self._single_qvalue
         else:
             self._vmap_qvalue = _vmap_func(
-                self.qvalue_network, (None, 0), randomness=self.vmap_randomness
+                self.qvalue_network,
+                (None, 0),
+                randomness=self.vmap_randomness,
+                pseudo_vmap=self.deactivate_vmap,
             )
 
     def _single_qvalue(self, tensordict: TensorDictBase, params: TensorDictParams):
@@ -230,7 +263,13 @@ class ActorCriticLoss(LossModule):
             unravel_key(("next", self.tensor_keys.done)),
             unravel_key(("next", self.tensor_keys.terminated)),
         ]
+        if self.needs_return_to_go:
+            keys.append(unravel_key(self.tensor_keys.return_to_go))
         self._in_keys = list(dict.fromkeys(keys))
+
+    def set_keys(self, **kwargs) -> None:
+        super().set_keys(**kwargs)
+        self._in_keys = None  # rebuilt from the new keys
 
     @property
     def in_keys(self) -> list[NestedKey]:
@@ -313,8 +352,11 @@ class ActorCriticLoss(LossModule):
         return routed
 
     def _dist(self, tensordict: TensorDictBase, params: TensorDictParams) -> Distribution:
+        # on a selection: the actor's intermediate outputs (loc, scale) stay out of the
+        # caller's batch
+        inputs = tensordict.select(*self.actor_network.in_keys)
         with params.to_module(self.actor_network, preserve_module_state=False):
-            return self.actor_network.get_dist(tensordict)
+            return self.actor_network.get_dist(inputs)
 
     def _qvalues(
         self, tensordict: TensorDictBase, action: Tensor, params: TensorDictParams
@@ -423,20 +465,28 @@ class ActorCriticLoss(LossModule):
             per_net = -(target_probs * log_probs).sum(-1)  # (K, *B, N) -> (K, *B)
         else:
             per_net = (pred - target_value).pow(2)  # (K, *B)
-        loss = self._reduce_loss(per_net.sum(0), tensordict=tensordict)
+        weights = self._maybe_get_priority_weight(tensordict)
+        loss = self._reduce_loss(per_net.sum(0), tensordict=tensordict, weights=weights)
         metadata = {
-            "qvalue_mean": self._reduce_loss(pred.detach().mean(0), tensordict=tensordict),
-            "target_value_mean": self._reduce_loss(target_value, tensordict=tensordict),
+            "qvalue_mean": self._log_mean(pred.detach().mean(0), tensordict),
+            "target_value_mean": self._log_mean(target_value, tensordict),
+            # the priority, as TorchRL's TD3: the largest member's error, (K, *B) -> (*B)
+            "td_error": per_net.detach().amax(0),
         }
         self._last_qvalue = pred.detach()  # (K, *B): Q(s, a) for the actor loss to reuse
         return loss, metadata
+
+    def _log_mean(self, value: Tensor, tensordict: TensorDictBase) -> Tensor:
+        """The batch mean of a logged entry, whatever ``reduction`` and ``priority_weight``."""
+        return self._reduce_loss(value, tensordict=tensordict, reduction="mean")
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
         """The actor's loss and its logged entries."""
         return self._actor_loss(self._embed(tensordict))
 
     def qvalue_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
-        """``L_Q`` and its logged entries (``qvalue_mean``, ``target_value_mean``)."""
+        """``L_Q`` and its logged entries (``qvalue_mean``, ``target_value_mean``), with
+        ``td_error``, the ``(*B)`` priorities that :meth:`forward` writes."""
         self._check_reward(tensordict)
         return self._qvalue_loss(self._embed(tensordict))
 
@@ -452,6 +502,7 @@ class ActorCriticLoss(LossModule):
             loss_actor, metadata = self._actor_loss(embedded)
         finally:
             self._last_qvalue = None
+        tensordict.set(self.tensor_keys.priority, metadata_qvalue.pop("td_error"))
         return TensorDict(
             {"loss_actor": loss_actor, "loss_qvalue": loss_qvalue, **metadata, **metadata_qvalue},
             batch_size=[],

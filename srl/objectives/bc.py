@@ -1,14 +1,19 @@
 """Behaviour cloning on D_E, the paper's baseline: TorchRL's ``BCLoss`` on srl's actor.
 
 ``BCLoss`` here adds what the pipeline needs to TorchRL's: a shared encoder in front of
-the actor, and an error that names both sizes when the data's actions do not fit it.
+the actor, and an error that names both sizes when the data's actions do not fit it;
+TorchRL's options (``loss_function``, ``reduction``) pass through.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Literal
+
 from tensordict import TensorDictBase
 from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, dispatch
 from tensordict.utils import NestedKey
+from torch import Tensor
 from torchrl.objectives import BCLoss as _TorchRLBCLoss
 
 
@@ -25,6 +30,11 @@ class BCLoss(_TorchRLBCLoss):
 
     Keyword Args:
         encoder_network: optional encoder whose ``out_keys`` the actor reads.
+        loss_function: TorchRL's: ``None`` (the negative log-likelihood above), ``"l1"``,
+            ``"l2"``/``"mse"``, ``"smooth_l1"`` or a callable, on the actor's action
+            against the logged one (elementwise, so ``reduction="none"`` keeps the
+            action dimension).
+        reduction: TorchRL's ``"mean"`` (default), ``"sum"`` or ``"none"``.
 
     Output keys: ``loss_bc``.
 
@@ -45,6 +55,10 @@ class BCLoss(_TorchRLBCLoss):
         actor_network: ProbabilisticTensorDictSequential,
         *,
         encoder_network: TensorDictModule | None = None,
+        loss_function: Callable[[Tensor, Tensor], Tensor]
+        | Literal["l1", "l2", "mse", "smooth_l1", "cross_entropy"]
+        | None = None,
+        reduction: Literal["mean", "sum", "none"] | None = None,
     ) -> None:
         spec = getattr(actor_network, "spec", None)
         action_spec = None if spec is None else spec.get(actor_network.out_keys[-1], None)
@@ -53,7 +67,7 @@ class BCLoss(_TorchRLBCLoss):
             actor_network = ProbabilisticTensorDictSequential(
                 encoder_network, *actor_network.module
             )
-        super().__init__(actor_network)
+        super().__init__(actor_network, loss_function=loss_function, reduction=reduction)
 
     @property
     def observation_keys(self) -> list[NestedKey]:

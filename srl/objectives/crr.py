@@ -26,6 +26,7 @@ from srl.objectives.actor_critic import (
     ActorCriticLoss,
     EncoderUpdate,
     EnsembleReduce,
+    Reduction,
 )
 from srl.objectives.actor_critic import check_choice as _check_choice
 
@@ -221,9 +222,14 @@ class CRRLoss(ActorCriticLoss):
     Keyword Args:
         encoder_network: optional shared encoder, e.g. :func:`~srl.nets.encoders.make_encoder`.
         config: the options; :class:`CRRConfig` defaults if ``None``.
+        reduction: ``"mean"`` (default), ``"sum"`` or ``"none"``, as in TorchRL's losses.
+        use_prioritized_weights: weight by a batch's ``priority_weight`` (``"auto"``).
+        deactivate_vmap: a loop over the critic ensemble instead of ``torch.vmap``.
 
     Output keys: ``loss_actor``, ``loss_qvalue`` (the trainer sums these) and, for
     logging, ``advantage_mean``, ``weight_mean``, ``qvalue_mean``, ``target_value_mean``.
+    The batch gets ``td_error``, its priorities for a prioritized replay buffer
+    (:class:`~srl.objectives.actor_critic.ActorCriticLoss`).
 
     Examples:
         >>> import torch
@@ -266,6 +272,9 @@ class CRRLoss(ActorCriticLoss):
         *,
         encoder_network: TensorDictModule | None = None,
         config: CRRConfig | None = None,
+        reduction: Reduction | None = None,
+        use_prioritized_weights: str | bool = "auto",
+        deactivate_vmap: bool = False,
     ) -> None:
         config = config if config is not None else CRRConfig()
         super().__init__(
@@ -276,6 +285,9 @@ class CRRLoss(ActorCriticLoss):
             target_ensemble=config.target_ensemble,
             encoder_update=config.encoder_update,
             return_weight=config.return_weight,
+            reduction=reduction,
+            use_prioritized_weights=use_prioritized_weights,
+            deactivate_vmap=deactivate_vmap,
         )
         self.config = config
         self._weight_fn = WEIGHT_FNS[config.weight]
@@ -322,10 +334,14 @@ class CRRLoss(ActorCriticLoss):
             weight = self._weight_fn(
                 advantage, beta=self.config.beta, max_weight=self.config.max_weight
             )
-        loss = self._reduce_loss(-(weight * log_prob), tensordict=tensordict)
+        loss = self._reduce_loss(
+            -(weight * log_prob),
+            tensordict=tensordict,
+            weights=self._maybe_get_priority_weight(tensordict),
+        )
         metadata = {
-            "advantage_mean": self._reduce_loss(advantage, tensordict=tensordict),
-            "weight_mean": self._reduce_loss(weight, tensordict=tensordict),
+            "advantage_mean": self._log_mean(advantage, tensordict),
+            "weight_mean": self._log_mean(weight, tensordict),
         }
         return loss, metadata
 

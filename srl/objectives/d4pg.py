@@ -17,6 +17,7 @@ from srl.objectives.actor_critic import (
     ActorCriticLoss,
     EncoderUpdate,
     EnsembleReduce,
+    Reduction,
     check_choice,
 )
 
@@ -85,9 +86,14 @@ class D4PGLoss(ActorCriticLoss):
     Keyword Args:
         encoder_network: optional shared encoder.
         config: the options; :class:`D4PGConfig` defaults if ``None``.
+        reduction: ``"mean"`` (default), ``"sum"`` or ``"none"``, as in TorchRL's losses.
+        use_prioritized_weights: weight by a batch's ``priority_weight`` (``"auto"``).
+        deactivate_vmap: a loop over the critic ensemble instead of ``torch.vmap``.
 
     Output keys: ``loss_actor``, ``loss_qvalue`` and, for logging, ``qvalue_mean``,
-    ``target_value_mean``, ``policy_qvalue_mean``.
+    ``target_value_mean``, ``policy_qvalue_mean``. The batch gets ``td_error``, its
+    priorities for a prioritized replay buffer
+    (:class:`~srl.objectives.actor_critic.ActorCriticLoss`).
 
     Examples:
         >>> import torch
@@ -122,6 +128,9 @@ class D4PGLoss(ActorCriticLoss):
         *,
         encoder_network: TensorDictModule | None = None,
         config: D4PGConfig | None = None,
+        reduction: Reduction | None = None,
+        use_prioritized_weights: str | bool = "auto",
+        deactivate_vmap: bool = False,
     ) -> None:
         config = config if config is not None else D4PGConfig()
         super().__init__(
@@ -132,6 +141,9 @@ class D4PGLoss(ActorCriticLoss):
             target_ensemble=config.target_ensemble,
             encoder_update=config.encoder_update,
             return_weight=config.return_weight,
+            reduction=reduction,
+            use_prioritized_weights=use_prioritized_weights,
+            deactivate_vmap=deactivate_vmap,
         )
         self.config = config
 
@@ -147,5 +159,7 @@ class D4PGLoss(ActorCriticLoss):
         # The critic is a constant here: detached parameters, so only μ (and, per
         # encoder_update, the encoder) get gradients from L_μ.
         q = self._q(routed, action, self.qvalue_network_params.detach()).mean(0)  # (K, *B) -> (*B)
-        loss = self._reduce_loss(-q, tensordict=tensordict)
-        return loss, {"policy_qvalue_mean": loss.detach().neg()}
+        loss = self._reduce_loss(
+            -q, tensordict=tensordict, weights=self._maybe_get_priority_weight(tensordict)
+        )
+        return loss, {"policy_qvalue_mean": self._log_mean(q.detach(), tensordict)}
