@@ -137,6 +137,11 @@ def test_reduction(kind, reduction):
             torch.testing.assert_close(out[key], mean[key] * scale)
 
 
+def test_an_unknown_reduction_is_refused_by_name():
+    with pytest.raises(ValueError, match="reduction='avg' is not allowed; choose one of: mean"):
+        make_loss("crr", reduction="avg")
+
+
 def test_bc_is_torchrls_bc_with_its_reduction_and_loss_function():
     """Without an encoder ``BCLoss`` computes what TorchRL's does, for every option it has."""
     data = batch()
@@ -335,6 +340,17 @@ def test_prioritized_replay_buffer(kind, head, segment_trees):
     ignored = run(make_loss(kind, head=head, use_prioritized_weights=False), second.clone())
     for key in loss_keys(ignored):
         torch.testing.assert_close(ignored[key], plain[key].mean())
+
+
+def test_set_keys_moves_the_priorities():
+    loss = make_loss("d4pg")
+    loss.set_keys(priority="prio", priority_weight="is_weight")
+    data = batch()
+    data["is_weight"] = torch.linspace(0.1, 1.0, 6)
+    out = run(loss, data)
+    assert "prio" in data.keys() and "td_error" not in data.keys()
+    plain = run(make_loss("d4pg"), batch())
+    assert not torch.allclose(out["loss_qvalue"], plain["loss_qvalue"])  # the weights read
 
 
 def test_ensemble_priority_is_the_largest_member_error():
