@@ -77,6 +77,9 @@ run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${reward.method},$
 run_name: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},method=${run_methods},agent=${srl_agent:${agent.name},${run_methods}},supervision=${srl_supervision:${supervision.kind},${run_methods}},budget=${supervision.budget},scale=${scale.name},seed=${seed}${srl_extra:${hydra:job.override_dirname}}
 
 hydra:
+  callbacks:
+    output_dir_check:  # an output folder that cannot be written: exit 2 saying so
+      _target_: srl.cli.checks.OutputDirCheck
   job:
     chdir: false
     config:

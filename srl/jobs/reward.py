@@ -14,13 +14,24 @@ from omegaconf import DictConfig
 from srl.config import validate
 from srl.data import TrajectoryDataset, annotate
 from srl.data.annotate import Annotations
+from srl.jobs.train import training_device
 from srl.rewards import RewardRelabel, make_reward_method
 from srl.rewards.methods import validation_quality
 from srl.rewards.relabel import relabel_dataset
 
 log = logging.getLogger(__name__)
 
-__all__ = ["reward_dir_name", "run_reward"]
+__all__ = ["REWARD_RECORD", "RewardRunError", "reward_dir_name", "reward_record", "run_reward"]
+
+#: What decided a reward run, beside its outputs: a re-run into the folder must match it.
+REWARD_RECORD = "reward_config.json"
+#: ``reward`` options that change how a run reports or how fast, not what it learns.
+_FREE_REWARD_KEYS = ("progress", "threads", "relabel")
+
+
+class RewardRunError(ValueError):
+    """A reward run's folder holds a run of another configuration (its checkpoints would
+    be reused for this one)."""
 
 
 def reward_dir_name(cfg: DictConfig) -> str:
@@ -41,6 +52,47 @@ def _model_record(report) -> dict:
             "history": result.history,
         }  # fmt: skip
     return record
+
+
+def reward_record(groups: dict, dataset, steps: int, batch: int) -> dict:
+    """What decides a reward run's outputs (written to :data:`REWARD_RECORD`)."""
+    reward = dataclasses.asdict(groups["reward"])
+    return {
+        "task": groups["task"].name, "dataset": str(Path(dataset.root).resolve()),
+        "obs": str(groups["obs"].reward), "seed": groups["root"].seed, "steps": steps,
+        "batch": batch, "supervision": dataclasses.asdict(groups["supervision"]),
+        "reward": {k: v for k, v in reward.items() if k not in _FREE_REWARD_KEYS},
+    }  # fmt: skip
+
+
+def _check_record(out: Path, record: dict) -> None:
+    """Refuses to reuse ``out`` for another configuration than the one it records."""
+    path = out / REWARD_RECORD
+    if not path.exists():
+        if (out / "checkpoints").is_dir() and any((out / "checkpoints").iterdir()):
+            log.warning(
+                "%s holds checkpoints but no %s (an older srl): they are reused as they are",
+                out, REWARD_RECORD,
+            )  # fmt: skip
+        return
+    saved = json.loads(path.read_text())
+
+    def flat(node, prefix=""):
+        if isinstance(node, dict):
+            return {
+                k: v for key, sub in node.items() for k, v in flat(sub, f"{prefix}{key}.").items()
+            }
+        return {prefix[:-1]: node}
+
+    before, now = flat(saved), flat(json.loads(json.dumps(record)))
+    keys = sorted(k for k in before.keys() | now.keys() if before.get(k) != now.get(k))
+    if keys:
+        shown = "; ".join(f"{k}: {before.get(k)!r} there, {now.get(k)!r} now" for k in keys)
+        raise RewardRunError(
+            f"{out} holds a reward run of another configuration ({shown}); its checkpoints "
+            "would be reused for this one. Write to another run directory "
+            "(hydra.run.dir=...), or delete that folder to start afresh."
+        )
 
 
 def run_reward(
@@ -65,6 +117,7 @@ def run_reward(
     reward, supervision, scale = groups["reward"], groups["supervision"], groups["scale"]
     obs = str(groups["obs"].reward)
     seed = groups["root"].seed
+    device = training_device(groups["root"].device)
     torch.set_num_threads(reward.threads)
     out = Path(out_dir) / reward_dir_name(cfg)
     out.mkdir(parents=True, exist_ok=True)
@@ -73,11 +126,14 @@ def run_reward(
         dataset = TrajectoryDataset(Path(data.root) / data.name, verify=data.verify)
         annotations = annotate(dataset, seed=seed, **supervision.kwargs())
     dataset = annotations.dataset
-    annotations.save(out / "annotations.json")
     steps, batch = scale.reward_budget(obs)
+    record = reward_record(groups, dataset, steps, batch)
+    _check_record(out, record)
+    (out / REWARD_RECORD).write_text(json.dumps(record, indent=1))
+    annotations.save(out / "annotations.json")
     method = make_reward_method(
         reward, obs=obs, steps=steps, batch_size=batch, seed=seed, progress=reward.progress,
-        out_dir=out, device=groups["root"].device,
+        out_dir=out, device=str(device),
     )  # fmt: skip
     model = method.fit(annotations)
     transform = RewardRelabel(model, threshold=reward.threshold)

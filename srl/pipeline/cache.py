@@ -1,25 +1,83 @@
-"""A stage's ``done.json``: the hash of the configuration that decides its output.
+"""A stage's ``done.json``: the hash of the configuration and the code that decide its output.
 
 A stage whose ``done.json`` holds the hash it would write now is finished and skipped;
 any other is run (again) from an empty output folder. Each hash covers the upstream
-stage's hash, so a change anywhere re-runs everything downstream of it.
+stage's hash, so a change anywhere re-runs everything downstream of it, and the code
+(:func:`code_version`: srl's version and a hash of its sources), so a fix re-runs it too.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
+import subprocess
 import time
 from pathlib import Path
 
+import srl
+
 DONE = "done.json"
 STARTED = "started.json"
+#: srl's package folder: the sources whose hash keys every stage.
+PACKAGE_DIR = Path(srl.__file__).resolve().parent
+#: The files of the package that decide what a stage computes (code and default configs).
+SOURCE_SUFFIXES = (".py", ".yaml")
+
+
+@functools.cache
+def source_hash(package_dir: Path = PACKAGE_DIR) -> str:
+    """sha256 over the relative path and bytes of every ``.py`` and ``.yaml`` file under
+    ``package_dir`` (sorted): the same sources give the same hash wherever they live."""
+    digest = hashlib.sha256()
+    package_dir = Path(package_dir)
+    files = sorted(  # followlinks: a checkout's srl/conf is a link to the top-level conf/
+        Path(root, name)
+        for root, _, names in os.walk(package_dir, followlinks=True)
+        for name in names
+        if Path(name).suffix in SOURCE_SUFFIXES
+    )
+    for path in files:
+        digest.update(path.relative_to(package_dir).as_posix().encode() + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+@functools.cache
+def git_revision(package_dir: Path = PACKAGE_DIR) -> str | None:
+    """``git describe --always --dirty`` of the checkout holding ``package_dir`` (``None``
+    when it is not in one, e.g. an installed wheel)."""
+    try:
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--tags"], cwd=package_dir,
+            capture_output=True, text=True, timeout=10, check=True,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
+
+
+def code_version() -> dict:
+    """The code that runs the stages: ``version`` (srl's), ``revision`` (the checkout's
+    ``git describe``, or ``None``) and ``source_hash`` (:func:`source_hash`).
+
+    The cache keys on ``version`` and ``source_hash``: a commit that changes no source
+    (docs, tests) keeps the stages' results, any edit of ``srl/`` re-runs them;
+    ``revision`` is recorded for people, in ``done.json`` and ``result.json``.
+    """
+    return {"version": srl.__version__, "revision": git_revision(), "source_hash": source_hash()}
 
 
 def config_hash(stage: str, config: dict, upstream: str | None = None) -> str:
-    """sha256 of the stage's name, its configuration (JSON-ready) and the upstream hash."""
-    blob = json.dumps({"stage": stage, "config": config, "upstream": upstream}, sort_keys=True)
+    """sha256 of the stage's name, its configuration (JSON-ready), the upstream hash and
+    the code (:func:`code_version`'s ``version`` and ``source_hash``)."""
+    code = code_version()
+    blob = json.dumps(
+        {"stage": stage, "config": config, "upstream": upstream,
+         "code": {"version": code["version"], "source_hash": code["source_hash"]}},
+        sort_keys=True,
+    )  # fmt: skip
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -58,6 +116,7 @@ def mark_done(out_dir: Path, stage: str, digest: str, seconds: float, **extra) -
             "hash": digest,
             "seconds": round(seconds, 2),
             "time": time.time(),
+            "code": code_version(),
             **extra,
         },
     )

@@ -31,6 +31,7 @@ from srl.data.schema import Manifest
 from srl.jobs.generate import generate_config
 from srl.jobs.reward import reward_dir_name, run_reward
 from srl.jobs.train import run_train
+from srl.pipeline.cache import code_version
 from srl.rewards import RewardRelabel
 from srl.rewards.relabel import relabel_dataset
 
@@ -311,6 +312,7 @@ def method_result(run: MethodRun) -> dict:
         "final": {k: evaluations[-1][k] for k in ("success_rate", "return")},
         "train_dir": str(train_dir.resolve()),
         "reward_dir": str(reward_dir.resolve()) if reward_dir is not None else None,
+        "code": code_version(),  # srl's version, git revision and source hash that ran it
     }
 
 

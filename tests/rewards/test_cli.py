@@ -11,10 +11,12 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
+import srl.cli.reward
 import srl.config  # noqa: F401  (registers the schemas)
-from srl.jobs.reward import run_reward
 from srl.data import TrajectoryDataset
+from srl.jobs.reward import run_reward
 from srl.rewards import METHODS, RewardRelabel
+from tests.cli.hydra_main import run_main
 from tests.rewards.conftest import SEED
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
@@ -88,3 +90,40 @@ def test_a_pixel_reward_from_the_cli(tmp_path):
         tmp_path / "run" / "reward=tgr,supervision=episode,budget=1" / "reward_model.pt"
     ).model
     assert model.obs == "pixels" and ("next", "pixels_hand") in model.in_keys
+
+
+def srl_reward(monkeypatch, toy_dir, run_dir, *extra: str) -> int:
+    args = overrides(toy_dir, "tgr", "episode") + [
+        "reward.relabel=false",
+        f"hydra.run.dir={run_dir}",
+    ]
+    return run_main(srl.cli.reward.main, [*args, *extra], monkeypatch, prog="srl-reward")
+
+
+def test_a_rerun_into_the_same_folder_with_another_t0_is_refused(
+    toy_dir, tmp_path, monkeypatch, caplog
+):
+    assert srl_reward(monkeypatch, toy_dir, tmp_path) == 0
+    out = tmp_path / "reward=tgr,supervision=episode,budget=1"
+    metrics = (out / "metrics.json").read_text()
+    assert json.loads((out / "reward_config.json").read_text())["reward"]["t0"] == 3
+    assert srl_reward(monkeypatch, toy_dir, tmp_path, "reward.t0=5") == 2
+    assert f"{out} holds a reward run of another configuration (reward.t0: 3 there, 5 now)" in (
+        caplog.text
+    )
+    assert "Write to another run directory" in caplog.text
+    assert (out / "metrics.json").read_text() == metrics  # the old run's outputs stay its own
+    # the same configuration again, or one that only reports otherwise, reuses the folder
+    assert srl_reward(monkeypatch, toy_dir, tmp_path, "reward.threads=2") == 0
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA")
+def test_device_cuda_without_cuda_is_refused_before_any_compute(
+    toy_dir, tmp_path, monkeypatch, caplog
+):
+    assert srl_reward(monkeypatch, toy_dir, tmp_path, "device=cuda") == 2
+    assert "device='cuda', but torch sees no CUDA device here; use device=cpu." in caplog.text
+    assert (
+        not list(tmp_path.iterdir())
+        or not (tmp_path / "reward=tgr,supervision=episode,budget=1").exists()
+    )
