@@ -68,7 +68,14 @@ def main(argv: list[str] | None = None) -> int:
     except (ResultError, FileNotFoundError) as error:
         print(f"srl-report: {error}", file=sys.stderr)
         return 2
-    print(f"{report['n_runs']} runs, {len(report['rows'])} rows")
+    incomplete = report["incomplete"]
+    failed = sum(item.status == "failed" for item in incomplete)
+    print(
+        f"{report['n_runs']} runs, {len(report['rows'])} rows"
+        + (f"; {failed} failed, {len(incomplete) - failed} missing" if incomplete else "")
+    )
+    for item in incomplete:
+        print(f"{item.status + ':':<8} {item.path}: {item.reason}")
     print(f"table:   {report['report_md']}")
     print(f"csv:     {report['report_csv']}")
     for path in report["figures"]:

@@ -222,6 +222,7 @@ def run_pipeline(
         run.hashes["generate"] = job.hashes.get("generate")
         if run.hashes["generate"] is None:
             run.hashes.pop("generate")
+        (run.dir / "error.txt").unlink(missing_ok=True)  # a past failure: not this run's
         try:
             for stage in METHOD_STAGES:
                 runner.stage(stage, run, run.method)

@@ -4,7 +4,15 @@ and the paper's figures (curves, reward metric against return, TGR-i over iterat
 """
 
 from srl.report.build import build_report, load_runs
-from srl.report.results import ResultError, RunResult, find_results, load_result, parse_result
+from srl.report.results import (
+    Incomplete,
+    ResultError,
+    RunResult,
+    find_incomplete,
+    find_results,
+    load_result,
+    parse_result,
+)
 from srl.report.rewards import (
     RewardTable,
     collect_reward_runs,
@@ -15,6 +23,7 @@ from srl.report.stats import Interval, mean_ci, student_t_quantile
 from srl.report.table import Row, group_runs
 
 __all__ = [
+    "Incomplete",
     "Interval",
     "ResultError",
     "Row",
@@ -22,6 +31,7 @@ __all__ = [
     "RunResult",
     "build_report",
     "collect_reward_runs",
+    "find_incomplete",
     "find_results",
     "group_runs",
     "load_result",

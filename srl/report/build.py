@@ -17,7 +17,15 @@ from srl.report.figures import (
     iteration_figure,
     metric_return_figure,
 )
-from srl.report.results import QUALITY_METRICS, ResultError, RunResult, find_results, load_result
+from srl.report.results import (
+    QUALITY_METRICS,
+    Incomplete,
+    ResultError,
+    RunResult,
+    find_incomplete,
+    find_results,
+    load_result,
+)
 from srl.report.table import OPTIONAL_KEYS, group_runs, markdown_table, write_csv
 
 __all__ = ["build_report", "load_runs"]
@@ -85,18 +93,29 @@ def build_report(
             DATA" or the commit the runs came from.
 
     Returns:
-        ``{"report_md", "report_csv", "figures", "rows", "n_runs", "skipped", "notes"}``:
-        paths, the table's rows (:class:`srl.report.table.Row`), and what was left out.
+        ``{"report_md", "report_csv", "figures", "rows", "n_runs", "skipped", "notes",
+        "incomplete"}``: paths, the table's rows (:class:`srl.report.table.Row`), what
+        was left out, and the jobs and methods that failed or left no result
+        (:class:`srl.report.results.Incomplete`, also listed in report.md).
 
     Raises:
         ValueError: an unknown ``metric``.
-        ResultError: no result.json, or invalid ones (see :func:`load_runs`).
+        ResultError: no result.json (naming the failed and missing jobs, if any), or
+            invalid ones (see :func:`load_runs`).
     """
     if metric not in QUALITY_METRICS:
         raise ValueError(f"metric must be one of {list(QUALITY_METRICS)}, got {metric!r}.")
     root = Path(root)
     out_dir = Path(out_dir) if out_dir is not None else root
-    runs, skipped = load_runs(root, skip_invalid=skip_invalid)
+    incomplete = find_incomplete(root)
+    try:
+        runs, skipped = load_runs(root, skip_invalid=skip_invalid)
+    except ResultError as error:
+        if not incomplete:
+            raise
+        raise ResultError(f"{error}\n{incomplete_text(incomplete)}") from None
+    for item in incomplete:
+        log.warning("%s %s: %s", item.status, item.path, item.reason)
     rows = group_runs(runs)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -153,8 +172,17 @@ def build_report(
     out_md = out_dir / "report.md"
     out_md.write_text(
         _markdown(
-            root, runs, rows, sections, notes, skipped, metric=metric, out_dir=out_dir, note=note
-        )
+            root,
+            runs,
+            rows,
+            sections,
+            notes,
+            skipped,
+            metric=metric,
+            out_dir=out_dir,
+            note=note,
+            incomplete=incomplete,
+        )  # fmt: skip
     )
     log.info("report: %d runs, %d rows -> %s", len(runs), len(rows), out_md)
     return {
@@ -165,7 +193,16 @@ def build_report(
         "n_runs": len(runs),
         "skipped": skipped,
         "notes": notes,
+        "incomplete": incomplete,
     }
+
+
+def incomplete_text(incomplete: Sequence[Incomplete]) -> str:
+    """``"N failed, M missing:"`` and one line per job or method."""
+    failed = sum(item.status == "failed" for item in incomplete)
+    lines = [f"{failed} failed, {len(incomplete) - failed} missing:"]
+    lines += [f"  {item.status}: {item.path}: {item.reason}" for item in incomplete]
+    return "\n".join(lines)
 
 
 def _markdown(
@@ -179,6 +216,7 @@ def _markdown(
     metric: str,
     out_dir: Path,
     note: str | None,
+    incomplete: Sequence[Incomplete] = (),
 ) -> str:
     common = [
         f"{key} `{getattr(runs[0], key)}`"
@@ -188,9 +226,16 @@ def _markdown(
     lines = ["# srl report", ""]
     if note:
         lines += [f"**{note}**", ""]
+    failed = sum(item.status == "failed" for item in incomplete)
     lines += [
         f"{len(runs)} runs from `{root}`, in {len(rows)} rows"
         + (f"; common to all: {', '.join(common)}" if common else "")
+        + (
+            f". **{failed} failed and {len(incomplete) - failed} missing** (listed below: "
+            "the table leaves them out)"
+            if incomplete
+            else ""
+        )
         + ".",
         "",
         "## Final scores",
@@ -204,6 +249,10 @@ def _markdown(
         "",
         markdown_table(rows, metric=metric),
     ]
+    if incomplete:
+        lines += ["## Failed and missing jobs", ""]
+        lines += [f"- **{item.status}** `{item.path}`: {item.reason}" for item in incomplete]
+        lines.append("")
     for title, paths, text in sections:
         lines += [f"## {title}", ""]
         if text:

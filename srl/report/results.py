@@ -1,4 +1,5 @@
-"""The ``result.json`` a pipeline job writes per method, validated, and discovery under a root.
+"""The ``result.json`` a pipeline job writes per method, validated, and discovery under a
+root: the results, and the jobs and methods that failed or left none.
 
 Schema 1 is the contract between ``srl-pipeline`` (writer) and ``srl-report`` (reader).
 """
@@ -18,8 +19,10 @@ __all__ = [
     "QUALITY_METRICS",
     "SCHEMA_VERSION",
     "SUPERVISIONS",
+    "Incomplete",
     "ResultError",
     "RunResult",
+    "find_incomplete",
     "find_results",
     "load_result",
     "parse_result",
@@ -210,3 +213,105 @@ def find_results(root: Path) -> list[Path]:
             "multirun (or run) directory, and did its jobs finish?"
         )
     return paths
+
+
+#: The stages of one method's folder (``srl.pipeline``), in order.
+METHOD_STAGES: tuple[str, ...] = ("annotate", "reward", "relabel", "train", "evaluate")
+
+
+@dataclass(frozen=True)
+class Incomplete:
+    """A job or method under a report's root that left no (current) ``result.json``.
+
+    Attributes:
+        path: the method's folder (``<job>/<method>``), the job's, or the sweep's.
+        status: ``"failed"`` (its ``error.txt``, newer than any ``result.json``) or
+            ``"missing"`` (no result and no error: killed, still running, never started).
+        reason: the error's last line, or how far it got.
+    """
+
+    path: Path
+    status: str
+    reason: str
+
+
+def _last_line(path: Path) -> str:
+    lines = [line.strip() for line in path.read_text(errors="replace").splitlines() if line.strip()]
+    return lines[-1] if lines else "(empty error.txt)"
+
+
+def _stage_markers(method_dir: Path) -> tuple[str | None, str | None]:
+    """The last stage done and the stage started but not done, in a method's folder."""
+    done = [s for s in METHOD_STAGES if (method_dir / s / "done.json").is_file()]
+    started = [s for s in METHOD_STAGES if (method_dir / s / "started.json").is_file()]
+    return (done[-1] if done else None), (started[-1] if started else None)
+
+
+def _sweep_size(sweep_dir: Path) -> int | None:
+    """How many jobs Hydra's sweep in ``sweep_dir`` launches (from ``multirun.yaml``'s
+    sweep overrides and ``hydra.sweeper.params``); ``None`` if it cannot tell."""
+    try:
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+        from omegaconf import OmegaConf
+
+        cfg = OmegaConf.load(sweep_dir / "multirun.yaml")
+        overrides = list(OmegaConf.select(cfg, "hydra.overrides.task") or [])
+        params = OmegaConf.select(cfg, "hydra.sweeper.params") or {}
+        overrides += [f"{key}={value}" for key, value in params.items()]
+        size = 1
+        for override in OverridesParser.create().parse_overrides(overrides):
+            if override.is_sweep_override():
+                size *= len(list(override.sweep_string_iterator()))
+        return size
+    except Exception:  # an unreadable or foreign multirun.yaml: say nothing rather than guess
+        return None
+
+
+def find_incomplete(root: Path) -> list[Incomplete]:
+    """The methods and jobs under ``root`` that failed or left no ``result.json``.
+
+    A method folder (one holding a stage's ``done.json``/``started.json``, or an
+    ``error.txt``) without a ``result.json`` newer than its ``error.txt`` is failed or
+    missing; a Hydra job folder (``.hydra/``) without any method folder is missing; a
+    sweep (``multirun.yaml``) with fewer job folders than it launches misses the rest.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    methods = {p.parent for p in root.rglob("error.txt")}
+    for name in ("done.json", "started.json"):
+        methods |= {p.parent.parent for p in root.rglob(name) if p.parent.name in METHOD_STAGES}
+    out: list[Incomplete] = []
+    for method in sorted(methods):
+        result, error = method / "result.json", method / "error.txt"
+        if error.is_file() and (
+            not result.is_file() or error.stat().st_mtime >= result.stat().st_mtime
+        ):
+            stale = " (its result.json is from an earlier run)" if result.is_file() else ""
+            out.append(Incomplete(method, "failed", _last_line(error) + stale))
+        elif not result.is_file():
+            done, started = _stage_markers(method)
+            where = (
+                f"stage {started} started, not done"
+                if started
+                else (f"stopped after stage {done}" if done else "no stage done")
+            )
+            out.append(Incomplete(method, "missing", f"no result.json ({where})"))
+    jobs = sorted(p.parent for p in root.rglob(".hydra") if p.is_dir())
+    for job in jobs:
+        if not any(job in m.parents or m == job for m in methods) and not any(
+            job.rglob("result.json")
+        ):
+            out.append(
+                Incomplete(job, "missing", "no result.json and no error.txt: the job did not run "
+                           "its stages (killed, still running, or stopped before them)")
+            )  # fmt: skip
+    for sweep in sorted(p.parent for p in root.rglob("multirun.yaml")):
+        size = _sweep_size(sweep)
+        present = sum(1 for job in jobs if job.parent == sweep)
+        if size is not None and present < size:
+            out.append(
+                Incomplete(sweep, "missing", f"{size - present} of the sweep's {size} jobs have "
+                           "no folder (not started, still queued, or lost)")
+            )  # fmt: skip
+    return out
