@@ -16,6 +16,7 @@ import logging
 import sys
 from pathlib import Path
 
+from srl.envs.gl import RenderingUnavailableError
 from srl.jobs.evaluate import evaluate_run
 
 
@@ -44,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
             weights=args.weights,
             overrides=args.override,
         )
-    except (FileNotFoundError, ValueError) as error:
+    except (FileNotFoundError, RenderingUnavailableError, ValueError) as error:
         print(f"srl-eval: {error}", file=sys.stderr)
         return 2
     print(json.dumps({k: v for k, v in result.items() if k not in ("successes", "lengths")}))

@@ -16,6 +16,7 @@ import hydra
 from omegaconf import DictConfig
 
 from srl.config import CONF_DIR
+from srl.envs.gl import RenderingUnavailableError
 from srl.jobs.generate import dataset_path, run_generate
 from srl.jobs.train import writable_problem
 
@@ -33,7 +34,7 @@ def main(cfg: DictConfig) -> None:
                 f"{problem}. Give data.root=<a writable folder>."
             )
         manifest = run_generate(cfg)
-    except ValueError as error:
+    except (RenderingUnavailableError, ValueError) as error:
         log.error("%s", error)
         sys.exit(2)
     print(

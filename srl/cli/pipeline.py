@@ -23,6 +23,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from srl.config import CONF_DIR
+from srl.envs.gl import RenderingUnavailableError
 from srl.pipeline import PipelineError, run_pipeline
 from srl.report.table import markdown_table
 
@@ -48,7 +49,7 @@ def main(cfg: DictConfig) -> None:
             cfg, job_dir, overrides=list(hydra_cfg.overrides.task),
             config_name=hydra_cfg.job.config_name,
         )  # fmt: skip
-    except (PipelineError, ValueError) as error:
+    except (PipelineError, RenderingUnavailableError, ValueError) as error:
         log.error("%s", error)
         result = getattr(error, "result", None)
         if result:

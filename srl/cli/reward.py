@@ -24,6 +24,7 @@ from omegaconf import DictConfig
 
 from srl.config import CONF_DIR
 from srl.data.annotate import AnnotationError
+from srl.envs.gl import RenderingUnavailableError
 from srl.jobs.reward import reward_dir_name, run_reward
 
 log = logging.getLogger(__name__)
@@ -34,7 +35,7 @@ def main(cfg: DictConfig) -> None:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         metrics = run_reward(cfg, out_dir)
-    except (AnnotationError, ValueError) as error:
+    except (AnnotationError, RenderingUnavailableError, ValueError) as error:
         log.error("%s", error)
         sys.exit(2)
     q = metrics["quality"]

@@ -21,6 +21,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from srl.config import CONF_DIR
+from srl.envs.gl import RenderingUnavailableError
 from srl.jobs.train import run_train
 from srl.trainers import DatasetNotReadyError, NonFiniteLossError
 
@@ -32,7 +33,12 @@ def main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         summary = run_train(cfg, run_dir)
-    except (DatasetNotReadyError, NonFiniteLossError, ValueError) as error:
+    except (
+        DatasetNotReadyError,
+        NonFiniteLossError,
+        RenderingUnavailableError,
+        ValueError,
+    ) as error:
         log.error("%s", error)
         sys.exit(2)
     log.info("done: %s", json.dumps({k: v for k, v in summary.items() if k != "evaluations"}))

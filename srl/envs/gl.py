@@ -27,21 +27,24 @@ class RenderingUnavailableError(RuntimeError):
     """Raised when no working OpenGL backend can render the cameras."""
 
 
-_invalid_backend: str | None = None
+#: Where an unknown ``MUJOCO_GL`` is kept once replaced: in the environment, so that
+#: worker processes (spawned with ``MUJOCO_GL=disabled``) refuse it too.
+INVALID_BACKEND_VAR = "SRL_INVALID_MUJOCO_GL"
 
 
 def configure_backend() -> str:
     """Defaults ``MUJOCO_GL`` to ``egl``; call before dm_control is first imported.
 
-    dm_control refuses to import at all under an unknown ``MUJOCO_GL``. So that the error
-    comes where an env is built (:func:`check_backend`) and says what to do, an unknown
-    value is remembered and replaced by ``disabled`` for the import.
+    dm_control (and mujoco, which TorchRL imports) refuse to import at all under an
+    unknown ``MUJOCO_GL``. So that the error comes where an env is built
+    (:func:`check_backend`) and says what to do, an unknown value is remembered (in
+    :data:`INVALID_BACKEND_VAR`) and replaced by ``disabled`` for the import. The console
+    scripts call this first of all (``srl.cli`` imports ``srl.envs``).
     """
-    global _invalid_backend
     os.environ.setdefault("MUJOCO_GL", "egl")
     backend = os.environ["MUJOCO_GL"].lower()
     if backend not in _VALID and backend not in ("disable", "disabled", "off", "false", "0"):
-        _invalid_backend = os.environ["MUJOCO_GL"]
+        os.environ[INVALID_BACKEND_VAR] = os.environ["MUJOCO_GL"]
         os.environ["MUJOCO_GL"] = backend = "disabled"
     if backend in HEADLESS_BACKENDS:
         # PyOpenGL must agree with MuJoCo about the platform, or EGL contexts fail to load.
@@ -55,9 +58,10 @@ def configure_backend() -> str:
 
 def check_backend() -> None:
     """Raises :class:`RenderingUnavailableError` if ``MUJOCO_GL`` was set to a bad value."""
-    if _invalid_backend is not None:
+    invalid = os.environ.get(INVALID_BACKEND_VAR)
+    if invalid is not None:
         raise RenderingUnavailableError(
-            f"MUJOCO_GL={_invalid_backend!r} is not a MuJoCo rendering backend. {_HELP}"
+            f"MUJOCO_GL={invalid!r} is not a MuJoCo rendering backend. {_HELP}"
         )
 
 
