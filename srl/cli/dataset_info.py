@@ -1,8 +1,11 @@
 """``srl-dataset-info PATH``: a dataset's statistics, and a PNG montage of its episodes.
 
-srl-dataset-info data/box-cpu              # prints stats, writes data/box-cpu/montage.png
-srl-dataset-info data/box-cpu --out m.png --json stats.json
+srl-dataset-info data/box-pixels-cpu-seed0   # prints stats, writes ./box-pixels-cpu-seed0-montage.png
+srl-dataset-info data/box-pixels-cpu-seed0 --out m.png --json stats.json
+srl-dataset-info data/lift-features-cpu-seed0   # stats only: a features dataset has no frames
 srl-dataset-info --behaviour data/lift-features-cpu-seed0 data/box-features-cpu-seed0
+
+Nothing is written into the dataset's folder (it may be shared or read-only).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from pathlib import Path
 
 from srl.data import DatasetError, TrajectoryDataset
 from srl.data.info import behaviour_table, montage, statistics
+from srl.envs import PIXEL_KEYS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,7 +31,12 @@ def main(argv: list[str] | None = None) -> int:
         help="instead: print a markdown table of each behaviour variant's solved/episodes "
         "in these datasets",
     )
-    parser.add_argument("--out", type=Path, help="montage PNG (default: PATH/montage.png)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="montage PNG (default: ./<dataset name>-montage.png; none for a dataset without "
+        "camera frames)",
+    )
     parser.add_argument("--json", type=Path, help="also write the statistics here")
     parser.add_argument("--verify", action="store_true", help="recompute the content hash")
     args = parser.parse_args(argv)
@@ -52,9 +61,12 @@ def main(argv: list[str] | None = None) -> int:
         if key == "success_by_quarter":
             shown = ", ".join(f"{v:.2f}" for v in value)
         print(f"{key:>{width}}: {shown}")
-    out = args.out or args.path / "montage.png"
-    montage(ds, out)
-    print(f"{'montage':>{width}}: {out}")
+    if all(key in ds.obs_keys for key in PIXEL_KEYS):
+        out = args.out or Path.cwd() / f"{args.path.resolve().name}-montage.png"
+        montage(ds, out)
+        print(f"{'montage':>{width}}: {out}")
+    else:
+        print(f"{'montage':>{width}}: none (a {ds.manifest.obs} dataset has no camera frames)")
     if args.json:
         args.json.write_text(json.dumps(stats, indent=2))
     return 0
