@@ -25,6 +25,7 @@ data:
   root: data
   seed: ${seed}   # the generator's seed; pin it (data.seed=0) to share one dataset across seeds
   name: ${task.name}-${obs.env}-${scale.name}-seed${data.seed}
+  verify: true    # srl-train and srl-reward check every file's sha256 on open (false: skip)
 
 # `srl-generate`: the behaviour mix (srl.data.behaviour.BehaviourConfig); each pair is
 # (value at the start of the dataset, value at its end).

@@ -31,7 +31,7 @@ from srl.envs.control import yaw_of
 
 
 def load_policy(path: str, props: int):
-    blob = torch.load(path, weights_only=False)
+    blob = torch.load(path, weights_only=True)  # tensors and plain args only: no code runs
     args = SimpleNamespace(**blob["args"])
     mean, std, low, high = blob["norm"]
     net = make_net(mean.numel(), low.numel(), args)
