@@ -48,6 +48,19 @@ demo_labels = tgr_labels(t, length, args.t0, "step")  # (demo rows,)
 demo_rows, unl_rows = ann.rows(ann.demos), ann.rows(ann.unlabelled)
 early, late = demo_rows[demo_labels == 0], demo_rows[demo_labels == 1]
 val_rows = ann.rows(ann.validation)
+hints = {
+    "D_E's rows before t0": "--t0 above 0", "D_E's rows from t0": "--t0 below the demos' lengths",
+    "D_U": "--reward-fraction or --probability below 1, or a dataset with failed episodes",
+    "V": "--validation-fraction above 0",
+}  # fmt: skip
+pools = {"D_E's rows before t0": early, "D_E's rows from t0": late, "D_U": unl_rows, "V": val_rows}
+empty = [name for name, rows in pools.items() if len(rows) == 0]
+if empty:  # each loss term (and V's score) needs rows: say which is empty, not torch.randint
+    raise SystemExit(
+        f"train_reward.py: {' and '.join(empty)} empty in {args.dataset}; try "
+        + "; ".join(hints[name] for name in empty)
+        + "."
+    )
 
 
 def next_obs(rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -41,3 +41,19 @@ def test_relabel_buffer_example_on_an_env():
     out = run("relabel_buffer.py", "--transitions", 100, "--env-task", "lift")
     assert "the model reads: ('next', 'features'): float32 (..., 22)" in out
     assert "env lift: 50 steps, model reward mean" in out
+
+
+def test_train_reward_example_names_an_empty_unlabelled_set(tmp_path):
+    from tests.rewards.toy import write_toy_dataset
+
+    solved = write_toy_dataset(tmp_path / "solved", [(8, 5), (12, 9)] * 4)  # no failure: D_U empty
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / "train_reward.py"), "--dataset", str(solved), "--t0", "3",
+         "--steps", "10", "--probability", "1.0", "--reward-fraction", "1.0",
+         "--validation-fraction", "0.125", "--out", str(tmp_path / "m.pt")],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    assert f"train_reward.py: D_U empty in {solved}; try --reward-fraction or --probability" in (
+        proc.stderr
+    )
