@@ -1,8 +1,4 @@
-"""Mean and Student-t 95% interval over seeds, without scipy.
-
-The t quantile comes from the exact closed form of the t CDF for integer degrees of
-freedom (Abramowitz & Stegun 26.7.3-4), inverted by bisection.
-"""
+"""Mean and Student-t 95% interval over seeds (the t distribution is ``scipy.stats.t``)."""
 
 from __future__ import annotations
 
@@ -10,43 +6,30 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from scipy import stats
+
 __all__ = ["Interval", "mean_ci", "student_t_cdf", "student_t_quantile"]
 
 
-def _t_central(t: float, df: int) -> float:
-    """P(|T| <= t) for T ~ Student t with integer ``df`` >= 1 and t >= 0 (A&S 26.7.3-4)."""
-    theta = math.atan(t / math.sqrt(df))
-    s, c = math.sin(theta), math.cos(theta)
-    if df % 2 == 1:
-        # odd: 2/pi (theta + sin(theta) (cos + 2/3 cos^3 + 2*4/(3*5) cos^5 + ...)), df - 2 terms
-        total, term = 0.0, c
-        for k in range(1, (df - 1) // 2 + 1):
-            total += term
-            term *= c * c * (2 * k) / (2 * k + 1)
-        return 2.0 / math.pi * (theta + s * total)
-    # even: sin(theta) (1 + 1/2 cos^2 + 1*3/(2*4) cos^4 + ...), df / 2 terms
-    total, term = 0.0, 1.0
-    for k in range(1, df // 2 + 1):
-        total += term
-        term *= c * c * (2 * k - 1) / (2 * k)
-    return s * total
+def _check_df(df: float) -> None:
+    if isinstance(df, bool) or not isinstance(df, int | float) or not df > 0:
+        raise ValueError(f"df must be a number > 0, got {df!r}.")
 
 
-def student_t_cdf(t: float, df: int) -> float:
-    """P(T <= t) for Student's t with integer ``df`` >= 1 degrees of freedom.
+def student_t_cdf(t: float, df: float) -> float:
+    """P(T <= t) for Student's t with ``df`` > 0 degrees of freedom (``scipy.stats.t.cdf``).
 
     Examples:
         >>> round(student_t_cdf(12.706204736, 1), 6)
         0.975
     """
-    if not (isinstance(df, int) and df >= 1):
-        raise ValueError(f"df must be an integer >= 1, got {df!r}.")
-    half = 0.5 * _t_central(abs(t), df)
-    return 0.5 + half if t >= 0 else 0.5 - half
+    _check_df(df)
+    return float(stats.t.cdf(t, df))
 
 
-def student_t_quantile(q: float, df: int) -> float:
-    """The ``q`` quantile of Student's t with integer ``df`` >= 1, e.g. 0.975 for a 95% CI.
+def student_t_quantile(q: float, df: float) -> float:
+    """The ``q`` quantile of Student's t with ``df`` > 0 degrees of freedom, e.g. 0.975 for
+    a 95% CI (``scipy.stats.t.ppf``); ``df`` need not be an integer (Welch's).
 
     Examples:
         >>> round(student_t_quantile(0.975, 2), 3)
@@ -54,20 +37,8 @@ def student_t_quantile(q: float, df: int) -> float:
     """
     if not 0.0 < q < 1.0:
         raise ValueError(f"q must be in (0, 1), got {q!r}.")
-    if q < 0.5:
-        return -student_t_quantile(1.0 - q, df)
-    lo, hi = 0.0, 1.0
-    while student_t_cdf(hi, df) < q:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if student_t_cdf(mid, df) < q:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-12 * max(1.0, hi):
-            break
-    return 0.5 * (lo + hi)
+    _check_df(df)
+    return float(stats.t.ppf(q, df))
 
 
 @dataclass(frozen=True)

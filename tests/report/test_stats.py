@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from scipy import stats
 
 from srl.report.stats import mean_ci, student_t_cdf, student_t_quantile
 from srl.report.table import format_interval
@@ -32,10 +33,18 @@ def test_quantile_matches_the_printed_table(df):
 
 
 def test_quantile_matches_scipy_to_1e9():
-    stats = pytest.importorskip("scipy.stats")
     for df in (*range(1, 31), 75, 200):
         for q in (0.6, 0.9, 0.975, 0.995):
             assert student_t_quantile(q, df) == pytest.approx(stats.t.ppf(q, df), rel=1e-9)
+
+
+def test_quantile_and_cdf_are_scipys_for_any_positive_df():
+    # Welch's interval has a fractional df, which the hand-derived closed form did not take
+    for df in (0.5, 2.5, 7.3, 1e4):
+        assert student_t_quantile(0.975, df) == stats.t.ppf(0.975, df)
+        assert student_t_cdf(1.7, df) == stats.t.cdf(1.7, df)
+    with pytest.raises(ValueError, match="df must be a number > 0"):
+        student_t_cdf(1.0, -2)
 
 
 def test_quantile_is_symmetric_and_inverts_the_cdf():
