@@ -180,17 +180,23 @@ class LRSchedule(TrainerHookBase):
 
 
 class RNGState(TrainerHookBase):
-    """Not a hook: a checkpointed component holding the torch, numpy and random states."""
+    """Not a hook: a checkpointed component holding the torch (CPU and every CUDA
+    device's), numpy and random states."""
 
     def state_dict(self) -> dict[str, Any]:
         return {
             "torch": torch.get_rng_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
             "numpy": np.random.get_state(),
             "random": random.getstate(),
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         torch.set_rng_state(state_dict["torch"])
+        if torch.cuda.is_available():  # saved on as many devices as there are here, or fewer
+            cuda = state_dict.get("cuda", [])[: torch.cuda.device_count()]
+            for device, state in enumerate(cuda):
+                torch.cuda.set_rng_state(state, device)
         np.random.set_state(state_dict["numpy"])
         random.setstate(state_dict["random"])
 
