@@ -33,7 +33,9 @@ test-all: setup
 	$(PYTHON) -m ruff check $(LINT_DIRS)
 	$(PYTHON) -m pytest $(PYTEST_ARGS)
 
+# The benchmarks compare against d3rlpy: the bench extra installs it.
 bench: setup
+	@$(PYTHON) -c "import d3rlpy" 2>/dev/null || $(PYTHON) -m pip install -q -e ".[bench]"
 	@if [ -z "$(BENCHMARKS)" ]; then echo "bench: no benchmarks/*.py"; exit 1; fi
 	@set -e; for f in $(BENCHMARKS); do echo "== $$f"; $(PYTHON) $$f; done
 
