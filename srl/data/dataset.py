@@ -15,7 +15,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data.datasets.common import BaseDatasetExperienceReplay
 from torchrl.data.replay_buffers import ImmutableDatasetWriter, RandomSampler, Sampler
 
-from srl.data.schema import HIDDEN_KEYS, Manifest, observation_keys
+from srl.data.schema import HIDDEN_KEYS, MANIFEST, Manifest, observation_keys
 from srl.data.storage import (
     PARTS,
     DatasetError,
@@ -23,6 +23,7 @@ from srl.data.storage import (
     check_finite,
     content_hash,
     load_part,
+    out_of_range,
     part_rows,
     read_manifest,
     verify_files,
@@ -148,7 +149,7 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
         if verify_hash:
             named = [("steps", steps), ("final", final), ("episodes", self._episodes)]
             if content_hash(named) != self.manifest.content_hash:
-                raise DatasetError(f"{self.root}: content hash differs from the manifest's.")
+                self._name_the_hash_mismatch()
         self.obs_keys = observation_keys(self.manifest.obs)
         self.hidden_keys = () if with_ground_truth else HIDDEN_KEYS
         storage = TrajectoryStorage(steps, final, self.obs_keys, self.hidden_keys)
@@ -159,6 +160,20 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
             batch_size=batch_size,
             transform=transform,
             prefetch=prefetch,
+        )
+
+    def _name_the_hash_mismatch(self) -> None:
+        """Raises for a content hash that differs: naming the file and key whose sha256
+        differs, or else saying that the manifest's hash itself was changed."""
+        try:
+            verify_files(self.root, self.manifest.files)
+        except DatasetError as error:
+            raise DatasetError(f"content hash differs from the manifest's: {error}") from None
+        raise DatasetError(
+            f"{self.root / MANIFEST}: content hash differs from the manifest's, though every "
+            "file matches its sha256: the manifest's content_hash (or its file records, with "
+            "the files) was changed; restore the manifest from where the dataset came from, or "
+            "regenerate the dataset."
         )
 
     # BaseDatasetExperienceReplay's interface: srl datasets are made locally, never downloaded.
@@ -185,10 +200,21 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
         return self._episodes if not self.hidden_keys else self._episodes.exclude(*hidden)
 
     def episode_rows(self, episode_ids: Sequence[int] | torch.Tensor) -> torch.Tensor:
-        """Storage rows of the given episodes, concatenated in the given order."""
-        ids = torch.as_tensor(episode_ids, dtype=torch.long).reshape(-1)
+        """Storage rows of the given episodes, concatenated in the given order.
+
+        Raises:
+            IndexError: naming the ids out of range, and the range.
+        """
+        ids = torch.as_tensor(episode_ids)
+        if ids.is_floating_point() and not torch.equal(ids, ids.round()):
+            raise TypeError(f"episode ids are integers, got {ids.reshape(-1)[:5].tolist()}.")
+        ids = ids.to(torch.long).reshape(-1)
         if ids.numel() and (ids.min() < 0 or ids.max() >= self.num_episodes):
-            raise IndexError(f"episode ids must lie in [0, {self.num_episodes}).")
+            raise IndexError(
+                out_of_range(
+                    "episode id", ids, self.num_episodes, str(self.root), "episodes", "ids"
+                )
+            )
         starts, lengths = self._episodes.get("start")[ids], self._episodes.get("length")[ids]
         if not ids.numel():
             return torch.zeros(0, dtype=torch.long)

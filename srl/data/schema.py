@@ -23,7 +23,7 @@ from pathlib import Path
 
 import torch
 
-from srl.envs.layout import FEATURES_KEY, OBS_KEYS, PROPRIO_KEY
+from srl.envs.layout import FEATURES_KEY, HAND_FRAME_KEY, OBS_KEYS, PIXEL_KEYS, PROPRIO_KEY
 
 # 2: per-file sizes and sha256 in the manifest, no tensordict meta.json in the parts.
 SCHEMA_VERSION = 2
@@ -32,6 +32,38 @@ MANIFEST = "manifest.json"
 #: Keys only the annotation simulator and the metrics may read.
 HIDDEN_KEYS = ("gt_success",)
 FLOAT_OBS_KEYS = (PROPRIO_KEY, FEATURES_KEY)
+
+#: The dtype of every key srl writes, in whichever part it is stored (the manifest's
+#: spelling of nested keys). A manifest that gives another dtype for one of these is
+#: refused: a flip to a dtype of the same item size (int64 <-> float64) would read garbage.
+KEY_DTYPES = {
+    **dict.fromkeys(PIXEL_KEYS, "uint8"),
+    PROPRIO_KEY: "float32",
+    FEATURES_KEY: "float32",
+    HAND_FRAME_KEY: "float32",
+    "action": "float32",
+    "expert_action": "float32",
+    "step_count": "int64",
+    "episode": "int64",
+    "gt_success": "bool",
+    "next.done": "bool",
+    "next.terminated": "bool",
+    "next.truncated": "bool",
+    "next.reward": "float32",
+    # episodes/
+    "start": "int64",
+    "length": "int64",
+    "generator_index": "int64",
+    "gt_solved": "bool",
+    # srl.data.behaviour.BEHAVIOUR_KEYS
+    "behaviour_action": "float32",
+    "behaviour_code": "int64",
+    "behaviour_push": "bool",
+    "behaviour_variant": "int64",
+    "behaviour_episode": "int64",
+}
+#: Keys each part must hold (besides the observation keys of its ``obs`` in steps/ and final/).
+REQUIRED_KEYS = {"steps": ("episode", "next.done"), "final": (), "episodes": ("start", "length")}
 
 
 def key_file(part: str, key: str) -> str:

@@ -15,6 +15,7 @@ import math
 import os
 from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +25,15 @@ from torchrl.data.replay_buffers import TensorStorage
 
 from srl.data.schema import (
     FLOAT_OBS_KEYS,
+    KEY_DTYPES,
     MANIFEST,
+    REQUIRED_KEYS,
     SCHEMA_VERSION,
     KeySpec,
     Manifest,
     key_file,
 )
+from srl.envs.layout import OBS_KEYS
 
 PARTS = ("steps", "final", "episodes")
 DTYPES = {
@@ -40,6 +44,8 @@ DTYPES = {
 # Files already checked against their sha256 in this process: (device, inode, size,
 # mtime_ns, sha256). A file changed since has another size or mtime and is read again.
 _VERIFIED: set[tuple] = set()
+#: What to do about a manifest that contradicts itself or its files.
+_RESTORE = "restore the manifest from where the dataset came from, or regenerate the dataset"
 
 
 class DatasetError(ValueError):
@@ -78,28 +84,98 @@ def read_manifest(directory: Path) -> Manifest:
         raise DatasetError(f"{directory}: no {MANIFEST}, so the dataset was never finalised.")
     try:
         data = json.loads(path.read_text())
-        version = data.get("schema_version") if isinstance(data, dict) else None
     except (ValueError, OSError) as error:
-        raise DatasetError(f"{path}: unreadable manifest ({error}).") from error
+        raise DatasetError(f"{path}: unreadable manifest ({error}); {_RESTORE}.") from error
+    if not isinstance(data, dict):
+        raise DatasetError(f"{path}: not a JSON object, so not a manifest; {_RESTORE}.")
+    version = data.get("schema_version")
+    if type(version) is not int:
+        raise DatasetError(
+            f"{path}: schema_version is {version!r}, a {type(version).__name__}, not an "
+            f"integer; this srl reads version {SCHEMA_VERSION} (an integer), so the manifest "
+            f"was edited or written by another tool: {_RESTORE}."
+        )
     if version != SCHEMA_VERSION:
         raise DatasetError(
             f"{path}: schema version {version!r}, but this srl reads version {SCHEMA_VERSION}; "
             "regenerate the dataset with this version's srl-generate."
         )
+    _check_fields(path, data)
     try:
         manifest = Manifest.read(directory)
     except (ValueError, KeyError, TypeError, AttributeError) as error:
-        raise DatasetError(f"{path}: unreadable manifest ({error!r}).") from error
+        raise DatasetError(f"{path}: unreadable manifest ({error!r}); {_RESTORE}.") from error
     _check_manifest(path, manifest)
     return manifest
 
 
-def _check_manifest(path: Path, manifest: Manifest) -> None:
-    """The manifest describes the three parts, in known dtypes, and lists every key's file."""
-    if set(manifest.keys) != set(PARTS):
+def _check_fields(path: Path, data: dict) -> None:
+    """The manifest's JSON has every field of :class:`Manifest`, of the right types."""
+    required = [f.name for f in fields(Manifest) if f.default is f.default_factory is MISSING]
+    for name in required:
+        if name not in data:
+            raise DatasetError(f"{path}: no field {name!r}; the manifest is damaged: {_RESTORE}.")
+    unknown = sorted(set(data) - {f.name for f in fields(Manifest)})
+    if unknown:
+        raise DatasetError(f"{path}: unknown fields {unknown}; {_RESTORE}.")
+    for name in ("episodes", "steps"):
+        value = data[name]
+        if type(value) is not int or value < 0:
+            raise DatasetError(
+                f"{path}: {name!r} must be a non-negative integer, got {value!r}; {_RESTORE}."
+            )
+    for name in ("task", "obs", "content_hash"):
+        if not isinstance(data[name], str):
+            raise DatasetError(
+                f"{path}: {name!r} must be a string, got {data[name]!r}; {_RESTORE}."
+            )
+    keys = data["keys"]
+    if not isinstance(keys, dict):
         raise DatasetError(
-            f"{path}: keys must describe {', '.join(PARTS)}, got {sorted(manifest.keys)}."
+            f"{path}: 'keys' must map {', '.join(PARTS)} to their keys, got {keys!r}; {_RESTORE}."
         )
+    missing = [part for part in PARTS if part not in keys]
+    extra = [part for part in keys if part not in PARTS]
+    if missing or extra:
+        named = ", ".join(f"keys.{part}" for part in missing)
+        instead = ", ".join(repr(part) for part in extra)
+        raise DatasetError(
+            f"{path}: "
+            + (f"{named} missing" if missing else "")
+            + (f" (it has {instead} instead)" if missing and extra else "")
+            + (f"unknown key sections {instead}" if extra and not missing else "")
+            + f"; the keys describe exactly {', '.join(PARTS)}: {_RESTORE}."
+        )
+    for part in PARTS:
+        if not isinstance(keys[part], dict):
+            raise DatasetError(f"{path}: keys.{part} must map keys to specs; {_RESTORE}.")
+        for key, spec in keys[part].items():
+            shape = spec.get("shape") if isinstance(spec, dict) else None
+            if not (
+                isinstance(spec, dict)
+                and set(spec) == {"dtype", "shape"}
+                and isinstance(spec["dtype"], str)
+                and isinstance(shape, list)
+                and all(type(n) is int and n >= 0 for n in shape)
+            ):
+                raise DatasetError(
+                    f'{path}: keys.{part}.{key} must be {{"dtype": <name>, "shape": [<sizes>]}}, '
+                    f"got {spec!r}; {_RESTORE}."
+                )
+    files = data.get("files", {})
+    if not isinstance(files, dict) or not all(
+        isinstance(r, dict) and type(r.get("bytes")) is int and isinstance(r.get("sha256"), str)
+        for r in files.values()
+    ):
+        raise DatasetError(
+            f'{path}: files must map each file to {{"bytes": <size>, "sha256": <hex>}}; {_RESTORE}.'
+        )
+
+
+def _check_manifest(path: Path, manifest: Manifest) -> None:
+    """The manifest describes the three parts, in known dtypes (srl's own keys in theirs),
+    with the keys each part needs and the observation keys of its ``obs``, and lists every
+    key's file."""
     for part, specs in manifest.keys.items():
         for key, spec in specs.items():
             if spec.dtype not in DTYPES:
@@ -107,6 +183,21 @@ def _check_manifest(path: Path, manifest: Manifest) -> None:
                     f"{path}: key {key!r} of {part}/ has the unknown dtype {spec.dtype!r} "
                     f"(known: {', '.join(DTYPES)})."
                 )
+            expected = KEY_DTYPES.get(key)
+            if expected is not None and spec.dtype != expected:
+                raise DatasetError(
+                    f"{path}: key {key!r} of {part}/ is {spec.dtype}, but srl's {key} is "
+                    f"{expected}; the manifest's dtype was changed (its bytes would read as "
+                    f"garbage), so it is not opened: set it back to {expected}, or {_RESTORE}."
+                )
+    for part, required in REQUIRED_KEYS.items():
+        for key in required:
+            if key not in manifest.keys[part]:
+                raise DatasetError(
+                    f"{path}: keys.{part} has no {key!r}, which every dataset's {part}/ holds; "
+                    f"{_RESTORE}."
+                )
+    _check_obs(path, manifest)
     expected = {key_file(part, key) for part, specs in manifest.keys.items() for key in specs}
     if set(manifest.files) != expected:
         missing, extra = (
@@ -115,6 +206,34 @@ def _check_manifest(path: Path, manifest: Manifest) -> None:
         )
         raise DatasetError(
             f"{path}: files must list each key's file once (missing {missing}, not keys {extra})."
+        )
+
+
+def _check_obs(path: Path, manifest: Manifest) -> None:
+    """steps/ and final/ hold exactly the observation keys of the manifest's ``obs``."""
+    obs = manifest.obs
+    if obs not in OBS_KEYS:
+        raise DatasetError(
+            f"{path}: obs {obs!r} is unknown (known: {', '.join(map(repr, OBS_KEYS))}); {_RESTORE}."
+        )
+    every = dict.fromkeys(key for keys in OBS_KEYS.values() for key in keys)
+    want = OBS_KEYS[obs]
+    for part in ("steps", "final"):
+        have = [key for key in every if key in manifest.keys[part]]
+        if set(have) == set(want):
+            continue
+        missing = [key for key in want if key not in have]
+        extra = [key for key in have if key not in want]
+        guess = next((o for o, keys in OBS_KEYS.items() if set(keys) == set(have)), None)
+        raise DatasetError(
+            f"{path}: obs is {obs!r}, which stores {', '.join(want)}, but {part}/ holds "
+            f"{', '.join(have) or 'no observation key'}"
+            + (f" (missing {', '.join(map(repr, missing))})" if missing else "")
+            + (f" (and {', '.join(map(repr, extra))}, not of obs={obs!r})" if extra else "")
+            + (f", the keys of an obs={guess!r} dataset" if guess else "")
+            + "; the manifest's obs was changed, or its files are another dataset's: set obs "
+            + (f"back to {guess!r}" if guess else "back")
+            + f", or {_RESTORE}."
         )
 
 
@@ -261,6 +380,19 @@ def content_hash(tds: Iterable[tuple[str, TensorDictBase]], chunk: int = 16384) 
     return digest.hexdigest()
 
 
+def out_of_range(what: str, index: torch.Tensor, size: int, where: str, unit: str, ids: str) -> str:
+    """What is out of range, and the valid range: ``out_of_range("episode id", ...)`` says
+    ``"episode ids 5, 9 are out of range: data/lift has 5 episodes, ids 0 to 4."``"""
+    bad = sorted(set(index[(index < 0) | (index >= size)].tolist()))
+    shown = ", ".join(map(str, bad[:5])) + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
+    many = len(bad) > 1
+    valid = f"{ids} 0 to {size - 1}" if size else f"no {ids}"
+    return (
+        f"{what}{'s' if many else ''} {shown} {'are' if many else 'is'} out of range: {where} "
+        f"has {size} {unit}, {valid}."
+    )
+
+
 def gather(td: TensorDictBase, index: torch.Tensor) -> TensorDict:
     """Rows ``index`` of every leaf of ``td``, as a new TensorDict in RAM.
 
@@ -328,6 +460,10 @@ class TrajectoryStorage(TensorStorage):
             index = index[0]
         shape_index = torch.as_tensor(index, dtype=torch.long)
         idx = shape_index.reshape(-1)
+        if idx.numel() and (idx.min() < 0 or idx.max() >= len(self)):
+            raise IndexError(
+                out_of_range("storage row", idx, len(self), "the dataset", "rows", "rows")
+            )
         rows = gather(self._storage, idx)
         following = (idx + 1).clamp(max=len(self) - 1)
         nxt = gather(self._obs, following)  # (B,)

@@ -152,7 +152,7 @@ def _edit_manifest(copy, part, key, **spec):
 
 def test_wrong_dtype(copy):
     _edit_manifest(copy, "steps", "action", dtype="float64")
-    with pytest.raises(DatasetError, match=r"action.memmap: truncated, .* rows of float64 \[9\]"):
+    with pytest.raises(DatasetError, match=r"key 'action' of steps/ is float64, but .* float32"):
         TrajectoryDataset(copy)
     _edit_manifest(copy, "steps", "action", dtype="complex32")
     with pytest.raises(DatasetError, match="key 'action' of steps/ has the unknown dtype"):
