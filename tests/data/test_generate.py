@@ -59,10 +59,12 @@ def test_sigkill_then_resume_gives_the_same_dataset(tmp_path):
     assert "16 episodes" in run(killed)
 
 
-@pytest.mark.slow
 def test_ray_backend_writes_the_same_dataset(tmp_path):
-    """``generate=ray`` (TorchRL's RayCollector on a local Ray) gives the local backend's data."""
-    pytest.importorskip("ray")
+    """``generate=ray`` (TorchRL's RayCollector on a local Ray) gives the local backend's data.
+
+    In the default suite (about a minute on 2 cores); skipped without the ``ray`` extra.
+    """
+    pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e .[ray])")
     args = ["scale.episodes=6", "scale.workers=2"]
     local, ray = tmp_path / "local", tmp_path / "ray"
     run(local, extra=args)

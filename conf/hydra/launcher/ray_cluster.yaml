@@ -1,5 +1,5 @@
-# A Ray cluster through hydra-ray-launcher (not installed by srl: `pip install --no-deps
-# hydra-ray-launcher`; its requirements pin cloudpickle<3, which recent Ray outgrew).
+# A Ray cluster through hydra-ray-launcher (the `ray` extra: `pip install -e .[ray]`; its
+# requirements pin cloudpickle<3, srl works with either). On one machine: ray_local.
 # One Ray task per sweep point (docs/cluster.md):
 #   ray start --head   (then `ray start --address=HEAD:6379` on the workers)
 #   srl-pipeline -m hydra/launcher=ray_cluster experiment=fig3_episode_level
