@@ -23,7 +23,14 @@ from pathlib import Path
 
 import torch
 
-from srl.envs.layout import FEATURES_KEY, HAND_FRAME_KEY, OBS_KEYS, PIXEL_KEYS, PROPRIO_KEY
+from srl.envs.layout import (
+    FEATURES_KEY,
+    HAND_FRAME_KEY,
+    OBS_KEYS,
+    PIXEL_KEYS,
+    PROPRIO_DIM,
+    PROPRIO_KEY,
+)
 
 # 2: per-file sizes and sha256 in the manifest, no tensordict meta.json in the parts.
 SCHEMA_VERSION = 2
@@ -62,6 +69,37 @@ KEY_DTYPES = {
     "behaviour_variant": "int64",
     "behaviour_episode": "int64",
 }
+#: The per-row shape of the keys whose shape srl fixes, ``None`` where a size is free (the
+#: image size, the task's feature size, the action size): a reshape that keeps the bytes per
+#: row would otherwise read as garbage.
+KEY_SHAPES = {
+    **dict.fromkeys(PIXEL_KEYS, (None, None, 3)),
+    PROPRIO_KEY: (PROPRIO_DIM,),
+    FEATURES_KEY: (None,),
+    HAND_FRAME_KEY: (None,),
+    "action": (None,),
+    "expert_action": (None,),
+    "behaviour_action": (None,),
+    **dict.fromkeys(("step_count", "episode", "start", "length", "generator_index"), ()),
+    "gt_solved": (),
+    **dict.fromkeys(("gt_success", "next.done", "next.terminated", "next.truncated"), (1,)),
+    "next.reward": (1,),
+    **dict.fromkeys(
+        ("behaviour_code", "behaviour_push", "behaviour_variant", "behaviour_episode"), (1,)
+    ),
+}
+
+
+def shape_matches(shape: tuple[int, ...], expected: tuple[int | None, ...]) -> bool:
+    """``shape`` has ``expected``'s rank and its sizes where they are not ``None``."""
+    return len(shape) == len(expected) and all(e in (None, n) for n, e in zip(shape, expected))
+
+
+def describe_shape(expected: tuple[int | None, ...]) -> str:
+    """``(None, None, 3)`` -> ``"[H, W, 3]"``-like: ``"[*, *, 3]"`` (``*``: any size)."""
+    return "[" + ", ".join("*" if e is None else str(e) for e in expected) + "]"
+
+
 #: Keys each part must hold (besides the observation keys of its ``obs`` in steps/ and final/).
 REQUIRED_KEYS = {"steps": ("episode", "next.done"), "final": (), "episodes": ("start", "length")}
 

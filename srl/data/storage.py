@@ -26,12 +26,15 @@ from torchrl.data.replay_buffers import TensorStorage
 from srl.data.schema import (
     FLOAT_OBS_KEYS,
     KEY_DTYPES,
+    KEY_SHAPES,
     MANIFEST,
     REQUIRED_KEYS,
     SCHEMA_VERSION,
     KeySpec,
     Manifest,
+    describe_shape,
     key_file,
+    shape_matches,
 )
 from srl.envs.layout import OBS_KEYS
 
@@ -189,6 +192,14 @@ def _check_manifest(path: Path, manifest: Manifest) -> None:
                     f"{path}: key {key!r} of {part}/ is {spec.dtype}, but srl's {key} is "
                     f"{expected}; the manifest's dtype was changed (its bytes would read as "
                     f"garbage), so it is not opened: set it back to {expected}, or {_RESTORE}."
+                )
+            shape = KEY_SHAPES.get(key)
+            if shape is not None and not shape_matches(spec.shape, shape):
+                raise DatasetError(
+                    f"{path}: key {key!r} of {part}/ has the shape {list(spec.shape)}, but "
+                    f"srl's {key} is {describe_shape(shape)} per row (* any size); the "
+                    f"manifest's shape was changed, so it is not opened: set it back, or "
+                    f"{_RESTORE}."
                 )
     for part, required in REQUIRED_KEYS.items():
         for key in required:

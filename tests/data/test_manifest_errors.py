@@ -224,3 +224,23 @@ def test_a_schema_version_of_another_type_says_its_type(copy, version):
     message = str(error.value)
     assert type(version).__name__ in message and "an integer" in message, message
     assert f"version {version}, but this srl reads version {version}" not in message
+
+
+# ---------------------------------------------------------------- shapes
+RESHAPES = [
+    ("steps", "proprio", [6, 6]),  # the same bytes per row, read as another shape
+    ("final", "proprio", [72]),
+    ("steps", "next.done", []),
+    ("steps", "step_count", [1]),
+    ("episodes", "length", [1]),
+    ("steps", "pixels_front", [64, 192, 1]),
+    ("steps", "features", [2, 11]),
+]
+
+
+@pytest.mark.parametrize(("part", "key", "shape"), RESHAPES)
+def test_a_shape_that_srl_fixes_is_checked_naming_the_key(copy, part, key, shape):
+    _edit(copy, lambda m: m["keys"][part][key].__setitem__("shape", shape))
+    pattern = rf"manifest.json: key {re.escape(repr(key))} of {part}/ has the shape "
+    with pytest.raises(DatasetError, match=pattern + re.escape(str(shape))):
+        TrajectoryDataset(copy)
