@@ -93,10 +93,16 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
     Only the manifest's keys are read; a part holding any other entry is refused.
 
     Raises:
-        DatasetError: naming the file and the problem, for a missing or unfinished
-            dataset, a schema-version mismatch, a missing key, an unknown entry, a file
-            shorter or longer than its rows, a checksum mismatch, non-finite
-            observations or a hash mismatch.
+        DatasetError: naming the file (or the manifest), the key and the problem, for a
+            missing or unfinished dataset, a schema-version mismatch (or a version that is
+            not an integer), a manifest missing a field or key section, a key of srl's in
+            another dtype or shape than srl writes, an ``obs`` its observation keys
+            contradict, a missing key, an unknown entry, a file shorter or longer than its
+            rows, a checksum mismatch, non-finite observations or a hash mismatch.
+
+    Episode ids (:meth:`episode`, :meth:`episode_rows`, :meth:`subset_sampler`) and storage
+    rows out of range raise ``IndexError`` naming them and the valid range; a negative one
+    is never wrapped around.
 
     Examples:
         On a dataset from ``srl-generate``, ``TrajectoryDataset("data/box-cpu",
