@@ -31,5 +31,6 @@ def test_demo_rejects_a_bad_task_before_running(tmp_path):
         [sys.executable, "-m", "srl.cli.demo", "task.name=stack", f"hydra.run.dir={tmp_path}"],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
-    assert proc.returncode != 0
-    assert "task.name='stack' is not allowed" in proc.stderr
+    assert proc.returncode == 2  # refused with the key and its options, no traceback
+    assert "task.name='stack' is not allowed" in proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -58,8 +58,8 @@ def test_the_console_script_runs_every_stage_of_four_methods(data_root, tmp_path
     demos = json.loads((job / "bc" / "annotate" / "annotations.json").read_text())["demos"]
     assert demos and (job / "bc" / "train" / "summary.json").is_file()
     # the report: a table on stdout, report.md and curve PNGs
-    assert "| lift | features | episode | 8 | crr | tgr_i | 1 |" in proc.stdout
-    assert "| lift | features | timestep | 8 | crr | sup_and_flat | 1 |" in proc.stdout
+    assert "| lift | features | episode | 8 | crr_mc | tgr_i | 1 |" in proc.stdout
+    assert "| lift | features | timestep | 8 | crr_mc | sup_and_flat | 1 |" in proc.stdout
     assert (job / "report" / "report.md").is_file()
     assert list((job / "report" / "figures").glob("curves_success_rate_*.png"))
     assert "gt, bc, tgr_i, sup_and_flat in" in proc.stdout
