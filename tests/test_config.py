@@ -62,6 +62,10 @@ def test_wrong_type_fails_at_composition_naming_the_key():
         ("generate.backend=slurm", "generate.backend"),
         ("train.steps=many", "train.steps"),
         ("data.seed=x1", "data.seed"),
+        ("reward.method=airl", "reward.method"),
+        ("reward.combine=max", "reward.combine"),
+        ("supervision.kind=frames", "supervision.kind"),
+        ("train.logger=mlflow", "train.logger"),
     ],
 )
 def test_named_options_and_types_fail_at_composition_naming_the_key(override, key):

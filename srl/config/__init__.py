@@ -16,6 +16,7 @@ the composition layer reads into :data:`SCHEMAS`.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from hydra.core.config_store import ConfigStore
@@ -29,6 +30,7 @@ from srl.config.agent import (
     CRRAgentConfig,
     D4PGAgentConfig,
 )
+from srl.config.choices import Choice, enum_schema
 from srl.config.groups import (
     DataConfig,
     GenerateRunConfig,
@@ -84,11 +86,11 @@ SCHEMAS: dict[str, type] = {
     "task": TaskConfig,
     "obs": ObsConfig,
     "scale": ScaleConfig,
-    "reward": RewardConfig,
-    "supervision": SupervisionConfig,
+    "reward": enum_schema(RewardConfig, key="reward", name="RewardSchema"),
+    "supervision": enum_schema(SupervisionConfig, key="supervision", name="SupervisionSchema"),
     "pipeline": PipelineConfig,
     "data": DataConfig,
-    "train": TrainConfig,
+    "train": enum_schema(TrainConfig, key="train", name="TrainSchema"),
     "behaviour": BehaviourConfig,
 }
 
@@ -105,8 +107,26 @@ def register_schemas() -> None:
         store.store(group="agent", name=f"schema_{name}", node=schema)
 
 
+def _plain(value):
+    """``value`` with every :class:`~srl.config.choices.Choice` member replaced by its
+    string, in place through dataclasses and lists: what a job saves (reward models,
+    checkpoints, JSON) then holds plain values, which weights-only loading accepts."""
+    if isinstance(value, Choice):
+        return str(value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            object.__setattr__(value, f.name, _plain(getattr(value, f.name)))
+        return value
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def _checked(key: str, schema: type, node) -> object:
-    """``node`` merged onto ``schema`` (types, named options) and instantiated (checks)."""
+    """``node`` merged onto ``schema`` (types, named options), instantiated (checks) and
+    made plain (:func:`_plain`)."""
     try:
         if isinstance(node, DictConfig):  # resolved here: interpolations read the whole cfg
             node = OmegaConf.to_container(node, resolve=True)
@@ -114,7 +134,7 @@ def _checked(key: str, schema: type, node) -> object:
     except OmegaConfBaseException as error:
         where = f"{key}.{error.full_key}" if key and error.full_key else key or error.full_key
         raise ValueError(f"{where}: {error.msg}") from None
-    return OmegaConf.to_object(merged)
+    return _plain(OmegaConf.to_object(merged))
 
 
 def resolve_defaults(cfg: DictConfig) -> DictConfig:

@@ -9,12 +9,10 @@ Each nests the loss's own options under ``agent.loss`` (:class:`srl.objectives.C
 
 from __future__ import annotations
 
-import dataclasses
-import typing
 from dataclasses import dataclass, field
-from typing import Any, Literal, Optional, get_args
+from typing import Any, Optional, get_args
 
-from srl.config.choices import check_choice, check_positive, choice
+from srl.config.choices import check_choice, check_positive, choice, enum_schema
 from srl.nets.encoders import ConvPrecision
 from srl.objectives import CRRConfig, D4PGConfig
 
@@ -31,7 +29,6 @@ __all__ = [
     "LrSchedule",
     "ModelConfig",
     "OptimConfig",
-    "loss_schema",
 ]
 
 #: ``crr``: Wang et al.'s CRR, the paper's agent; ``crr_mc``: our variant that learns on
@@ -47,47 +44,10 @@ PolicyKind = choice("PolicyKind", ("actor", "cwp"))
 Precision = choice("Precision", get_args(ConvPrecision))
 
 
-def loss_schema(config: type, *, key: str) -> type:
-    """A loss's options dataclass as a Hydra schema: a subclass of ``config`` whose
-    ``Literal`` fields are :class:`~srl.config.choices.Choice` enums of the same values.
-
-    Composing then checks each named option (``agent.loss.weight=softmax`` fails naming
-    ``agent.loss.weight``), and ``config``'s own checks, run on instantiation, name their
-    keys under ``key``. Fields, defaults and checks stay ``config``'s: an instance is a
-    ``config``, so the loss takes it as it is.
-
-    Examples:
-        >>> from srl.objectives import CRRConfig
-        >>> schema = loss_schema(CRRConfig, key="agent.loss")
-        >>> options = schema(weight="binary")
-        >>> isinstance(options, CRRConfig), f"{schema().weight}", options.num_action_samples
-        (True, 'exp', 4)
-        >>> schema(beta=0.0)
-        Traceback (most recent call last):
-        ...
-        ValueError: agent.loss.beta must be > 0, got 0.0.
-    """
-    hints = typing.get_type_hints(config)
-    fields = []
-    for f in dataclasses.fields(config):
-        if typing.get_origin(hints[f.name]) is Literal:
-            name = "".join(part.title() for part in f.name.split("_"))
-            enum = choice(name, get_args(hints[f.name]))
-            fields.append((f.name, enum, field(default=enum(f.default))))
-    schema = dataclasses.make_dataclass(
-        f"{config.__name__.removesuffix('Config')}LossSchema",
-        fields,
-        bases=(config,),
-        namespace={"_config_key": key, "__doc__": config.__doc__},
-    )
-    schema.__module__ = __name__
-    return schema
-
-
 #: ``agent.loss`` of CRR (``crr``, ``crr_mc``): :class:`srl.objectives.CRRConfig`.
-CRRLossSchema = loss_schema(CRRConfig, key="agent.loss")
+CRRLossSchema = enum_schema(CRRConfig, key="agent.loss", name="CRRLossSchema")
 #: ``agent.loss`` of D4PG: :class:`srl.objectives.D4PGConfig`.
-D4PGLossSchema = loss_schema(D4PGConfig, key="agent.loss")
+D4PGLossSchema = enum_schema(D4PGConfig, key="agent.loss", name="D4PGLossSchema")
 
 
 @dataclass

@@ -11,7 +11,7 @@ import logging
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal, Optional, get_args
 
 import torch
 
@@ -20,7 +20,7 @@ from srl.data.dataset import TrajectoryDataset
 log = logging.getLogger(__name__)
 
 Supervision = Literal["episode", "timestep"]
-SUPERVISIONS = ("episode", "timestep")
+SUPERVISIONS: tuple[str, ...] = get_args(Supervision)
 #: The paper's draw probabilities of a successful episode into D_E (Sec. 4.1).
 PROBABILITY = {"episode": Fraction(1, 16), "timestep": Fraction(1, 128)}
 BUDGETS = (1, 2, 4, 8)
@@ -63,7 +63,7 @@ class SupervisionConfig:
         validation_fraction: the share of D annotated per step as V.
     """
 
-    kind: str = "episode"
+    kind: Supervision = "episode"
     budget: int = 1
     probability: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     reward_fraction: float = 0.5

@@ -7,15 +7,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional, get_args
+from typing import Literal, Optional, get_args
 
 from srl.metrics import METRICS
+from srl.metrics.reward_quality import Metric
 from srl.nets.encoders import ConvPrecision
 
-METHODS = ("tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt")
-REGULARIZERS = ("best", "none", "pu", "nnpu", "trail")
-T0_MODES = ("step", "end")
-COMBINES = ("mean", "distill")
+Method = Literal["tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt"]
+Regularizer = Literal["best", "none", "pu", "nnpu", "trail"]
+T0Mode = Literal["step", "end"]
+Combine = Literal["mean", "distill"]
+METHODS: tuple[str, ...] = get_args(Method)
+REGULARIZERS: tuple[str, ...] = get_args(Regularizer)
+T0_MODES: tuple[str, ...] = get_args(T0Mode)
+COMBINES: tuple[str, ...] = get_args(Combine)
 
 __all__ = ["COMBINES", "METHODS", "REGULARIZERS", "T0_MODES", "RewardConfig"]
 
@@ -74,17 +79,17 @@ class RewardConfig:
         threads: torch threads while training.
     """
 
-    method: str = "tgr_i"
-    regularizer: str = "best"
+    method: Method = "tgr_i"
+    regularizer: Regularizer = "best"
     candidates: list[str] = field(default_factory=lambda: ["pu", "nnpu", "trail"])
     eta: float = 0.5
     nnpu_beta: float = 0.0
     trail_frames: int = 10
     trail_weight: float = 1.0
     t0: Optional[int] = 150  # noqa: UP045 (null in a Hydra config: the task's tgr_t0)
-    t0_mode: str = "step"
+    t0_mode: T0Mode = "step"
     iterations: int = 2
-    combine: str = "distill"
+    combine: Combine = "distill"
     learned: bool = False
     flat_weight: float = 1.0
     balance: bool = True
@@ -95,11 +100,11 @@ class RewardConfig:
     batch_size: Optional[int] = None  # noqa: UP045
     eval_every: int = 200
     patience: int = 10
-    metric: str = "auc_pr"
+    metric: Metric = "auc_pr"
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     augment: bool = True
     pixel_channels: int = 32
-    pixel_precision: str = "fp32"
+    pixel_precision: ConvPrecision = "fp32"
     threshold: Optional[float] = None  # noqa: UP045
     relabel: bool = True
     progress: bool = True

@@ -17,7 +17,7 @@ from collections import defaultdict, deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional, get_args
 
 import torch
 from torchrl.envs import EnvBase
@@ -40,7 +40,8 @@ from srl.trainers.hooks import (
 
 log = logging.getLogger(__name__)
 
-LOGGERS = ("csv", "tensorboard", "wandb", "none")
+Logger = Literal["csv", "tensorboard", "wandb", "none"]
+LOGGERS: tuple[str, ...] = get_args(Logger)
 WANDB_MODES = ("offline", "online", "disabled")
 #: the pip extra and the module each optional logger needs
 LOGGER_EXTRAS = {"tensorboard": "tensorboard", "wandb": "wandb"}
@@ -101,7 +102,7 @@ class TrainConfig:
     checkpoint_every: int = 1000
     # reward=gt: the ground-truth copy's folder (null: beside the dataset, in relabelled/)
     gt_dir: Optional[str] = None  # noqa: UP045
-    logger: str = "csv"
+    logger: Logger = "csv"
     wandb_project: Optional[str] = None  # noqa: UP045  (train.logger=wandb: the W&B project)
     wandb_mode: str = "offline"  # train.logger=wandb: offline | online | disabled
     log_every: int = 100
