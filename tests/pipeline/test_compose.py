@@ -37,7 +37,7 @@ def test_the_groups_of_the_design_have_their_options():
     assert options("reward") == sorted(["compare", *(m for m in METHODS if m != "bc")])
     assert options("agent") == ["bc", "crr", "crr_mc", "d4pg"]
     assert options("scale") == ["cpu", "paper", "quick", "tiny"]
-    assert set(options("hydra/launcher")) == {"parallel", "slurm", "ray_cluster"}
+    assert set(options("hydra/launcher")) == {"parallel", "slurm", "ray_cluster", "ray_local"}
 
 
 # Every (reward, agent, supervision), with obs and scale rotated through all their options
@@ -112,7 +112,8 @@ def cfg_hydra(experiment):
 def test_every_launcher_config_composes(hydra_ctx, launcher):
     plugin = {"parallel": "hydra_plugins.hydra_joblib_launcher",
               "slurm": "hydra_plugins.hydra_submitit_launcher",
-              "ray_cluster": "hydra_plugins.hydra_ray_launcher"}[launcher]  # fmt: skip
+              "ray_cluster": "hydra_plugins.hydra_ray_launcher",
+              "ray_local": "hydra_plugins.hydra_ray_launcher"}[launcher]  # fmt: skip
     if importlib.util.find_spec(plugin) is None:
         pytest.skip(f"{plugin} is not installed")
     hydra = compose(
