@@ -39,7 +39,7 @@ def configure_backend() -> str:
     unknown ``MUJOCO_GL``. So that the error comes where an env is built
     (:func:`check_backend`) and says what to do, an unknown value is remembered (in
     :data:`INVALID_BACKEND_VAR`) and replaced by ``disabled`` for the import. The console
-    scripts call this first of all (``srl.cli`` imports ``srl.envs``).
+    scripts call this first of all (the console scripts' package imports ``srl.envs`` first).
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     backend = os.environ["MUJOCO_GL"].lower()

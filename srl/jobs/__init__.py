@@ -3,8 +3,9 @@
 :mod:`~srl.jobs.generate` writes a logged dataset, :mod:`~srl.jobs.reward` annotates it
 and learns a reward, :mod:`~srl.jobs.train` trains an offline RL policy and evaluates
 it, :mod:`~srl.jobs.evaluate` evaluates a finished run's weights on more episodes
-(``srl-eval``), :mod:`~srl.jobs.demo` runs the scripted expert. The console scripts (:mod:`srl.cli`)
-are Hydra mains over these; :mod:`srl.pipeline` chains them with a cache.
+(``srl-eval``), :mod:`~srl.jobs.demo` runs the scripted expert. The console scripts
+(``srl-generate``, ``srl-reward``, ``srl-train``, ...) are Hydra mains over these;
+:mod:`srl.pipeline` chains them with a cache.
 
 The functions below are the same jobs called from Python with keywords (what the
 console scripts take as Hydra overrides), the way d3rlpy's ``fit`` is (named apart from
