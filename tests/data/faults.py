@@ -1,5 +1,5 @@
-"""Damage for the integrity tests: a pickle payload planted where tensordict loads one, file
-checksums, and env factories that fail inside a collector worker.
+"""Damage for the integrity tests: a pickle payload planted where tensordict loads one, a
+flipped bit, file checksums, and env factories that fail inside a collector worker.
 
 ``python -m tests.data.faults <fault> <dest>`` runs a 2-worker generation whose workers
 fail (``init``: building the env; ``step``: stepping it), for the tests that need a fresh
@@ -42,6 +42,15 @@ def plant_pickle(part: Path, marker: Path, name: str = "evil") -> None:
     meta[name] = planted[name]
     meta_path.write_text(json.dumps(meta))
     shutil.rmtree(scratch)
+
+
+def flip_bit(path: Path, offset: int = 100) -> None:
+    """Flips the lowest bit of the byte at ``offset`` of ``path``, in place."""
+    with open(path, "r+b") as f:
+        f.seek(offset)
+        byte = f.read(1)[0]
+        f.seek(offset)
+        f.write(bytes([byte ^ 1]))
 
 
 def tree_digest(root: Path) -> dict[str, str]:

@@ -16,7 +16,7 @@ from srl.data.storage import content_hash
 from srl.rewards import RewardRelabel
 from srl.rewards.ground_truth import GroundTruthReward
 from srl.rewards.relabel import relabel_dataset
-from tests.data.faults import plant_pickle, tree_digest
+from tests.data.faults import flip_bit, plant_pickle, tree_digest
 
 
 @pytest.fixture
@@ -24,14 +24,6 @@ def copy(dataset_dir, tmp_path):
     target = tmp_path / "copy"
     shutil.copytree(dataset_dir, target)
     return target
-
-
-def _flip_bit(path, offset: int = 100) -> None:
-    with open(path, "r+b") as f:
-        f.seek(offset)
-        byte = f.read(1)[0]
-        f.seek(offset)
-        f.write(bytes([byte ^ 1]))
 
 
 @pytest.mark.parametrize("part", ["steps", "final", "episodes"])
@@ -82,7 +74,7 @@ def test_a_relabelled_copy_never_changes_its_source(copy, tmp_path):
 
 
 def test_one_flipped_bit_is_refused_by_default_naming_the_file(copy):
-    _flip_bit(copy / "steps" / "pixels_hand.memmap")
+    flip_bit(copy / "steps" / "pixels_hand.memmap")
     with pytest.raises(DatasetError, match=r"steps/pixels_hand.memmap.*sha256.*'pixels_hand'"):
         TrajectoryDataset(copy)
     TrajectoryDataset(copy, verify=False)  # the option to skip it: opens
@@ -99,7 +91,7 @@ def test_appended_bytes_are_refused_even_without_verification(copy, verify):
 def test_a_file_changed_after_opening_is_verified_again(copy):
     TrajectoryDataset(copy)
     time.sleep(0.01)  # a new modification time
-    _flip_bit(copy / "episodes" / "length.memmap", offset=3)
+    flip_bit(copy / "episodes" / "length.memmap", offset=3)
     with pytest.raises(DatasetError, match=r"episodes/length.memmap.*sha256"):
         TrajectoryDataset(copy)
 

@@ -16,6 +16,7 @@ from srl.cli.dataset_info import main
 from srl.data import DatasetError, TrajectoryDataset
 from srl.data.schema import MANIFEST, SCHEMA_VERSION, key_file
 from srl.data.storage import file_record
+from tests.data.faults import flip_bit
 
 
 @pytest.fixture
@@ -186,16 +187,8 @@ def test_a_subset_sampler_of_bad_rows_fails_naming_them(dataset_dir):
 
 
 # ---------------------------------------------------------------- hashes
-def _flip_bit(path, offset: int = 100) -> None:
-    with open(path, "r+b") as f:
-        f.seek(offset)
-        byte = f.read(1)[0]
-        f.seek(offset)
-        f.write(bytes([byte ^ 1]))
-
-
 def test_a_content_hash_mismatch_names_the_file_and_the_key(copy):
-    _flip_bit(copy / "final" / "proprio.memmap", offset=8)
+    flip_bit(copy / "final" / "proprio.memmap", offset=8)
     with pytest.raises(
         DatasetError, match=r"content hash differs.*final/proprio.memmap.*key 'proprio' of final/"
     ):
@@ -209,7 +202,7 @@ def test_an_edited_content_hash_says_the_manifest_changed(copy):
 
 
 def test_srl_dataset_info_verify_names_the_file_and_the_key(copy, capsys):
-    _flip_bit(copy / "steps" / "next" / "reward.memmap", offset=0)
+    flip_bit(copy / "steps" / "next" / "reward.memmap", offset=0)
     assert main([str(copy), "--verify", "--out", str(copy.parent / "m.png")]) == 2
     err = capsys.readouterr().err
     assert "steps/next/reward.memmap" in err and "key 'next.reward' of steps/" in err
