@@ -9,7 +9,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from srl.jobs.train import writable_problem
+from srl.jobs.paths import writable_problem
 
 
 def refuse(message: str) -> None:

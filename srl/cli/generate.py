@@ -17,8 +17,7 @@ from omegaconf import DictConfig
 
 from srl.config import CONF_DIR
 from srl.envs.gl import RenderingUnavailableError
-from srl.jobs.generate import dataset_path, run_generate
-from srl.jobs.train import writable_problem
+from srl.jobs.generate import dataset_folder_problem, dataset_path, run_generate
 
 log = logging.getLogger(__name__)
 
@@ -26,13 +25,9 @@ log = logging.getLogger(__name__)
 @hydra.main(config_path=CONF_DIR, config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     try:
-        dest = dataset_path(cfg)
-        problem = None if (dest / "manifest.json").exists() else writable_problem(dest)
-        if problem is not None:  # a finished dataset is only read: a read-only root is fine
-            raise ValueError(
-                f"the dataset folder {dest} (data.root/data.name) cannot be written: "
-                f"{problem}. Give data.root=<a writable folder>."
-            )
+        problem = dataset_folder_problem(dataset_path(cfg))
+        if problem is not None:
+            raise ValueError(problem)
         manifest = run_generate(cfg)
     except (RenderingUnavailableError, ValueError) as error:
         log.error("%s", error)

@@ -11,10 +11,11 @@ from omegaconf import DictConfig
 from srl.config import env_kwargs, validate
 from srl.data.generate import GenerateConfig, generate
 from srl.data.schema import Manifest
+from srl.jobs.paths import writable_problem
 
 log = logging.getLogger(__name__)
 
-__all__ = ["dataset_path", "generate_config", "run_generate"]
+__all__ = ["dataset_folder_problem", "dataset_path", "generate_config", "run_generate"]
 
 
 def generate_config(cfg: DictConfig) -> GenerateConfig:
@@ -36,6 +37,20 @@ def dataset_path(cfg: DictConfig) -> Path:
     """``data.root / data.name``, where ``cfg``'s dataset lives (validated)."""
     data = validate(cfg)["data"]
     return Path(data.root) / data.name
+
+
+def dataset_folder_problem(dest: Path) -> str | None:
+    """Why generation cannot write the dataset folder ``dest``, with what to do (``None``: it
+    can, or a finished dataset is there, which is only read: a read-only root is fine)."""
+    if (dest / "manifest.json").exists():
+        return None
+    problem = writable_problem(dest)
+    if problem is None:
+        return None
+    return (
+        f"the dataset folder {dest} (data.root/data.name) cannot be written: {problem}. "
+        "Give data.root=<a writable folder>."
+    )
 
 
 def run_generate(cfg: DictConfig) -> Manifest:

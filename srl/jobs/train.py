@@ -14,7 +14,6 @@ import dataclasses
 import functools
 import json
 import logging
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -26,6 +25,7 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 from srl.config import SCHEMAS, env_kwargs, resolve_defaults, validate
 from srl.data import TrajectoryDataset
 from srl.envs import FEATURES_KEY, PROPRIO_KEY, HandFrame, make_env
+from srl.jobs.paths import writable_problem
 from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
     DatasetNotReadyError,
@@ -168,20 +168,6 @@ def training_dataset(cfg: DictConfig) -> str:
         )
     log.info("reward=gt: training on %s", gt.root)
     return str(gt.root)
-
-
-def writable_problem(path: str | Path) -> str | None:
-    """Why ``path`` cannot be made or written as a folder (``None``: it can): it, or a
-    folder above it, is a file, or its nearest existing folder is not writable."""
-    path = Path(path).absolute()
-    for parent in (path, *path.parents):
-        if parent.exists():
-            if not parent.is_dir():
-                return f"{parent} is a file, not a folder"
-            if not os.access(parent, os.W_OK | os.X_OK):
-                return f"{parent} is not writable"
-            return None
-    return None
 
 
 def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):

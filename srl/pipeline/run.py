@@ -19,8 +19,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig
 
 from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
-from srl.jobs.generate import dataset_path
-from srl.jobs.train import writable_problem
+from srl.jobs.generate import dataset_folder_problem, dataset_path
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
 from srl.pipeline.stages import (
     METHOD_STAGES,
@@ -143,12 +142,9 @@ class _Runner:
     def generate(self) -> None:
         job, stage = self.job, GenerateStage()
         if "generate" in self.selected:
-            problem = writable_problem(job.dataset)
-            if problem is not None and not (job.dataset / "manifest.json").exists():
-                raise PipelineError(
-                    f"the dataset folder {job.dataset} (data.root/data.name) cannot be "
-                    f"written: {problem}. Give data.root=<a writable folder>."
-                )
+            problem = dataset_folder_problem(job.dataset)
+            if problem is not None:
+                raise PipelineError(problem)
             start = time.perf_counter()
             extra = stage.run(job)  # a finished dataset of another configuration raises
             if extra["cached"]:

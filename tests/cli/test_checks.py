@@ -10,7 +10,7 @@ import pytest
 import srl.cli.generate
 import srl.cli.reward
 import srl.cli.train
-import srl.jobs.train
+import srl.jobs.paths
 from tests.cli.hydra_main import run_main
 
 SCRIPTS = {"srl-train": srl.cli.train.main, "srl-reward": srl.cli.reward.main}
@@ -43,9 +43,9 @@ def test_a_sweep_dir_that_is_a_file_is_refused(tmp_path, monkeypatch, capsys):
 
 def read_only(monkeypatch, folder: Path) -> None:
     """``folder`` not writable to srl (the tests run as root, who may write anywhere)."""
-    real = srl.jobs.train.os.access
+    real = srl.jobs.paths.os.access
     monkeypatch.setattr(
-        srl.jobs.train.os, "access", lambda p, mode: Path(p) != folder and real(p, mode)
+        srl.jobs.paths.os, "access", lambda p, mode: Path(p) != folder and real(p, mode)
     )
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 import srl.cli.train
+import srl.jobs.paths
 from tests.cli.hydra_main import run_main
 
 BASE = [
@@ -122,9 +123,9 @@ def test_reward_gt_beside_a_read_only_dataset_says_to_set_gt_dir(
 ):
     data = tmp_path / "ro" / "lift"
     shutil.copytree(solved_unlabelled_dir, data)
-    real_access = srl.jobs.train.os.access  # the tests run as root, who may write anywhere
+    real_access = srl.jobs.paths.os.access  # the tests run as root, who may write anywhere
     monkeypatch.setattr(
-        srl.jobs.train.os, "access", lambda p, mode: Path(p) != data.parent and real_access(p, mode)
+        srl.jobs.paths.os, "access", lambda p, mode: Path(p) != data.parent and real_access(p, mode)
     )
     assert srl_train(monkeypatch, tmp_path / "run", data, "reward=gt", "agent=crr_mc") == 2
     out = caplog.text
