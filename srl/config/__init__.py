@@ -67,7 +67,9 @@ __all__ = [
     "TaskConfig",
     "TrainConfig",
     "compose",
+    "differences",
     "env_kwargs",
+    "flatten",
     "job_methods",
     "register_schemas",
     "resolve_defaults",
@@ -171,6 +173,29 @@ def validate(cfg: DictConfig) -> dict:
                 schema = schema.schema_for(cfg[key])
             groups[key] = _checked(key, schema, cfg[key])
     return groups
+
+
+def flatten(node, prefix: str = "") -> dict:
+    """A nested mapping as ``{"dotted.key": leaf}``.
+
+    Examples:
+        >>> flatten({"agent": {"optim": {"lr": 0.1}}, "seed": 0})
+        {'agent.optim.lr': 0.1, 'seed': 0}
+    """
+    if isinstance(node, dict):
+        return {
+            k: v for key, sub in node.items() for k, v in flatten(sub, f"{prefix}{key}.").items()
+        }
+    return {prefix[:-1]: node}
+
+
+def differences(before: dict, now: dict, decides=lambda key: True) -> list[str]:
+    """The dotted keys (sorted) whose values differ between two nested configs, among
+    those ``decides`` keeps: what a job names when it refuses to mix two configs."""
+    before, now = flatten(before), flatten(now)
+    return sorted(
+        k for k in before.keys() | now.keys() if decides(k) and before.get(k) != now.get(k)
+    )
 
 
 def compose(overrides: list[str] = (), *, config_name: str = "config") -> DictConfig:

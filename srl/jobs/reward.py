@@ -11,7 +11,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from srl.config import validate
+from srl.config import differences, flatten, validate
 from srl.data import TrajectoryDataset, annotate
 from srl.data.annotate import Annotations
 from srl.jobs.train import training_device
@@ -21,12 +21,20 @@ from srl.rewards.relabel import relabel_dataset
 
 log = logging.getLogger(__name__)
 
-__all__ = ["REWARD_RECORD", "RewardRunError", "reward_dir_name", "reward_record", "run_reward"]
+__all__ = [
+    "REWARD_FREE_KEYS",
+    "REWARD_RECORD",
+    "RewardRunError",
+    "reward_dir_name",
+    "reward_record",
+    "run_reward",
+]
 
 #: What decided a reward run, beside its outputs: a re-run into the folder must match it.
 REWARD_RECORD = "reward_config.json"
-#: ``reward`` options that change how a run reports or how fast, not what it learns.
-_FREE_REWARD_KEYS = ("progress", "threads", "relabel")
+#: ``reward`` options that change how a run reports or how fast, or whether it also writes
+#: the relabelled copy: not what it learns (nor the pipeline's reward stage's cache key).
+REWARD_FREE_KEYS = ("progress", "threads", "relabel")
 
 
 class RewardRunError(ValueError):
@@ -61,7 +69,7 @@ def reward_record(groups: dict, dataset, steps: int, batch: int) -> dict:
         "task": groups["task"].name, "dataset": str(Path(dataset.root).resolve()),
         "obs": str(groups["obs"].reward), "seed": groups["root"].seed, "steps": steps,
         "batch": batch, "supervision": dataclasses.asdict(groups["supervision"]),
-        "reward": {k: v for k, v in reward.items() if k not in _FREE_REWARD_KEYS},
+        "reward": {k: v for k, v in reward.items() if k not in REWARD_FREE_KEYS},
     }  # fmt: skip
 
 
@@ -77,16 +85,10 @@ def _check_record(out: Path, record: dict) -> None:
         return
     saved = json.loads(path.read_text())
 
-    def flat(node, prefix=""):
-        if isinstance(node, dict):
-            return {
-                k: v for key, sub in node.items() for k, v in flat(sub, f"{prefix}{key}.").items()
-            }
-        return {prefix[:-1]: node}
-
-    before, now = flat(saved), flat(json.loads(json.dumps(record)))
-    keys = sorted(k for k in before.keys() | now.keys() if before.get(k) != now.get(k))
+    now = json.loads(json.dumps(record))  # as the file holds it: tuples as lists
+    keys = differences(saved, now)
     if keys:
+        before, now = flatten(saved), flatten(now)
         shown = "; ".join(f"{k}: {before.get(k)!r} there, {now.get(k)!r} now" for k in keys)
         raise RewardRunError(
             f"{out} holds a reward run of another configuration ({shown}); its checkpoints "

@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.envs import EnvBase, Transform, TransformedEnv
 from tqdm.contrib.logging import logging_redirect_tqdm
 
-from srl.config import SCHEMAS, env_kwargs, resolve_defaults, validate
+from srl.config import SCHEMAS, differences, env_kwargs, flatten, resolve_defaults, validate
 from srl.data import TrajectoryDataset
 from srl.envs import FEATURES_KEY, PROPRIO_KEY, HandFrame, make_env
 from srl.jobs.paths import writable_problem
@@ -265,15 +265,6 @@ RESUME_FREE_KEYS = frozenset(
 RESUME_KEYS = ("agent", "task", "obs", "train", "reward.method", "seed", "gamma")
 
 
-def _flat(node, prefix: str = "") -> dict:
-    if isinstance(node, dict):
-        out = {}
-        for key, value in node.items():
-            out |= _flat(value, f"{prefix}{key}.")
-        return out
-    return {prefix[:-1]: node}
-
-
 def check_resumable(cfg: DictConfig, run_dir: Path) -> None:
     """With ``resume=true`` and a checkpoint in ``run_dir``, refuses a config that learns
     otherwise than the run's own ``config.yaml`` (another batch, learning rate, model...).
@@ -284,16 +275,17 @@ def check_resumable(cfg: DictConfig, run_dir: Path) -> None:
     saved_path = Path(run_dir) / RUN_CONFIG
     if not (Path(run_dir) / "checkpoints" / "last.pt").exists() or not saved_path.exists():
         return
-    saved = _flat(OmegaConf.to_container(OmegaConf.load(saved_path)))
-    now = _flat(OmegaConf.to_container(OmegaConf.create(run_config(cfg))))
+    saved = OmegaConf.to_container(OmegaConf.load(saved_path))
+    now = OmegaConf.to_container(OmegaConf.create(run_config(cfg)))
 
     def decides(key: str) -> bool:
         return key not in RESUME_FREE_KEYS and any(
             key == part or key.startswith(part + ".") for part in RESUME_KEYS
         )
 
-    keys = sorted(k for k in saved.keys() | now.keys() if decides(k) and saved.get(k) != now.get(k))
+    keys = differences(saved, now, decides)
     if keys:
+        saved, now = flatten(saved), flatten(now)
         shown = "; ".join(f"{k}: {saved.get(k)!r} in the run, {now.get(k)!r} now" for k in keys)
         raise ResumeError(
             f"resume=true: {run_dir} was trained with another config ({shown}). Resume with "

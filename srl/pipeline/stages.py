@@ -29,7 +29,7 @@ from srl.data.annotate import Annotations
 from srl.data.generate import generate
 from srl.data.schema import Manifest
 from srl.jobs.generate import generate_config
-from srl.jobs.reward import reward_dir_name, run_reward
+from srl.jobs.reward import REWARD_FREE_KEYS, reward_dir_name, run_reward
 from srl.jobs.train import run_train
 from srl.pipeline.cache import code_version
 from srl.rewards import RewardRelabel
@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 
 #: Options that change how a stage reports progress, never what it writes.
 _COSMETIC = {
-    "reward": ("progress", "threads", "relabel"),
+    "reward": REWARD_FREE_KEYS,
     "train": ("dataset", "episodes", "progress", "threads", "logger", "log_every", "compile"),
 }
 #: Reward-quality keys of result.json (``srl.report.results.QUALITY_METRICS``).
