@@ -239,7 +239,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
 RUN_CONFIG = "config.yaml"
 
 
-def run_config(cfg: DictConfig) -> dict:
+def deciding_config(cfg: DictConfig) -> dict:
     """``cfg``'s nodes that decide a run (every schema's and the top-level keys), resolved."""
     keys = [*SCHEMAS, "seed", "device", "gamma"]
     resolved = resolve_defaults(cfg)
@@ -248,10 +248,10 @@ def run_config(cfg: DictConfig) -> dict:
 
 
 def save_run_config(cfg: DictConfig, run_dir: Path) -> Path:
-    """Writes :func:`run_config` to ``run_dir/config.yaml``: plain YAML, readable without
+    """Writes :func:`deciding_config` to ``run_dir/config.yaml``: plain YAML, readable without
     Hydra's run."""
     path = Path(run_dir) / RUN_CONFIG
-    OmegaConf.save(OmegaConf.create(run_config(cfg)), path)
+    OmegaConf.save(OmegaConf.create(deciding_config(cfg)), path)
     return path
 
 
@@ -276,7 +276,7 @@ def check_resumable(cfg: DictConfig, run_dir: Path) -> None:
     if not (Path(run_dir) / "checkpoints" / "last.pt").exists() or not saved_path.exists():
         return
     saved = OmegaConf.to_container(OmegaConf.load(saved_path))
-    now = OmegaConf.to_container(OmegaConf.create(run_config(cfg)))
+    now = OmegaConf.to_container(OmegaConf.create(deciding_config(cfg)))
 
     def decides(key: str) -> bool:
         return key not in RESUME_FREE_KEYS and any(
