@@ -3,6 +3,7 @@
 srl-report multirun/2026-12-12/10-00-00            # writes report.md, report.csv, figures/ there
 srl-report runs/pipeline/box --out reports/box --metric precision
 srl-report --rewards runs/quality/pixels runs/quality/features   # srl-reward runs: V table
+srl-report --capacity runs/capacity   # studies/capacity.py's runs: capacity.md, .csv, .json
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import logging
 import sys
 from pathlib import Path
 
-from srl.report import ResultError, build_report, reward_table
+from srl.report import ResultError, build_report, reward_table, write_capacity_report
 from srl.report.results import QUALITY_METRICS
 
 
@@ -34,10 +35,17 @@ def main(argv: list[str] | None = None) -> int:
         "runs (metrics.json) under these directories",
     )
     parser.add_argument(
+        "--capacity",
+        type=Path,
+        metavar="STUDY_DIR",
+        help="instead: the capacity study's table (capacity.md, .csv, .json) from the run "
+        "folders of studies/capacity.py under this directory",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
-        help="output directory (default: MULTIRUN_DIR); with --rewards, a markdown file "
-        "(default: print the table)",
+        help="output directory (default: MULTIRUN_DIR or STUDY_DIR); with --rewards, a "
+        "markdown file (default: print the table)",
     )
     parser.add_argument(
         "--metric",
@@ -54,13 +62,15 @@ def main(argv: list[str] | None = None) -> int:
         "--note", help='a line put first in report.md and every figure title, e.g. "SYNTHETIC DATA"'
     )
     args = parser.parse_args(argv)
-    if (args.root is None) == (args.rewards is None):
-        parser.error("give MULTIRUN_DIR or --rewards ROOT..., one of the two, not both")
-    if args.rewards and args.skip_invalid:
-        parser.error("--skip-invalid reads result.json files, not --rewards' metrics.json")
+    if sum(x is not None for x in (args.root, args.rewards, args.capacity)) != 1:
+        parser.error("give one of MULTIRUN_DIR, --rewards ROOT... or --capacity STUDY_DIR")
+    if (args.rewards or args.capacity) and args.skip_invalid:
+        parser.error("--skip-invalid reads result.json files, not --rewards' or --capacity's")
     logging.basicConfig(level=logging.WARNING, format="srl-report: %(levelname)s: %(message)s")
     if args.rewards:
         return _rewards(args)
+    if args.capacity:
+        return _capacity(args)
     try:
         report = build_report(
             args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid, note=args.note
@@ -99,6 +109,21 @@ def _rewards(args: argparse.Namespace) -> int:
         print(f"table:   {args.out}")
     else:
         print(table, end="")
+    return 0
+
+
+def _capacity(args: argparse.Namespace) -> int:
+    try:
+        report = write_capacity_report(args.capacity, args.out, note=args.note)
+    except ResultError as error:
+        print(f"srl-report: {error}", file=sys.stderr)
+        return 2
+    table = report["table"]
+    failed = sum(run.status == "failed" for run in table.runs)
+    done = sum(run.status == "done" for run in table.runs)
+    print(f"{len(table.runs)} runs, {done} done, {failed} failed; chosen net: {table.chosen}")
+    for key in ("capacity_md", "capacity_csv", "capacity_json"):
+        print(f"{key.split('_')[1] + ':':<8} {report[key]}")
     return 0
 
 

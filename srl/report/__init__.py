@@ -1,9 +1,11 @@
 """``srl-report``: a multirun's ``result.json`` files into a table (mean, 95% CI over seeds)
 and the paper's figures (curves, reward metric against return, TGR-i over iterations); and
-``srl-reward`` runs' ``metrics.json`` into a table of reward quality on V.
+``srl-reward`` runs' ``metrics.json`` into a table of reward quality on V; and the capacity
+study's run folders into its table.
 """
 
 from srl.report.build import build_report, load_runs
+from srl.report.capacity import CapacityTable, capacity_table, write_capacity_report
 from srl.report.results import (
     Incomplete,
     ResultError,
@@ -23,6 +25,7 @@ from srl.report.stats import Interval, mean_ci, student_t_quantile
 from srl.report.table import Row, group_runs
 
 __all__ = [
+    "CapacityTable",
     "Incomplete",
     "Interval",
     "ResultError",
@@ -30,6 +33,7 @@ __all__ = [
     "RewardTable",
     "RunResult",
     "build_report",
+    "capacity_table",
     "collect_reward_runs",
     "find_incomplete",
     "find_results",
@@ -41,4 +45,5 @@ __all__ = [
     "reward_label",
     "reward_table",
     "student_t_quantile",
+    "write_capacity_report",
 ]

@@ -1,0 +1,315 @@
+"""The capacity study (issue 18): CRR-GT against BC on all solved episodes and BC on D_E,
+per task, net size and seed; starts the study or continues it where it stopped.
+
+    python studies/capacity.py                       # the whole study, two jobs at a time
+    python studies/capacity.py --dry-run             # print the commands, run nothing
+    python studies/capacity.py --tasks lift --nets 256x2,512x3 --seeds 0 1 2
+    srl-report --capacity runs/capacity              # the table (srl.report.capacity)
+
+For each task, net size (``WIDTHxDEPTH``: ``512x3`` is ``agent.model.hidden_dims=[512,512,512]``
+for the actor and the critic) and seed, three ``srl-train`` runs (``scale=cpu``,
+``train.threads=1``, ``resume=true``) in ``<out>/<task>/<method>-<net>-s<seed>/``:
+
+- ``crr_gt``: ``agent=crr_mc reward=gt obs=features`` on the dataset's ground-truth copy
+  (made once per task, before any job, in ``<out>/<task>/gt-dataset``: two jobs at a time
+  must not both write it);
+- ``bc_solved``: ``agent=bc`` on every solved episode (the hidden ``gt_solved``; the ids in
+  ``<out>/<task>/solved.json``), what imitation alone can reach on the data;
+- ``bc_de``: ``agent=bc`` on D_E, the demonstrations the simulated annotators give
+  (:func:`srl.data.annotate` with the default episode-level supervision and the run's seed,
+  as srl-pipeline's BC does; ``<out>/<task>/annotations-s<seed>.json``).
+
+**Selection and report seeds.** Every evaluation during training (``summary.json``,
+``eval.jsonl``) runs on the selection env seed (``train.eval_seed=2000``): only these may
+choose a net size. The reported figure is the final weights on ``--report-episodes`` (50)
+episodes of the report env seed (1000, srl's default ``train.eval_seed``), by ``srl-eval``,
+written beside the run as ``eval_final_50ep_seed1000.json``. ``<out>/study.json`` records
+which seed is which, the datasets' content hashes, the command and the commit.
+
+**The width/depth rule** (:func:`srl.report.capacity.choose_net`, applied by the report):
+the net size with the highest mean selection-seed success of CRR-GT over all tasks (each
+task's mean over its seeds' final training evaluation, then the mean over tasks; one choice
+for all tasks), among the net sizes with a finished CRR-GT run on every task; ties go to the
+smaller net (fewer hidden-layer weights, then the narrower).
+
+A job whose ``summary.json`` and report evaluation exist is skipped; one with only
+``summary.json`` gets its report evaluation. A failed command writes ``failed.json`` (the
+stage, its exit status, the command) beside its log (``train.log``, ``eval.log``) and the
+others go on; running the study again retries it (``resume=true`` continues its training).
+Reads the hidden ground truth (``gt_solved``) on purpose, as BC-solved needs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from srl.data import TrajectoryDataset, annotate
+from srl.data.annotate import SupervisionConfig
+from srl.pipeline.cache import git_revision
+from srl.report.capacity import (
+    FAILED,
+    METHODS,
+    REPORT_SEED,
+    STUDY_FILE,
+    WIDTH_RULE,
+    parse_net,
+    report_eval_name,
+    run_name,
+)
+
+TASKS = ("box", "insertion", "slide", "stack_banana", "lift")
+NETS = ("256x2", "512x3")
+SELECTION_SEED = 2000
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+@dataclass
+class Job:
+    """One run of the study: where it goes and the two commands that make it."""
+
+    task: str
+    method: str
+    net: str
+    seed: int
+    run_dir: Path
+    train: list[str]
+    evaluate: list[str]
+    inputs: dict[str, Path] = field(default_factory=dict)  # files the runner writes first
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}/{self.run_dir.name}"
+
+    def state(self, report_file: str) -> str:
+        """``done`` (report evaluation written), ``trained`` (summary.json only) or ``todo``."""
+        if (self.run_dir / report_file).is_file():
+            return "done"
+        if (self.run_dir / "summary.json").is_file():
+            return "trained"
+        return "todo"
+
+
+def dataset_path(data_root: Path, task: str, data_scale: str) -> Path:
+    """The study's dataset of ``task``: ``<data_root>/<task>-features-<data_scale>-seed0``."""
+    return data_root / f"{task}-features-{data_scale}-seed0"
+
+
+def hidden_dims(net: str) -> str:
+    """``"512x3"`` as the override value ``[512,512,512]``."""
+    return "[" + ",".join(map(str, parse_net(net))) + "]"
+
+
+def build_jobs(args: argparse.Namespace) -> list[Job]:
+    """Every job of the study, seed-major (a partial study has whole seeds), in run order."""
+    jobs = []
+    for seed in args.seeds:
+        for task in args.tasks:
+            dataset = dataset_path(args.data_root, task, args.data_scale)
+            task_dir = args.out / task
+            for net in args.nets:
+                for method in args.methods:
+                    run_dir = task_dir / run_name(method, net, seed)
+                    common = [
+                        f"task={task}", "obs=features", f"scale={args.scale}", f"seed={seed}",
+                        f"train.dataset={dataset}", f"agent.model.hidden_dims={hidden_dims(net)}",
+                        f"train.eval_seed={args.selection_seed}", "train.threads=1",
+                        "train.progress=false", "resume=true",
+                    ]  # fmt: skip
+                    inputs = {}
+                    if method == "crr_gt":
+                        gt_dir = task_dir / "gt-dataset"
+                        specific = ["agent=crr_mc", "reward=gt", f"train.gt_dir={gt_dir}"]
+                        inputs["gt"] = gt_dir
+                    elif method == "bc_solved":
+                        inputs["episodes"] = task_dir / "solved.json"
+                        specific = ["agent=bc", f"train.episodes={inputs['episodes']}"]
+                    else:
+                        inputs["episodes"] = task_dir / f"annotations-s{seed}.json"
+                        specific = ["agent=bc", f"train.episodes={inputs['episodes']}"]
+                    train = [
+                        "srl-train", *specific, *common, *args.override,
+                        f"hydra.run.dir={run_dir}",
+                    ]  # fmt: skip
+                    evaluate = [
+                        "srl-eval", str(run_dir), "--episodes", str(args.report_episodes),
+                        "--seed", str(args.report_seed),
+                    ]  # fmt: skip
+                    jobs.append(Job(task, method, net, seed, run_dir, train, evaluate, inputs))
+    return jobs
+
+
+def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> None:
+    """Writes what the jobs read, once, before any runs: the ground-truth copies, the
+    solved episodes' ids and the annotators' D_E (never into the dataset)."""
+    from srl.rewards.relabel import ground_truth_relabelled
+
+    for job in jobs:
+        dataset = dataset_path(args.data_root, job.task, args.data_scale)
+        if "gt" in job.inputs and not (job.inputs["gt"] / "manifest.json").is_file():
+            print(f"ground-truth copy of {dataset} -> {job.inputs['gt']}", flush=True)
+            ground_truth_relabelled(dataset, job.inputs["gt"])
+        target = job.inputs.get("episodes")
+        if target is None or target.is_file():
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if job.method == "bc_solved":
+            gt = TrajectoryDataset(dataset, with_ground_truth=True, check_values=False)
+            solved = gt.episodes.get("gt_solved").reshape(-1).bool()
+            target.write_text(json.dumps(solved.nonzero().reshape(-1).tolist()))
+        else:  # srl-pipeline's BC: D_E of annotate() with the run's seed
+            supervision = SupervisionConfig()
+            annotate(dataset, seed=job.seed, **supervision.kwargs()).save(target)
+
+
+def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> None:
+    """``<out>/study.json``: which env seed selects and which reports, the rule, the
+    datasets' content hashes, the command and the commit (rewritten at each start)."""
+    datasets = {}
+    for task in args.tasks:
+        path = dataset_path(args.data_root, task, args.data_scale)
+        manifest = path / "manifest.json"
+        content_hash = (
+            json.loads(manifest.read_text()).get("content_hash") if manifest.is_file() else None
+        )
+        datasets[task] = {"path": str(path), "content_hash": content_hash}
+    study = {
+        "selection_seed": args.selection_seed,
+        "selection": "train.eval_seed of every run: summary.json's evaluations (the rule reads them)",
+        "report_seed": args.report_seed,
+        "report_episodes": args.report_episodes,
+        "report": f"srl-eval of final.pt: {report_eval_name(args.report_episodes, args.report_seed)}",
+        "rule": WIDTH_RULE,
+        "tasks": list(args.tasks), "nets": list(args.nets), "seeds": list(args.seeds),
+        "methods": list(args.methods), "scale": args.scale, "overrides": list(args.override),
+        "datasets": datasets,
+        "command": shlex.join(["python", "studies/capacity.py", *argv]),
+        "commit": git_revision(),
+        "jobs": {job.name: {"train": shlex.join(job.train), "evaluate": shlex.join(job.evaluate)}
+                 for job in jobs},
+    }  # fmt: skip
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / STUDY_FILE).write_text(json.dumps(study, indent=1))
+
+
+def _run(command: list[str], log: Path, env: dict[str, str]) -> int:
+    with open(log, "a") as handle:
+        handle.write(f"$ {shlex.join(command)}\n")
+        handle.flush()
+        return subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env=env).returncode
+
+
+def run_job(job: Job, report_file: str) -> str:
+    """Trains (unless ``summary.json`` is there) and evaluates on the report seed; returns
+    ``done``, ``skipped`` or ``failed`` (then ``failed.json`` names the stage)."""
+    state = job.state(report_file)
+    if state == "done":
+        return "skipped"
+    job.run_dir.mkdir(parents=True, exist_ok=True)
+    (job.run_dir / FAILED).unlink(missing_ok=True)
+    env = {**os.environ, **dict.fromkeys(THREAD_VARIABLES, "1")}
+    stages = [("evaluate", job.evaluate, "eval.log")]
+    if state == "todo":
+        stages.insert(0, ("train", job.train, "train.log"))
+    for stage, command, log in stages:
+        started = time.time()
+        code = _run(command, job.run_dir / log, env)
+        if code != 0:
+            failure = {
+                "stage": stage, "returncode": code, "command": shlex.join(command), "log": log,
+                "seconds": round(time.time() - started, 1),
+            }  # fmt: skip
+            (job.run_dir / FAILED).write_text(json.dumps(failure, indent=1))
+            return "failed"
+    return "done"
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--tasks", nargs="+", default=list(TASKS))
+    parser.add_argument(
+        "--nets", type=lambda s: s.split(","), default=list(NETS),
+        help="WIDTHxDEPTH sizes, comma-separated (default: 256x2,512x3)",
+    )  # fmt: skip
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--jobs", type=int, default=2, help="runs at a time (default: 2)")
+    parser.add_argument("--data-root", type=Path, default=Path("data"))
+    parser.add_argument(
+        "--data-scale", default="cpu", help="the datasets' scale in their names (default: cpu)"
+    )
+    parser.add_argument("--scale", default="cpu", help="srl-train's scale (default: cpu)")
+    parser.add_argument("--out", type=Path, default=Path("runs/capacity"))
+    parser.add_argument("--selection-seed", type=int, default=SELECTION_SEED)
+    parser.add_argument("--report-seed", type=int, default=REPORT_SEED)
+    parser.add_argument("--report-episodes", type=int, default=50)
+    parser.add_argument(
+        "--override", action="append", default=[], metavar="KEY=VALUE",
+        help="an srl-train override for every run (repeatable), e.g. train.steps=200",
+    )  # fmt: skip
+    parser.add_argument("--dry-run", action="store_true", help="print the commands only")
+    args = parser.parse_args(argv)
+    for net in args.nets:
+        try:
+            parse_net(net)
+        except ValueError as error:
+            parser.error(str(error))
+    if args.selection_seed == args.report_seed:
+        parser.error(
+            "--selection-seed and --report-seed must differ: the rule may not see the report"
+        )
+    if args.jobs < 1:
+        parser.error("--jobs must be >= 1")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parse_args(argv)
+    jobs = build_jobs(args)
+    report_file = report_eval_name(args.report_episodes, args.report_seed)
+    if args.dry_run:
+        for job in jobs:
+            state = job.state(report_file)
+            print(f"# {job.name}: {state}")
+            if state == "todo":
+                print(shlex.join(job.train))
+            if state != "done":
+                print(shlex.join(job.evaluate))
+        return 0
+    datasets = [dataset_path(args.data_root, task, args.data_scale) for task in args.tasks]
+    missing = [str(path) for path in datasets if not (path / "manifest.json").is_file()]
+    if missing:
+        print(f"capacity: no dataset at {', '.join(missing)} (srl-generate one)", file=sys.stderr)
+        return 2
+    todo = [job for job in jobs if job.state(report_file) != "done"]
+    prepare_inputs(todo, args)
+    write_study(jobs, args, argv)
+    print(f"{len(jobs)} jobs, {len(jobs) - len(todo)} finished, {len(todo)} to run", flush=True)
+    outcomes: dict[str, list[str]] = {"done": [], "skipped": [], "failed": []}
+
+    def one(job: Job) -> None:
+        outcome = run_job(job, report_file)
+        outcomes[outcome].append(job.name)
+        print(f"{outcome}: {job.name}", flush=True)
+
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        list(pool.map(one, todo))
+    print(
+        f"{len(outcomes['done'])} done, {len(jobs) - len(todo)} already finished, "
+        f"{len(outcomes['failed'])} failed"
+        + "".join(f"\n  failed: {n}" for n in outcomes["failed"])
+    )
+    return 1 if outcomes["failed"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
