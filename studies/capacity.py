@@ -147,57 +147,111 @@ def build_jobs(args: argparse.Namespace) -> list[Job]:
     return jobs
 
 
-def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> None:
+def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> dict[str, str]:
     """Writes what the jobs read, once, before any runs: the ground-truth copies, the
-    solved episodes' ids and the annotators' D_E (never into the dataset)."""
+    solved episodes' ids and the annotators' D_E (never into the dataset).
+
+    Returns:
+        The jobs whose input could not be made, by name, with the error (e.g. no
+        successful episode drawn into D_E): they are recorded as failed, the others run.
+    """
     from srl.rewards.relabel import ground_truth_relabelled
 
+    problems = {}
     for job in jobs:
         dataset = dataset_path(args.data_root, job.task, args.data_scale)
-        if "gt" in job.inputs and not (job.inputs["gt"] / "manifest.json").is_file():
-            print(f"ground-truth copy of {dataset} -> {job.inputs['gt']}", flush=True)
-            ground_truth_relabelled(dataset, job.inputs["gt"])
-        target = job.inputs.get("episodes")
-        if target is None or target.is_file():
-            continue
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if job.method == "bc_solved":
-            gt = TrajectoryDataset(dataset, with_ground_truth=True, check_values=False)
-            solved = gt.episodes.get("gt_solved").reshape(-1).bool()
-            target.write_text(json.dumps(solved.nonzero().reshape(-1).tolist()))
-        else:  # srl-pipeline's BC: D_E of annotate() with the run's seed
-            supervision = SupervisionConfig()
-            annotate(dataset, seed=job.seed, **supervision.kwargs()).save(target)
+        try:
+            if "gt" in job.inputs and not (job.inputs["gt"] / "manifest.json").is_file():
+                print(f"ground-truth copy of {dataset} -> {job.inputs['gt']}", flush=True)
+                ground_truth_relabelled(dataset, job.inputs["gt"])
+            target = job.inputs.get("episodes")
+            if target is None or target.is_file():
+                continue
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if job.method == "bc_solved":
+                gt = TrajectoryDataset(dataset, with_ground_truth=True, check_values=False)
+                solved = gt.episodes.get("gt_solved").reshape(-1).bool()
+                target.write_text(json.dumps(solved.nonzero().reshape(-1).tolist()))
+            else:  # srl-pipeline's BC: D_E of annotate() with the run's seed
+                supervision = SupervisionConfig()
+                annotate(dataset, seed=job.seed, **supervision.kwargs()).save(target)
+        except (OSError, ValueError) as error:  # AnnotationError is a ValueError
+            problems[job.name] = f"{type(error).__name__}: {error}"
+    return problems
+
+
+def record_failure(
+    job: Job,
+    stage: str,
+    reason: str,
+    *,
+    command: str = "",
+    log: str = "",
+    returncode: int | None = None,
+    seconds: float | None = None,
+) -> None:
+    """``failed.json`` in the job's folder: the stage, why, and where its log is."""
+    job.run_dir.mkdir(parents=True, exist_ok=True)
+    failure = {
+        "stage": stage, "reason": reason, "returncode": returncode, "command": command,
+        "log": log, "seconds": seconds,
+    }  # fmt: skip
+    (job.run_dir / FAILED).write_text(json.dumps(failure, indent=1))
+
+
+def _union(old: list, new: list) -> list:
+    return old + [item for item in new if item not in old]
 
 
 def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> None:
     """``<out>/study.json``: which env seed selects and which reports, the rule, the
-    datasets' content hashes, the command and the commit (rewritten at each start)."""
-    datasets = {}
-    for task in args.tasks:
-        path = dataset_path(args.data_root, task, args.data_scale)
-        manifest = path / "manifest.json"
-        content_hash = (
-            json.loads(manifest.read_text()).get("content_hash") if manifest.is_file() else None
-        )
-        datasets[task] = {"path": str(path), "content_hash": content_hash}
-    study = {
-        "selection_seed": args.selection_seed,
-        "selection": "train.eval_seed of every run: summary.json's evaluations (the rule reads them)",
-        "report_seed": args.report_seed,
-        "report_episodes": args.report_episodes,
-        "report": f"srl-eval of final.pt: {report_eval_name(args.report_episodes, args.report_seed)}",
-        "rule": WIDTH_RULE,
-        "tasks": list(args.tasks), "nets": list(args.nets), "seeds": list(args.seeds),
-        "methods": list(args.methods), "scale": args.scale, "overrides": list(args.override),
-        "datasets": datasets,
-        "command": shlex.join(["python", "studies/capacity.py", *argv]),
-        "commit": git_revision(),
-        "jobs": {job.name: {"train": shlex.join(job.train), "evaluate": shlex.join(job.evaluate)}
-                 for job in jobs},
+    datasets' content hashes, and every start's command and commit. A later start with
+    other tasks, nets or seeds adds them (the table's rows are the union).
+
+    Raises:
+        SystemExit: the folder's study used other seeds, episodes or scale (its runs and
+            these would not be comparable).
+    """
+    path = args.out / STUDY_FILE
+    study = json.loads(path.read_text()) if path.is_file() else {}
+    fixed = {
+        "selection_seed": args.selection_seed, "report_seed": args.report_seed,
+        "report_episodes": args.report_episodes, "scale": args.scale,
+        "overrides": list(args.override),
     }  # fmt: skip
+    clash = {k: (study[k], v) for k, v in fixed.items() if k in study and study[k] != v}
+    if clash:
+        shown = "; ".join(f"{k}: {old!r} there, {new!r} now" for k, (old, new) in clash.items())
+        sys.exit(f"capacity: {path} is a study with other settings ({shown}); use another --out")
+    for task in args.tasks:
+        dataset = dataset_path(args.data_root, task, args.data_scale)
+        content_hash = json.loads((dataset / "manifest.json").read_text()).get("content_hash")
+        study.setdefault("datasets", {})[task] = {
+            "path": str(dataset),
+            "content_hash": content_hash,
+        }
+    study.update(fixed)
+    study["selection"] = (
+        "train.eval_seed of every run: summary.json's evaluations (the rule reads them)"
+    )
+    study["report"] = (
+        f"srl-eval of final.pt: {report_eval_name(args.report_episodes, args.report_seed)}"
+    )
+    study["rule"] = WIDTH_RULE
+    for key, values in (("tasks", args.tasks), ("nets", args.nets), ("seeds", args.seeds),
+                        ("methods", args.methods)):  # fmt: skip
+        study[key] = _union(study.get(key, []), list(values))
+    study.setdefault("starts", []).append({
+        "command": shlex.join(["python", "studies/capacity.py", *argv]),
+        "commit": git_revision(), "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    })  # fmt: skip
+    study["command"], study["commit"] = study["starts"][0]["command"], study["starts"][-1]["commit"]
+    study.setdefault("jobs", {}).update(
+        {job.name: {"train": shlex.join(job.train), "evaluate": shlex.join(job.evaluate)}
+         for job in jobs}
+    )  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / STUDY_FILE).write_text(json.dumps(study, indent=1))
+    path.write_text(json.dumps(study, indent=1))
 
 
 def _run(command: list[str], log: Path, env: dict[str, str]) -> int:
@@ -223,11 +277,10 @@ def run_job(job: Job, report_file: str) -> str:
         started = time.time()
         code = _run(command, job.run_dir / log, env)
         if code != 0:
-            failure = {
-                "stage": stage, "returncode": code, "command": shlex.join(command), "log": log,
-                "seconds": round(time.time() - started, 1),
-            }  # fmt: skip
-            (job.run_dir / FAILED).write_text(json.dumps(failure, indent=1))
+            record_failure(
+                job, stage, f"exit status {code}", command=shlex.join(command), log=log,
+                returncode=code, seconds=round(time.time() - started, 1),
+            )  # fmt: skip
             return "failed"
     return "done"
 
@@ -291,10 +344,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"capacity: no dataset at {', '.join(missing)} (srl-generate one)", file=sys.stderr)
         return 2
     todo = [job for job in jobs if job.state(report_file) != "done"]
-    prepare_inputs(todo, args)
     write_study(jobs, args, argv)
-    print(f"{len(jobs)} jobs, {len(jobs) - len(todo)} finished, {len(todo)} to run", flush=True)
+    problems = prepare_inputs(todo, args)
+    finished = len(jobs) - len(todo)
+    print(f"{len(jobs)} jobs, {finished} finished, {len(todo)} to run", flush=True)
     outcomes: dict[str, list[str]] = {"done": [], "skipped": [], "failed": []}
+    for job in todo:
+        if job.name in problems:
+            record_failure(job, "prepare", problems[job.name])
+            outcomes["failed"].append(job.name)
+            print(f"failed: {job.name}: {problems[job.name]}", flush=True)
+    todo = [job for job in todo if job.name not in problems]
 
     def one(job: Job) -> None:
         outcome = run_job(job, report_file)
@@ -304,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         list(pool.map(one, todo))
     print(
-        f"{len(outcomes['done'])} done, {len(jobs) - len(todo)} already finished, "
+        f"{len(outcomes['done'])} done, {finished} already finished, "
         f"{len(outcomes['failed'])} failed"
         + "".join(f"\n  failed: {n}" for n in outcomes["failed"])
     )

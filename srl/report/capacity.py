@@ -145,13 +145,15 @@ def _read_run(path: Path, task: str, report_file: str, report_seed: int) -> Capa
             run.selection = float(evaluations[-1]["success_rate"])
     if (path / report_file).is_file():
         result = _read_json(path / report_file)
+        if not isinstance(result, dict) or "success_rate" not in result:
+            raise ResultError(f"{path / report_file}: no success_rate (not an srl-eval result)")
         run.status, run.report = "done", float(result["success_rate"])
     elif (path / FAILED).is_file():
         failure = _read_json(path / FAILED)
         run.status = "failed"
-        run.reason = (
-            f"{failure.get('stage', '?')} exited {failure.get('returncode', '?')}; "
-            f"log {path / failure.get('log', '')}"
+        log_file = failure.get("log")
+        run.reason = f"{failure.get('stage', '?')}: {failure.get('reason', '?')}" + (
+            f"; log {path / log_file}" if log_file else ""
         )
     return run
 
@@ -225,6 +227,8 @@ class Cell:
 
     def text(self) -> str:
         """``72% ± 12 (n=3)``, with what failed, is pending or was not run after it."""
+        if self.success is None and not self.failed and not self.pending:
+            return "not run"
         parts = []
         if self.success is not None:
             s = self.success
@@ -234,7 +238,7 @@ class Cell:
                              ("not run", self.not_run)):  # fmt: skip
             if seeds:
                 parts.append(f"{label} s{','.join(map(str, seeds))}")
-        return "; ".join(parts) if parts else "not run"
+        return "; ".join(parts)
 
 
 @dataclass
@@ -302,10 +306,15 @@ class CapacityTable:
         return "\n".join(lines) + "\n"
 
 
+def _with_found(listed: list, found: list) -> list:
+    """The study's list, then what was found beyond it (a folder the study no longer names)."""
+    return list(listed) + [item for item in found if item not in listed]
+
+
 def capacity_table(root: str | Path) -> CapacityTable:
     """Reads the study under ``root`` into a :class:`CapacityTable`.
 
-    Rows are the tasks and net sizes of ``study.json`` (else those found), each cell the
+    Rows are the tasks and net sizes of ``study.json`` and any others found, each cell the
     mean and 95% Student-t interval over the seeds whose report evaluation is there, with
     the seeds that failed, are pending, or (by ``study.json``) were not run.
 
@@ -313,9 +322,9 @@ def capacity_table(root: str | Path) -> CapacityTable:
         ResultError: see :func:`collect_capacity_runs`.
     """
     runs, study = collect_capacity_runs(root)
-    tasks = study.get("tasks") or sorted({r.task for r in runs})
-    nets = study.get("nets") or sorted({r.net for r in runs}, key=_net_order)
-    seeds = study.get("seeds") or sorted({r.seed for r in runs})
+    tasks = _with_found(study.get("tasks", []), sorted({r.task for r in runs}))
+    nets = _with_found(study.get("nets", []), sorted({r.net for r in runs}, key=_net_order))
+    seeds = _with_found(study.get("seeds", []), sorted({r.seed for r in runs}))
     rows: dict[tuple[str, str], dict[str, Cell]] = {}
     for task in tasks:
         for net in nets:
@@ -373,11 +382,9 @@ def _page(table: CapacityTable, root: Path, note: str | None) -> str:
         lines += ["## Selection figures left out", ""]
         lines += [f"- `{r.path}`: {r.reason}" for r in left_out]
         lines.append("")
-    lines += [
-        f"Provenance: `srl-report --capacity {root}` over the runs of "
-        f"`{study.get('command', '(no study.json)')}`; commit `{study.get('commit')}`.",
-        "",
-    ]
+    starts = study.get("starts") or [{"command": "(no study.json)", "commit": None}]
+    made = "; ".join(f"`{s['command']}` at commit `{s['commit']}`" for s in starts)
+    lines += [f"Provenance: `srl-report --capacity {root}` over the runs of {made}.", ""]
     return "\n".join(lines)
 
 

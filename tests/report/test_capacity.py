@@ -1,0 +1,331 @@
+"""The capacity study: ``studies/capacity.py``'s commands, skipping, failure records, and
+``srl-report --capacity``'s table on fake run folders (one tiny real study, slow)."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from srl.cli.report import main as report_main
+from srl.report.capacity import (
+    CapacityRun,
+    capacity_table,
+    choose_net,
+    parse_net,
+    report_eval_name,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _load_study():
+    spec = importlib.util.spec_from_file_location("capacity_study", REPO / "studies/capacity.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+study = _load_study()
+
+
+def fake_run(root, task, method, net, seed, *, report=None, selection=None, eval_seed=2000,
+             failed=None):  # fmt: skip
+    """A run folder as studies/capacity.py leaves it: summary.json and config.yaml after
+    training, the report evaluation after srl-eval, failed.json after a failure."""
+    run = Path(root) / task / f"{method}-{net}-s{seed}"
+    run.mkdir(parents=True)
+    if selection is not None:
+        evaluations = [{"step": 100, "success_rate": 0.0, "return": 0.0},
+                       {"step": 200, "success_rate": selection, "return": 1.0}]  # fmt: skip
+        (run / "summary.json").write_text(json.dumps({"steps": 200, "evaluations": evaluations}))
+        (run / "config.yaml").write_text(f"train:\n  eval_seed: {eval_seed}\n")
+    if report is not None:
+        (run / report_eval_name()).write_text(json.dumps({"success_rate": report, "seed": 1000}))
+    if failed is not None:
+        (run / "failed.json").write_text(
+            json.dumps({"stage": failed, "reason": "exit status 2", "log": "train.log"})
+        )
+    return run
+
+
+def _study_json(root, **extra):
+    root.mkdir(parents=True, exist_ok=True)
+    study_file = {"selection_seed": 2000, "report_seed": 1000, "report_episodes": 50,
+                  "starts": [{"command": "python studies/capacity.py", "commit": "abc1234"}],
+                  **extra}  # fmt: skip
+    (root / "study.json").write_text(json.dumps(study_file))
+
+
+def test_parse_net_and_its_errors():
+    assert parse_net("512x3") == [512, 512, 512]
+    for bad in ("512", "0x2", "512x0", "512-3"):
+        with pytest.raises(ValueError, match="WIDTHxDEPTH"):
+            parse_net(bad)
+
+
+def test_the_rule_reads_selection_figures_only_and_ties_go_to_the_smaller_net():
+    runs = [
+        # the report figures favour 512x3; the selection figures 256x2
+        CapacityRun("box", "crr_gt", "512x3", 0, "", "done", report=0.9, selection=0.3),
+        CapacityRun("box", "crr_gt", "256x2", 0, "", "done", report=0.1, selection=0.5),
+        CapacityRun("lift", "crr_gt", "512x3", 0, "", "done", report=0.9, selection=0.7),
+        CapacityRun("lift", "crr_gt", "256x2", 0, "", "done", report=0.1, selection=0.5),
+        # BC's selection figures never count
+        CapacityRun("box", "bc_solved", "512x3", 0, "", "done", report=1.0, selection=1.0),
+    ]
+    chosen, scores = choose_net(runs)
+    assert chosen == "256x2" and scores == {"256x2": 0.5, "512x3": pytest.approx(0.5)}
+    runs[1].selection = 0.45
+    assert choose_net(runs)[0] == "512x3"
+
+
+def test_a_net_without_crr_gt_on_every_task_is_not_eligible():
+    runs = [
+        CapacityRun("box", "crr_gt", "512x3", 0, "", "done", selection=0.9),
+        CapacityRun("box", "crr_gt", "256x2", 0, "", "done", selection=0.2),
+        CapacityRun("lift", "crr_gt", "256x2", 0, "", "done", selection=0.2),
+        CapacityRun("lift", "crr_gt", "512x3", 0, "", "failed"),
+    ]
+    assert choose_net(runs) == ("256x2", {"256x2": 0.2, "512x3": None})
+
+
+def _study_tree(root):
+    _study_json(root, tasks=["box", "lift"], nets=["256x2", "512x3"], seeds=[0, 1])
+    for seed, (crr, bc) in enumerate([(0.6, 0.7), (0.8, 0.7)]):
+        fake_run(root, "box", "crr_gt", "512x3", seed, report=crr, selection=0.6)
+        fake_run(root, "box", "bc_solved", "512x3", seed, report=bc, selection=0.7)
+        fake_run(root, "box", "bc_de", "512x3", seed, report=0.1, selection=0.1)
+        fake_run(root, "box", "crr_gt", "256x2", seed, report=0.2, selection=0.2)
+        fake_run(root, "lift", "crr_gt", "256x2", seed, report=0.5, selection=0.4)
+    fake_run(root, "lift", "crr_gt", "512x3", 0, report=0.9, selection=0.9)
+    fake_run(root, "lift", "bc_solved", "512x3", 0, failed="train")
+    fake_run(root, "lift", "bc_solved", "256x2", 0, selection=0.5)  # trained, not evaluated
+    fake_run(root, "box", "bc_solved", "256x2", 0, report=0.5, selection=0.5, eval_seed=1000)
+
+
+def test_the_table_cells_ratio_bar_and_what_is_missing(tmp_path):
+    _study_tree(tmp_path)
+    table = capacity_table(tmp_path)
+    box = table.rows["box", "512x3"]
+    assert box["crr_gt"].success.mean == pytest.approx(0.7)
+    # two seeds: mean +- t(0.975, 1) * sd / sqrt(2) = 12.706 * 0.1414 / 1.414
+    assert box["crr_gt"].success.half_width == pytest.approx(1.27062, rel=1e-4)
+    assert table.ratio("box", "512x3") == pytest.approx(1.0)
+    lift = table.rows["lift", "512x3"]
+    assert lift["bc_solved"].failed == [0] and lift["bc_solved"].not_run == [1]
+    assert table.ratio("lift", "512x3") is None
+    assert table.rows["lift", "256x2"]["bc_solved"].pending == [0]
+    assert table.rows["lift", "256x2"]["bc_de"].text() == "not run"
+    # 512x3: box 0.6, lift 0.9 -> 0.75 against 256x2's 0.3
+    assert table.chosen == "512x3"
+    # a run evaluated during training on the report seed gives no selection figure
+    leaked = next(r for r in table.runs if r.method == "bc_solved" and r.net == "256x2"
+                  and r.task == "box")  # fmt: skip
+    assert leaked.selection is None and "the report seed" in leaked.reason
+    lines = table.markdown().splitlines()
+    assert lines[0].startswith("| task | net | CRR-GT | BC-solved | BC-D_E | CRR-GT / BC-solved")
+    box_line = next(line for line in lines if line.startswith("| box | **512x3** (chosen)"))
+    assert "| 70% ± 127 (n=2) | 70% ± 0 (n=2) | 10% ± 0 (n=2) | 1.00 | yes | +60 pts | 100% |" in (
+        box_line
+    )
+    lift_line = next(line for line in lines if line.startswith("| lift | **512x3**"))
+    assert "| 90% (n=1); not run s1 | failed s0; not run s1 |" in lift_line
+    assert "| – | – |" in lift_line
+
+
+def test_the_ratio_under_the_bar_says_no(tmp_path):
+    fake_run(tmp_path, "slide", "crr_gt", "256x2", 0, report=0.5, selection=0.5)
+    fake_run(tmp_path, "slide", "bc_solved", "256x2", 0, report=0.6, selection=0.6)
+    table = capacity_table(tmp_path)  # no study.json: the rows are what was found
+    assert table.ratio("slide", "256x2") == pytest.approx(0.5 / 0.6)
+    assert "| 0.83 | no |" in table.markdown()
+
+
+def test_cli_writes_markdown_csv_and_json(tmp_path, capsys):
+    root = tmp_path / "capacity"
+    _study_tree(root)
+    out = tmp_path / "report"
+    assert report_main(["--capacity", str(root), "--out", str(out), "--note", "FAKE RUNS"]) == 0
+    printed = capsys.readouterr().out
+    assert "chosen net: 512x3" in printed and "1 failed" in printed
+    page = (out / "capacity.md").read_text()
+    assert page.startswith("# Capacity study\n\n**FAKE RUNS**\n")
+    assert "**chosen: 512x3**" in page and "Width/depth rule: the net size" in page
+    assert "## Failed runs" in page and "lift/bc_solved-512x3-s0`: train: exit status 2" in page
+    assert "over the runs of `python studies/capacity.py` at commit `abc1234`" in page
+    with open(out / "capacity.csv", newline="") as f:
+        records = list(csv.DictReader(f))
+    assert len(records) == 2 * 2 * 3  # tasks x nets x methods
+    box = next(
+        r for r in records if (r["task"], r["net"], r["method"]) == ("box", "512x3", "crr_gt")
+    )
+    assert float(box["mean"]) == pytest.approx(0.7) and box["chosen"] == "True"
+    data = json.loads((out / "capacity.json").read_text())
+    assert data["chosen"] == "512x3" and data["scores"]["512x3"] == pytest.approx(0.75)
+    assert data["study"]["selection_seed"] == 2000 and len(data["runs"]) == 14
+
+
+def test_cli_refuses_an_empty_folder_and_two_modes(tmp_path, capsys):
+    assert report_main(["--capacity", str(tmp_path)]) == 2
+    assert "no capacity run folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        report_main([str(tmp_path), "--capacity", str(tmp_path)])
+
+
+def _args(tmp_path, *extra):
+    return study.parse_args(
+        ["--data-root", str(tmp_path / "data"), "--out", str(tmp_path / "cap"), *extra]
+    )
+
+
+def test_the_commands_of_each_method(tmp_path):
+    args = _args(tmp_path, "--tasks", "lift", "--nets", "512x3", "--seeds", "1")
+    jobs = {job.method: job for job in study.build_jobs(args)}
+    assert sorted(jobs) == ["bc_de", "bc_solved", "crr_gt"]
+    cap, data = tmp_path / "cap", tmp_path / "data"
+    common = [
+        "task=lift", "obs=features", "scale=cpu", "seed=1",
+        f"train.dataset={data}/lift-features-cpu-seed0", "agent.model.hidden_dims=[512,512,512]",
+        "train.eval_seed=2000", "train.threads=1", "train.progress=false", "resume=true",
+    ]  # fmt: skip
+    crr = jobs["crr_gt"]
+    assert crr.run_dir == cap / "lift" / "crr_gt-512x3-s1"
+    assert crr.train == [
+        "srl-train", "agent=crr_mc", "reward=gt", f"train.gt_dir={cap}/lift/gt-dataset",
+        *common, f"hydra.run.dir={crr.run_dir}",
+    ]  # fmt: skip
+    assert jobs["bc_solved"].train[1:3] == ["agent=bc", f"train.episodes={cap}/lift/solved.json"]
+    assert jobs["bc_de"].train[2] == f"train.episodes={cap}/lift/annotations-s1.json"
+    assert crr.evaluate == ["srl-eval", str(crr.run_dir), "--episodes", "50", "--seed", "1000"]
+
+
+def test_the_default_study_and_its_order():
+    args = study.parse_args([])
+    jobs = study.build_jobs(args)
+    assert len(jobs) == 5 * 2 * 3 * 3  # tasks x nets x methods x seeds
+    assert [job.seed for job in jobs] == sorted(job.seed for job in jobs)  # seed-major
+    assert jobs[0].name == "box/crr_gt-256x2-s0"
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [(["--nets", "512"], "WIDTHxDEPTH"), (["--selection-seed", "1000"], "must differ")],
+)
+def test_bad_options_are_refused(argv, message, capsys):
+    with pytest.raises(SystemExit):
+        study.parse_args(argv)
+    assert message in capsys.readouterr().err
+
+
+def _fake_job(tmp_path, name, train_code, eval_code=0):
+    """A job whose commands are python one-liners: exit codes chosen, the eval writes the
+    report file."""
+    run_dir = tmp_path / "cap" / "lift" / name
+    report = run_dir / report_eval_name()
+    train = [sys.executable, "-c",
+             f"import pathlib,sys; pathlib.Path({str(run_dir)!r}, 'summary.json').write_text('{{}}')"
+             f" if {train_code} == 0 else print('boom'); sys.exit({train_code})"]  # fmt: skip
+    evaluate = [sys.executable, "-c",
+                f"import json,pathlib,sys; pathlib.Path({str(report)!r}).write_text(json.dumps(dict(success_rate=1.0))); "
+                f"sys.exit({eval_code})"]  # fmt: skip
+    method, net, seed = name.split("-")
+    return study.Job("lift", method, net, int(seed[1:]), run_dir, train, evaluate)
+
+
+def test_a_finished_job_is_skipped_and_a_trained_one_only_evaluated(tmp_path):
+    report_file = report_eval_name()
+    job = _fake_job(tmp_path, "crr_gt-8x1-s0", train_code=0)
+    assert study.run_job(job, report_file) == "done"
+    assert (job.run_dir / "summary.json").is_file() and (job.run_dir / report_file).is_file()
+    assert study.run_job(job, report_file) == "skipped"
+    (job.run_dir / report_file).unlink()
+    job.train = [sys.executable, "-c", "raise SystemExit(9)"]  # must not run again
+    assert study.run_job(job, report_file) == "done"
+    assert (job.run_dir / "train.log").read_text().count("$ ") == 1  # the first training only
+
+
+def test_a_failed_job_is_recorded_with_its_log_and_the_others_go_on(tmp_path, monkeypatch, capsys):
+    (tmp_path / "data" / "lift-features-cpu-seed0").mkdir(parents=True)
+    (tmp_path / "data" / "lift-features-cpu-seed0" / "manifest.json").write_text("{}")
+    jobs = [_fake_job(tmp_path, "bc_solved-8x1-s0", train_code=3),
+            _fake_job(tmp_path, "crr_gt-8x1-s0", train_code=0),
+            _fake_job(tmp_path, "bc_de-8x1-s0", train_code=0)]  # fmt: skip
+    monkeypatch.setattr(study, "build_jobs", lambda args: jobs)
+    problems = {"lift/bc_de-8x1-s0": "AnnotationError: no successful episode drawn into D_E"}
+    monkeypatch.setattr(study, "prepare_inputs", lambda todo, args: problems)
+    argv = [
+        "--tasks",
+        "lift",
+        "--nets",
+        "8x1",
+        "--seeds",
+        "0",
+        "--data-root",
+        str(tmp_path / "data"),
+        "--out",
+        str(tmp_path / "cap"),
+    ]
+    assert study.main(argv) == 1
+    printed = capsys.readouterr().out
+    assert "1 done, 0 already finished, 2 failed" in printed
+    failure = json.loads((jobs[0].run_dir / "failed.json").read_text())
+    assert failure["stage"] == "train" and failure["returncode"] == 3
+    assert "boom" in (jobs[0].run_dir / failure["log"]).read_text()
+    assert (jobs[1].run_dir / report_eval_name()).is_file()
+    assert json.loads((jobs[2].run_dir / "failed.json").read_text())["stage"] == "prepare"
+    recorded = json.loads((tmp_path / "cap" / "study.json").read_text())
+    assert (recorded["selection_seed"], recorded["report_seed"]) == (2000, 1000)
+    table = capacity_table(tmp_path / "cap")
+    assert table.rows["lift", "8x1"]["bc_solved"].text() == "failed s0"
+    # a rerun retries the failed job; the finished one is skipped
+    jobs[0].train[-1] = jobs[1].train[-1].replace("crr_gt", "bc_solved")
+    monkeypatch.setattr(study, "prepare_inputs", lambda todo, args: {})
+    assert study.main(argv) == 0
+    assert not (jobs[0].run_dir / "failed.json").exists()
+    assert "2 done, 1 already finished, 0 failed" in capsys.readouterr().out
+    # another report seed in the same folder is refused
+    with pytest.raises(SystemExit, match="other settings"):
+        study.main([*argv, "--report-seed", "7"])
+
+
+def test_dry_run_prints_the_commands_and_runs_nothing(tmp_path, capsys):
+    argv = ["--tasks", "box", "--nets", "256x2", "--seeds", "0", "--out", str(tmp_path / "cap"),
+            "--dry-run"]  # fmt: skip
+    assert study.main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "# box/crr_gt-256x2-s0: todo"
+    assert lines[1].startswith("srl-train agent=crr_mc reward=gt ")
+    assert sum(line.startswith("srl-eval ") for line in lines) == 3
+    assert not (tmp_path / "cap").exists()
+
+
+@pytest.mark.slow
+def test_a_tiny_study_end_to_end(tmp_path):
+    data = tmp_path / "data"
+    env = {"MUJOCO_GL": "egl"}
+    subprocess.run(
+        ["srl-generate", "task=lift", "obs=features", "scale=tiny", f"data.root={data}"],
+        check=True, capture_output=True, env={**__import__("os").environ, **env},
+    )  # fmt: skip
+    out = tmp_path / "cap"
+    argv = ["--tasks", "lift", "--nets", "8x1", "--seeds", "0", "--data-root", str(data),
+            "--data-scale", "tiny", "--scale", "tiny", "--out", str(out),
+            "--report-episodes", "1", "--override", "train.steps=10"]  # fmt: skip
+    assert study.main(argv) == 0
+    solved = json.loads((out / "lift" / "solved.json").read_text())
+    assert solved and all(isinstance(i, int) for i in solved)
+    assert (out / "lift" / "gt-dataset" / "manifest.json").is_file()
+    crr = out / "lift" / "crr_gt-8x1-s0"
+    assert "eval_seed: 2000" in (crr / "config.yaml").read_text()
+    assert json.loads((crr / "eval_final_1ep_seed1000.json").read_text())["seed"] == 1000
+    assert report_main(["--capacity", str(out)]) == 0
+    table = capacity_table(out)
+    assert table.chosen == "8x1"
+    assert all(cell.done == [0] for cell in table.rows["lift", "8x1"].values())
