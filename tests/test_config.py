@@ -31,7 +31,7 @@ def test_every_group_has_its_options():
     assert options("task") == sorted(
         ["box", "insertion", "slide", "stack_banana", "lift", "place_cradle"]
     )
-    assert options("obs") == ["both", "features", "pixels"]
+    assert options("obs") == ["both", "embedding", "features", "pixels"]
     assert options("scale") == ["cpu", "paper", "quick", "tiny"]
 
 
@@ -40,10 +40,12 @@ def test_every_group_has_its_options():
     list(itertools.product(options("task"), options("obs"), options("scale"))),
 )
 def test_every_combination_composes_and_validates(task, obs, scale):
-    cfg = make([f"task={task}", f"obs={obs}", f"scale={scale}"])
+    # obs=embedding names its encoder (a reward run's file) and emits pixels
+    encoder = ["obs.encoder=reward_model.pt"] if obs == "embedding" else []
+    cfg = make([f"task={task}", f"obs={obs}", f"scale={scale}", *encoder])
     objects = validate(cfg)
     assert objects["task"].name == task
-    assert objects["obs"].env == obs
+    assert objects["obs"].env == ("pixels" if obs == "embedding" else obs)
     assert objects["scale"].name == scale
     assert cfg.demo.episodes == objects["scale"].demo_episodes
 

@@ -18,6 +18,7 @@ __all__ = [
     "GenerateRunConfig",
     "NetInput",
     "ObsConfig",
+    "PolicyInput",
     "RootConfig",
     "ScaleConfig",
     "ScaleName",
@@ -28,6 +29,9 @@ __all__ = [
 EnvObs = choice("EnvObs", OBS_TYPES)
 #: What a reward net or a policy reads.
 NetInput = choice("NetInput", ("pixels", "features"))
+#: What a policy reads: a net input, or ``embedding``: a frozen pixel encoder's cached
+#: embedding of the cameras (``obs.encoder``), with ``proprio``.
+PolicyInput = choice("PolicyInput", ("pixels", "features", "embedding"))
 ScaleName = choice("ScaleName", ("tiny", "quick", "cpu", "paper"))
 #: Where ``srl-generate``'s workers run: processes here, or TorchRL's Ray collector.
 Backend = choice("Backend", ("local", "ray"))
@@ -63,17 +67,28 @@ class ObsConfig:
 
     env: EnvObs = EnvObs.pixels  # what the env emits: pixels | features | both
     reward: NetInput = NetInput.pixels  # what the reward net reads
-    policy: NetInput = NetInput.pixels  # what the policy and critic read
+    policy: PolicyInput = PolicyInput.pixels  # what the policy and critic read
     image_size: int = 64  # camera height and width
+    # policy=embedding: the frozen pixel encoder, an srl-reward run's reward_model.pt
+    # (obs.reward=pixels) or its folder; its embeddings are cached beside the dataset
+    encoder: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
 
     def __post_init__(self) -> None:
         for key in ("reward", "policy"):
             value = getattr(self, key)
-            if self.env not in (value, "both"):
+            needs = "pixels" if value == "embedding" else value
+            if self.env not in (needs, "both"):
+                shown = "" if needs == value else f" ({needs})"
                 raise ValueError(
-                    f"obs.{key}={str(value)!r} needs the env to emit it, but "
+                    f"obs.{key}={str(value)!r} needs the env to emit it{shown}, but "
                     f"obs.env={str(self.env)!r}; use obs.env=both."
                 )
+        if self.policy == "embedding" and not self.encoder:
+            raise ValueError(
+                "obs.policy='embedding' needs obs.encoder: the reward_model.pt of an "
+                "srl-reward run with obs.reward=pixels, e.g. obs.encoder=runs/srl-reward/"
+                "<run>/reward=tgr_i,supervision=episode,budget=1/reward_model.pt."
+            )
         check_positive("obs.image_size", self.image_size)
 
 

@@ -158,7 +158,7 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
                 self._name_the_hash_mismatch()
         self.obs_keys = observation_keys(self.manifest.obs)
         self.hidden_keys = () if with_ground_truth else HIDDEN_KEYS
-        storage = TrajectoryStorage(steps, final, self.obs_keys, self.hidden_keys)
+        storage = self._make_storage(steps, final)
         super().__init__(
             storage=storage,
             sampler=sampler if sampler is not None else RandomSampler(),
@@ -167,6 +167,11 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
             transform=transform,
             prefetch=prefetch,
         )
+
+    def _make_storage(self, steps: TensorDictBase, final: TensorDictBase) -> TrajectoryStorage:
+        """The storage over the opened ``steps`` and ``final`` parts (a subclass may swap
+        columns: :class:`~srl.data.embeddings.EmbeddedDataset`)."""
+        return TrajectoryStorage(steps, final, self.obs_keys, self.hidden_keys)
 
     def _name_the_hash_mismatch(self) -> None:
         """Raises for a content hash that differs: naming the file and key whose sha256

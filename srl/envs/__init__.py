@@ -1,5 +1,6 @@
 """srl's simulated robot: Jaco manipulation tasks as TorchRL environments, with experts,
-the observation layout (:mod:`srl.envs.layout`) and its transforms (:mod:`srl.envs.transforms`).
+the observation layout (:mod:`srl.envs.layout`) and its transforms (:mod:`srl.envs.transforms`,
+:mod:`srl.envs.embedding`).
 
 Importing this package sets ``MUJOCO_GL=egl`` unless it is already set (see
 :mod:`srl.envs.gl`); import it before anything else that imports dm_control.
@@ -9,10 +10,12 @@ from srl.envs.gl import configure_backend
 
 configure_backend()
 
+from srl.envs.embedding import FrozenEmbedding  # noqa: E402
 from srl.envs.jaco_env import OBS_TYPES, JacoEnv, make_env  # noqa: E402
 from srl.envs.layout import (  # noqa: E402
     FEATURES_KEY,
     HAND_FRAME_KEY,
+    PIXEL_EMBEDDING_KEY,
     PIXEL_KEYS,
     PROPRIO_DIM,
     PROPRIO_KEY,
@@ -28,11 +31,13 @@ __all__ = [
     "HAND_FRAME_KEY",
     "OBS_TYPES",
     "PAPER_TASKS",
+    "PIXEL_EMBEDDING_KEY",
     "PIXEL_KEYS",
     "PROPRIO_DIM",
     "PROPRIO_KEY",
     "TASKS",
     "ExpertPolicy",
+    "FrozenEmbedding",
     "HandFrame",
     "JacoEnv",
     "features_dim",

@@ -14,6 +14,7 @@ __all__ = [
     "HAND_FRAME_KEY",
     "IMAGE_SIZE",
     "OBS_KEYS",
+    "PIXEL_EMBEDDING_KEY",
     "PIXEL_KEYS",
     "PROPRIO_DIM",
     "PROPRIO_HAND_ROTATION",
@@ -50,6 +51,11 @@ GOAL_GRIP = slice(3, 6)
 
 #: The :class:`~srl.envs.transforms.HandFrame` terms: ``features`` in the hand's frame.
 HAND_FRAME_KEY = "hand_frame"
+
+#: A frozen pixel encoder's embedding of both cameras (:class:`srl.envs.FrozenEmbedding` on
+#: the env, the cache of :mod:`srl.data.embeddings` on a dataset): what an
+#: ``obs.policy=embedding`` policy reads, with ``proprio``. Its size is the encoder's.
+PIXEL_EMBEDDING_KEY = "pixel_embedding"
 
 #: The observation keys an env of each ``obs`` type writes (and a dataset of it stores).
 OBS_KEYS = {

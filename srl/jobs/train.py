@@ -5,7 +5,9 @@
 ``logs/``, ``eval.jsonl``, ``checkpoints/last.pt``, ``final.pt`` and ``summary.json``.
 With ``reward=gt`` (and an agent that reads rewards) the dataset is relabelled with the
 ground truth first, once, into ``<dataset's parent>/relabelled/<name>-gt`` or
-``train.gt_dir`` (CRR-GT, the paper's upper bound).
+``train.gt_dir`` (CRR-GT, the paper's upper bound). With ``obs.policy=embedding`` the batches
+read the training dataset's cache of ``obs.encoder``'s embeddings, computed once when it is
+missing (:func:`srl.jobs.embeddings.embedding_cache`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,16 @@ from tqdm.contrib.logging import logging_redirect_tqdm
 
 from srl.config import SCHEMAS, differences, env_kwargs, flatten, resolve_defaults, validate
 from srl.data import TrajectoryDataset
-from srl.envs import FEATURES_KEY, PROPRIO_KEY, HandFrame, make_env
+from srl.data.embeddings import EmbeddedDataset
+from srl.envs import (
+    FEATURES_KEY,
+    PIXEL_EMBEDDING_KEY,
+    PROPRIO_KEY,
+    FrozenEmbedding,
+    HandFrame,
+    make_env,
+)
+from srl.jobs.embeddings import embedding_cache, frozen_encoder
 from srl.jobs.paths import writable_problem
 from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
@@ -54,11 +65,18 @@ log = logging.getLogger(__name__)
 NORMALIZATION_ROWS = 50_000
 
 
-def policy_transform(agent_cfg, obs: str, num_props: int) -> Transform | None:
+def policy_transform(
+    agent_cfg, obs: str, num_props: int, *, encoder: str | None = None
+) -> Transform | None:
     """What turns observations into the policy encoder's inputs, on the env and the batches:
-    :class:`~srl.envs.HandFrame` for a ``features`` policy with ``hand_frame``, else ``None``."""
+    :class:`~srl.envs.HandFrame` for a ``features`` policy with ``hand_frame``;
+    :class:`~srl.envs.FrozenEmbedding` of ``encoder`` (``obs.encoder``) for an ``embedding``
+    policy (whose batches read the same embedding from the dataset's cache instead); else
+    ``None``."""
     if obs == "features" and agent_cfg.model.hand_frame:
         return HandFrame(num_props)
+    if obs == "embedding":
+        return FrozenEmbedding(frozen_encoder(encoder))
     return None
 
 
@@ -66,7 +84,7 @@ def make_policy_env(task, obs, agent_cfg, *, seed: int | None) -> EnvBase:
     """The task's env as the agent's policy reads it: ``make_env`` with the ``task`` and
     ``obs`` schemas, in a ``TransformedEnv`` with :func:`policy_transform` if there is one."""
     env = make_env(task.name, seed=seed, **env_kwargs(task, obs))
-    transform = policy_transform(agent_cfg, obs.policy, env.num_props)
+    transform = policy_transform(agent_cfg, obs.policy, env.num_props, encoder=obs.encoder)
     return env if transform is None else TransformedEnv(env, transform)
 
 
@@ -198,20 +216,30 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     if train_cfg.episodes is not None:
         ids = episode_ids(train_cfg.episodes, plain.num_episodes)
         sampler = plain.subset_sampler(ids)  # global RNG: checkpointed
-    dataset = TrajectoryDataset(
+    open_dataset = TrajectoryDataset
+    if obs.policy == "embedding":  # the batches read the cache, the env runs the encoder
+        cache, encoder_hash = embedding_cache(plain, obs.encoder, device=device, verify=verify)
+        open_dataset = functools.partial(EmbeddedDataset, cache=cache, encoder_hash=encoder_hash)
+    dataset = open_dataset(
         train_cfg.dataset, batch_size=train_cfg.batch, sampler=sampler, check_values=True,
         verify=verify,
     )  # fmt: skip
     features_dim = None
     normalization = None
     proprio_dim = dataset.manifest.keys["steps"]["proprio"].shape[-1]
-    transform = policy_transform(agent_cfg, obs.policy, num_props)
+    transform = (
+        None if obs.policy == "embedding" else policy_transform(agent_cfg, obs.policy, num_props)
+    )
     if transform is not None:
         dataset.append_transform(transform)
     if obs.policy == "features":
         features_dim = dataset.manifest.keys["steps"]["features"].shape[-1]
         keys = (FEATURES_KEY, PROPRIO_KEY, *(transform.out_keys if transform else ()))
         normalization = feature_normalization(plain, root.seed, keys=keys, transform=transform)
+    elif obs.policy == "embedding":
+        features_dim = dataset.embedding_dim
+        keys = (PIXEL_EMBEDDING_KEY, PROPRIO_KEY)
+        normalization = feature_normalization(dataset, root.seed, keys=keys)
     agent = make_agent(
         agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=root.gamma,
         features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,

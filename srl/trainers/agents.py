@@ -6,12 +6,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import torch
+from tensordict.nn import TensorDictModule
 from torch import Tensor
 from torchrl.objectives import HardUpdate, LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
-from srl.envs.layout import PROPRIO_DIM, hand_frame_dim
-from srl.nets import make_actor, make_critic, make_encoder
+from srl.envs.layout import PIXEL_EMBEDDING_KEY, PROPRIO_DIM, PROPRIO_KEY, hand_frame_dim
+from srl.nets import EMBEDDING_KEY, FeatureEncoder, make_actor, make_critic, make_encoder
 from srl.objectives import (
     ActorPolicy,
     BCLoss,
@@ -62,11 +63,15 @@ def make_agent(
     Args:
         cfg: the ``agent`` config: a :class:`~srl.config.CRRAgentConfig`,
             :class:`~srl.config.D4PGAgentConfig` or :class:`~srl.config.BCAgentConfig`.
-        obs: ``"features"`` or ``"pixels"``: what the policy reads.
+        obs: ``"features"``, ``"pixels"`` or ``"embedding"``: what the policy reads
+            (``embedding``: a frozen pixel encoder's ``pixel_embedding`` and ``proprio``,
+            standardised and concatenated as ``features`` are, so the actor and critic cost
+            what a feature policy's do).
         action_low: the env's lower action bounds.
         action_high: the env's upper action bounds.
         gamma: discount.
-        features_dim: size of ``features`` (``obs="features"``).
+        features_dim: size of ``features`` (``obs="features"``), or of ``pixel_embedding``
+            (``obs="embedding"``).
         proprio_dim: size of ``proprio``.
         num_props: props in ``features`` (the env's ``num_props``), for ``cfg.model.hand_frame``:
             the encoder then reads ``hand_frame`` too, which the env and the batches must
@@ -79,7 +84,14 @@ def make_agent(
         An :class:`Agent`.
     """
     model = cfg.model
-    if obs == "features":
+    if obs == "embedding":
+        encoder = TensorDictModule(
+            FeatureEncoder(features_dim, proprio_dim, embed_dim=None),
+            in_keys=[PIXEL_EMBEDDING_KEY, PROPRIO_KEY], out_keys=[EMBEDDING_KEY],
+        )  # fmt: skip
+        if normalization is not None:
+            encoder.module.set_normalization(*normalization)
+    elif obs == "features":
         encoder = make_encoder(
             "features", features_dim=features_dim, proprio_dim=proprio_dim, embed_dim=None,
             hand_frame_dim=hand_frame_dim(features_dim, num_props) if model.hand_frame else 0,
