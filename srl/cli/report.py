@@ -63,7 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     if sum(x is not None for x in (args.root, args.rewards, args.capacity)) != 1:
-        parser.error("give one of MULTIRUN_DIR, --rewards ROOT... or --capacity STUDY_DIR")
+        parser.error(
+            "give one of MULTIRUN_DIR, --rewards ROOT... and --capacity STUDY_DIR, not two"
+        )
     if (args.rewards or args.capacity) and args.skip_invalid:
         parser.error("--skip-invalid reads result.json files, not --rewards' or --capacity's")
     logging.basicConfig(level=logging.WARNING, format="srl-report: %(levelname)s: %(message)s")

@@ -99,10 +99,10 @@ def test_cli_errors_exit_2_or_usage(tmp_path, capsys):
     assert "no srl-reward run (no metrics.json)" in capsys.readouterr().err
     with pytest.raises(SystemExit) as usage:
         main([str(tmp_path), "--rewards", str(tmp_path)])
-    assert usage.value.code == 2 and "not both" in capsys.readouterr().err
+    assert usage.value.code == 2 and "not two" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main([])
-    assert "one of the two" in capsys.readouterr().err
+    assert "give one of MULTIRUN_DIR" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["--rewards", str(tmp_path), "--skip-invalid"])
     assert "--skip-invalid reads result.json files" in capsys.readouterr().err
