@@ -52,7 +52,8 @@ train:
   log_every: 100        # updates between logged losses
   progress: true        # tqdm bar
   threads: 1            # torch threads
-  compile: ${scale.train_compile}   # torch.compile the loss (the cpu scale: on)
+  compile: ${scale.train_compile}   # torch.compile the whole update (the cpu scale: on)
+  precision: ${scale.train_precision}  # the agent's nets: fp32 | bf16 autocast (the cpu scale: bf16)
 resume: false           # srl-train: continue from the run directory's last checkpoint
 
 # `srl-demo` (what `make run` runs until the full pipeline exists): the scripted expert

@@ -9,7 +9,6 @@ model:
   hidden_dims: [256, 256]
   actor_std: 0.1           # null: tanh-Gaussian with learned sigma | a float: fixed-sigma Gaussian (fraction of the half range)
   hand_frame: true
-  pixel_precision: fp32
 optim:
   lr: 3e-4
   lr_schedule: cosine      # constant | cosine (decays to 0 over train.steps)

@@ -22,7 +22,6 @@ model:
   hidden_dims: [256, 256]
   actor_std: null          # tanh-Gaussian with learned sigma (CRR's)
   hand_frame: true         # features: also the object terms in the hand's frame
-  pixel_precision: fp32    # pixels: the conv trunk's arithmetic, fp32 | bf16 (autocast)
   # Categorical (C51): Wang et al. train a distributional critic (eq. 1 with a
   # cross-entropy, as in D4PG), and so does Acme's CRR, which the paper ran.
   critic: categorical

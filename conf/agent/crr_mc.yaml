@@ -22,7 +22,6 @@ model:
   hidden_dims: [256, 256]
   actor_std: 0.1           # departure: fixed-sigma Gaussian (fraction of the half range), not a learned sigma
   hand_frame: true
-  pixel_precision: fp32
   critic: categorical      # C51 on v_min..v_max, num_atoms (Q >= v_min)
   num_atoms: 51
   v_min: 0.0

@@ -14,7 +14,6 @@ model:
   hidden_dims: [256, 256]
   actor_std: null
   hand_frame: true
-  pixel_precision: fp32
   critic: categorical      # D4PG's C51 critic; scalar gives DDPG
   num_atoms: 51
   v_min: 0.0

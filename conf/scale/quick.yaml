@@ -14,5 +14,6 @@ train_eval_every: 2500
 train_eval_episodes: 10
 train_checkpoint_every: 2500
 train_compile: false     # eager: the figures in docs/results/pipeline.md were made so
+train_precision: fp32     # the figures in docs/results/pipeline.md were made so
 reward_steps: 1000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256

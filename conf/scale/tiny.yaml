@@ -13,5 +13,6 @@ train_eval_every: 0       # final evaluation only
 train_eval_episodes: 1
 train_checkpoint_every: 50
 train_compile: false     # tests: compiling costs more than the run
+train_precision: fp32     # tests
 reward_steps: 40      # srl-reward: gradient steps per reward model (at most)
 reward_batch: 32

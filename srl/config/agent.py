@@ -10,10 +10,9 @@ Each nests the loss's own options under ``agent.loss`` (:class:`srl.objectives.C
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional, get_args
+from typing import Any, Optional
 
 from srl.config.choices import check_choice, check_positive, choice, enum_schema
-from srl.nets.encoders import ConvPrecision
 from srl.objectives import CRRConfig, D4PGConfig
 
 __all__ = [
@@ -41,7 +40,6 @@ LrSchedule = choice("LrSchedule", ("constant", "cosine"))
 CriticHead = choice("CriticHead", ("scalar", "categorical"))
 TargetUpdate = choice("TargetUpdate", ("soft", "hard"))
 PolicyKind = choice("PolicyKind", ("actor", "cwp"))
-Precision = choice("Precision", get_args(ConvPrecision))
 
 
 #: ``agent.loss`` of CRR (``crr``, ``crr_mc``): :class:`srl.objectives.CRRConfig`.
@@ -60,13 +58,11 @@ class ModelConfig:
             with that fixed σ, a fraction of each action's half range (BC with it is MSE).
         hand_frame: features: also the object terms in the hand's frame
             (:class:`srl.envs.HandFrame`).
-        pixel_precision: pixels: the conv trunk's arithmetic, ``fp32`` or ``bf16`` (autocast).
     """
 
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     actor_std: Optional[float] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     hand_frame: bool = True
-    pixel_precision: Precision = Precision.fp32
 
     def __post_init__(self) -> None:
         if not self.hidden_dims or min(self.hidden_dims) < 1:

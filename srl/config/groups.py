@@ -10,6 +10,7 @@ from typing import Optional
 from srl.config.choices import check_choice, check_positive, choice
 from srl.envs.jaco_env import OBS_TYPES
 from srl.envs.tasks import TASKS
+from srl.nets.precision import PRECISIONS
 
 __all__ = [
     "Backend",
@@ -19,6 +20,7 @@ __all__ = [
     "NetInput",
     "ObsConfig",
     "PolicyInput",
+    "Precision",
     "RootConfig",
     "ScaleConfig",
     "ScaleName",
@@ -33,6 +35,8 @@ NetInput = choice("NetInput", ("pixels", "features"))
 #: embedding of the cameras (``obs.encoder``), with ``proprio``.
 PolicyInput = choice("PolicyInput", ("pixels", "features", "embedding"))
 ScaleName = choice("ScaleName", ("tiny", "quick", "cpu", "paper"))
+#: The arithmetic of the agent's nets (:mod:`srl.nets.precision`).
+Precision = choice("Precision", PRECISIONS)
 #: Where ``srl-generate``'s workers run: processes here, or TorchRL's Ray collector.
 Backend = choice("Backend", ("local", "ray"))
 
@@ -105,7 +109,8 @@ class ScaleConfig:
     train_eval_every: int = 5000  # srl-train: updates between evaluations (0: final only)
     train_eval_episodes: int = 20  # srl-train: env episodes per evaluation
     train_checkpoint_every: int = 1000  # srl-train: updates between checkpoints
-    train_compile: bool = False  # srl-train: torch.compile the loss (train.compile's default)
+    train_compile: bool = False  # srl-train: torch.compile the whole update (train.compile)
+    train_precision: Precision = Precision.fp32  # srl-train: fp32 | bf16 nets (train.precision)
     reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
     reward_batch: int = 256  # srl-reward: rows per step
     # srl-reward with pixel reward nets (null: reward_steps / reward_batch): a conv net

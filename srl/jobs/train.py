@@ -243,7 +243,7 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     agent = make_agent(
         agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=root.gamma,
         features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,
-        normalization=normalization,
+        normalization=normalization, precision=train_cfg.precision,
     )  # fmt: skip
     agent.loss.to(device)
     batch_transform = None
@@ -286,7 +286,7 @@ def save_run_config(cfg: DictConfig, run_dir: Path) -> Path:
 #: Keys a resumed run may change: how it reports and how fast it runs, not what it learns.
 RESUME_FREE_KEYS = frozenset(
     {"device", "data.verify"}
-    | {f"train.{k}" for k in ("progress", "threads", "logger", "log_every", "compile",
+    | {f"train.{k}" for k in ("progress", "threads", "logger", "log_every", "compile", "precision",
                               "wandb_project", "wandb_mode")}
 )  # fmt: skip
 #: The parts of a run's config that decide what it learns (see :func:`check_resumable`).

@@ -29,6 +29,7 @@ from torchrl.modules import ProbabilisticActor, TanhNormal
 
 from srl.nets.encoders import EMBEDDING_KEY
 from srl.nets.mlp import make_mlp
+from srl.nets.precision import Precision
 
 
 class ClampedTanhNormal(TanhNormal):
@@ -113,6 +114,7 @@ class FixedStdHead(nn.Module):
         std: ``σ`` as a fraction of each action's half range.
         hidden_dims: MLP hidden widths.
         layer_norm: LayerNorm in the MLP.
+        precision: the MLP's arithmetic (:mod:`srl.nets.precision`).
     """
 
     def __init__(
@@ -124,11 +126,15 @@ class FixedStdHead(nn.Module):
         std: float,
         hidden_dims: Sequence[int] = (256, 256),
         layer_norm: bool = False,
+        precision: Precision = "fp32",
     ) -> None:
         super().__init__()
         if not std > 0:
             raise ValueError(f"std must be > 0, got {std}.")
-        self.net = make_mlp(in_dim, low.shape[0], hidden_dims=hidden_dims, layer_norm=layer_norm)
+        self.net = make_mlp(
+            in_dim, low.shape[0], hidden_dims=hidden_dims, layer_norm=layer_norm,
+            precision=precision,
+        )  # fmt: skip
         self.register_buffer("low", low.clone())
         self.register_buffer("half_range", (high - low) / 2)
         self.std = std
@@ -152,6 +158,7 @@ class TanhGaussianHead(nn.Module):
         layer_norm: LayerNorm in the MLP.
         log_std_min: lower bound of ``log σ``.
         log_std_max: upper bound of ``log σ``.
+        precision: the MLP's arithmetic (:mod:`srl.nets.precision`).
 
     Examples:
         >>> head = TanhGaussianHead(6, 9, hidden_dims=(16,))
@@ -169,13 +176,17 @@ class TanhGaussianHead(nn.Module):
         layer_norm: bool = False,
         log_std_min: float = -5.0,
         log_std_max: float = 2.0,
+        precision: Precision = "fp32",
     ) -> None:
         super().__init__()
         if not log_std_min < log_std_max:
             raise ValueError(
                 f"log_std_min must be < log_std_max, got {log_std_min} and {log_std_max}."
             )
-        self.net = make_mlp(in_dim, 2 * action_dim, hidden_dims=hidden_dims, layer_norm=layer_norm)
+        self.net = make_mlp(
+            in_dim, 2 * action_dim, hidden_dims=hidden_dims, layer_norm=layer_norm,
+            precision=precision,
+        )  # fmt: skip
         self.log_std_min = log_std_min
         self.log_std_max = log_std_max
 
@@ -200,6 +211,7 @@ def make_actor(
     log_std_max: float = 2.0,
     action_eps: float = 1e-3,
     std: float | None = None,
+    precision: Precision = "fp32",
 ) -> ProbabilisticActor:
     """A Gaussian ``ProbabilisticActor`` whose actions lie in ``[action_low, action_high]``.
 
@@ -217,6 +229,8 @@ def make_actor(
         std: ``None`` for the tanh-Gaussian with learned ``σ``; a float for
             :class:`BoundedMeanNormal` with that fixed ``σ`` (fraction of the half range;
             the ``log_std_*`` and ``action_eps`` arguments are then unused).
+        precision: the MLP's arithmetic (:mod:`srl.nets.precision`); ``loc`` and
+            ``scale`` are float32 either way, and so is ``log_prob``.
 
     Returns:
         The actor. ``actor.get_dist(td)`` gives a :class:`ClampedTanhNormal` (or a
@@ -247,12 +261,14 @@ def make_actor(
             layer_norm=layer_norm,
             log_std_min=log_std_min,
             log_std_max=log_std_max,
+            precision=precision,
         )
         dist_class, dist_kwargs = ClampedTanhNormal, {"low": low, "high": high, "eps": action_eps}
     else:
         head = FixedStdHead(
-            in_dim, low, high, std=std, hidden_dims=hidden_dims, layer_norm=layer_norm
-        )
+            in_dim, low, high, std=std, hidden_dims=hidden_dims, layer_norm=layer_norm,
+            precision=precision,
+        )  # fmt: skip
         dist_class, dist_kwargs = BoundedMeanNormal, {"low": low, "high": high}
     return ProbabilisticActor(
         TensorDictModule(head, in_keys=list(in_keys), out_keys=["loc", "scale"]),

@@ -16,6 +16,7 @@ from torch import Tensor, nn
 
 from srl.nets.encoders import EMBEDDING_KEY
 from srl.nets.mlp import make_mlp
+from srl.nets.precision import Precision
 
 CriticHead = Literal["scalar", "categorical"]
 CRITIC_HEADS = ("scalar", "categorical")
@@ -29,6 +30,7 @@ class QValueHead(nn.Module):
         action_dim: action size.
         hidden_dims: MLP hidden widths.
         layer_norm: LayerNorm in the MLP.
+        precision: the MLP's arithmetic (:mod:`srl.nets.precision`).
 
     Examples:
         >>> head = QValueHead(4, 9, hidden_dims=(8,))
@@ -43,9 +45,13 @@ class QValueHead(nn.Module):
         *,
         hidden_dims: Sequence[int] = (256, 256),
         layer_norm: bool = True,
+        precision: Precision = "fp32",
     ) -> None:
         super().__init__()
-        self.net = make_mlp(in_dim + action_dim, 1, hidden_dims=hidden_dims, layer_norm=layer_norm)
+        self.net = make_mlp(
+            in_dim + action_dim, 1, hidden_dims=hidden_dims, layer_norm=layer_norm,
+            precision=precision,
+        )  # fmt: skip
 
     def forward(self, *inputs: Tensor) -> Tensor:
         return self.net(torch.cat(inputs, dim=-1))
@@ -63,6 +69,8 @@ class CategoricalQValueHead(nn.Module):
         v_max: largest atom.
         hidden_dims: MLP hidden widths.
         layer_norm: LayerNorm in the MLP.
+        precision: the MLP's arithmetic (:mod:`srl.nets.precision`); the logits it returns
+            are float32, so the softmax and the loss are too.
 
     Attributes:
         support: buffer of shape ``(num_atoms,)``, ``linspace(v_min, v_max)``.
@@ -84,6 +92,7 @@ class CategoricalQValueHead(nn.Module):
         v_max: float = 100.0,
         hidden_dims: Sequence[int] = (256, 256),
         layer_norm: bool = True,
+        precision: Precision = "fp32",
     ) -> None:
         super().__init__()
         if num_atoms < 2 or not v_min < v_max:
@@ -91,8 +100,9 @@ class CategoricalQValueHead(nn.Module):
                 f"need num_atoms >= 2 and v_min < v_max, got {num_atoms}, {v_min}, {v_max}."
             )
         self.net = make_mlp(
-            in_dim + action_dim, num_atoms, hidden_dims=hidden_dims, layer_norm=layer_norm
-        )
+            in_dim + action_dim, num_atoms, hidden_dims=hidden_dims, layer_norm=layer_norm,
+            precision=precision,
+        )  # fmt: skip
         self.register_buffer("support", torch.linspace(v_min, v_max, num_atoms))
 
     def forward(self, *inputs: Tensor) -> tuple[Tensor, Tensor]:

@@ -7,9 +7,8 @@ reads ``features``, ``proprio`` and optionally ``hand_frame`` (written by
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Sequence
-from typing import Literal, get_args
+from typing import Literal
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -24,15 +23,15 @@ from srl.envs.layout import (
     PROPRIO_KEY,
 )
 from srl.nets.mlp import make_mlp
+from srl.nets.precision import Precision, PrecisionMLP, autocast, check_precision
 
 #: Where the encoders write, and the actor and critic read.
 EMBEDDING_KEY = "embedding"
 
 EncoderObs = Literal["pixels", "features"]
 ENCODER_OBS = ("pixels", "features")
-#: The conv trunk's arithmetic: ``fp32``, or ``bf16`` autocast (weights, gradients and
-#: everything after the trunk stay float32).
-ConvPrecision = Literal["fp32", "bf16"]
+#: An encoder's arithmetic (:mod:`srl.nets.precision`; the name the reward config reads).
+ConvPrecision = Precision
 
 
 class RandomShift(nn.Module):
@@ -97,11 +96,10 @@ class PixelEncoder(nn.Module):
         proprio_embed_dim: size of the proprio embedding.
         augment: apply :class:`RandomShift` in training mode.
         pad: the shift's padding.
-        precision: ``"bf16"`` runs the conv trunk under ``torch.autocast`` in bfloat16
-            (on this machine's AMX CPU: 2.7-3x the fp32 encoder, 1.9-2.3x a whole CRR update,
-            docs/results/speed.md; not measured on a GPU); its
-            output is cast back to float32 before the projection. ``"fp32"`` (default)
-            leaves any autocast of the caller's in force.
+        precision: ``"bf16"`` runs the encoder (conv trunk, projection, proprio MLP) in
+            bfloat16 autocast, its output float32 (:mod:`srl.nets.precision`; on this
+            machine's AMX CPU the trunk ran 2.7-3x the fp32 one, docs/results/speed.md).
+            ``"fp32"`` (default) leaves any autocast of the caller's in force.
 
     Attributes:
         out_dim: ``feature_dim + proprio_embed_dim``.
@@ -130,11 +128,7 @@ class PixelEncoder(nn.Module):
         super().__init__()
         if num_layers < 1:
             raise ValueError(f"num_layers must be >= 1, got {num_layers}.")
-        if precision not in get_args(ConvPrecision):
-            raise ValueError(
-                f"precision must be one of {get_args(ConvPrecision)}, got {precision!r}."
-            )
-        self.precision = precision
+        self.precision = check_precision(precision)
         self.num_cameras = num_cameras
         self.image_size = image_size
         self.proprio_dim = proprio_dim
@@ -147,12 +141,14 @@ class PixelEncoder(nn.Module):
         self.trunk = nn.Sequential(*layers, nn.Flatten())
         with torch.no_grad():
             flat = self.trunk(torch.zeros(1, 3, image_size, image_size)).shape[-1]
-        self.projection = nn.Sequential(
-            nn.Linear(num_cameras * flat, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh()
-        )
+        self.projection = PrecisionMLP(
+            nn.Linear(num_cameras * flat, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh(),
+            precision=precision,
+        )  # fmt: skip
         self.proprio_mlp = make_mlp(
-            proprio_dim, proprio_embed_dim, hidden_dims=(proprio_embed_dim,), layer_norm=True
-        )
+            proprio_dim, proprio_embed_dim, hidden_dims=(proprio_embed_dim,), layer_norm=True,
+            precision=precision,
+        )  # fmt: skip
         self.out_dim = feature_dim + proprio_embed_dim
 
     def _check(self, images: Sequence[Tensor], proprio: Tensor) -> None:
@@ -174,11 +170,6 @@ class PixelEncoder(nn.Module):
                 f"got {tuple(proprio.shape)}."
             )
 
-    def _autocast(self, device_type: str) -> contextlib.AbstractContextManager:
-        if self.precision == "bf16":
-            return torch.autocast(device_type, dtype=torch.bfloat16)
-        return contextlib.nullcontext()
-
     def forward(self, *inputs: Tensor) -> Tensor:
         """Encodes ``(*images, proprio)``, each with leading shape ``batch``.
 
@@ -192,8 +183,8 @@ class PixelEncoder(nn.Module):
         stacked = torch.stack(images, dim=len(batch))  # (*batch, K, H, W, 3)
         x = stacked.reshape(-1, size, size, 3)  # (*batch, K, H, W, 3) -> (N*K, H, W, 3)
         x = self.shift(x.permute(0, 3, 1, 2))  # (N*K, H, W, 3) -> (N*K, 3, H, W), uint8
-        with self._autocast(x.device.type):
-            maps = self.trunk(x.float().div_(255.0)).float()  # (N*K, flat)
+        with autocast(self.precision, x.device.type):
+            maps = self.trunk(x.float().div_(255.0))  # (N*K, flat), bf16 under autocast
         maps = maps.reshape(*batch, -1)  # (N*K, flat) -> (*batch, K*flat)
         return torch.cat([self.projection(maps), self.proprio_mlp(proprio)], dim=-1)
 
@@ -217,6 +208,8 @@ class FeatureEncoder(nn.Module):
             concatenation).
         hidden_dims: the MLP's hidden widths.
         layer_norm: LayerNorm in the MLP.
+        precision: the MLP's arithmetic (:mod:`srl.nets.precision`); the standardisation
+            stays float32.
 
     Attributes:
         in_dims: the sizes of the vectors ``forward`` takes, in order.
@@ -241,8 +234,10 @@ class FeatureEncoder(nn.Module):
         embed_dim: int | None = 256,
         hidden_dims: Sequence[int] = (256,),
         layer_norm: bool = True,
+        precision: Precision = "fp32",
     ) -> None:
         super().__init__()
+        check_precision(precision)
         self.in_dims = (features_dim, proprio_dim, *extra_dims)
         if any(dim < 1 for dim in self.in_dims):
             raise ValueError(f"FeatureEncoder's input sizes must be >= 1, got {self.in_dims}.")
@@ -259,6 +254,7 @@ class FeatureEncoder(nn.Module):
                 hidden_dims=hidden_dims,
                 layer_norm=layer_norm,
                 output_activation=nn.ReLU,
+                precision=precision,
             )
             self.out_dim = embed_dim
 

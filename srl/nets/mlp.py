@@ -10,6 +10,8 @@ from collections.abc import Sequence
 
 from torch import nn
 
+from srl.nets.precision import Precision, PrecisionMLP
+
 
 def make_mlp(
     in_features: int,
@@ -19,7 +21,8 @@ def make_mlp(
     layer_norm: bool = False,
     activation: type[nn.Module] = nn.ReLU,
     output_activation: type[nn.Module] | None = None,
-) -> nn.Sequential:
+    precision: Precision = "fp32",
+) -> PrecisionMLP:
     """Builds ``Linear -> [LayerNorm] -> activation`` blocks and a final ``Linear``.
 
     Args:
@@ -31,9 +34,12 @@ def make_mlp(
             drifting in offline training).
         activation: hidden activation class.
         output_activation: optional activation class after the last ``Linear``.
+        precision: ``"bf16"`` runs the layers under bfloat16 autocast and returns float32
+            (:class:`~srl.nets.precision.PrecisionMLP`); weights stay float32.
 
     Returns:
-        An ``nn.Sequential`` mapping ``(..., in_features)`` to ``(..., out_features)``.
+        An ``nn.Sequential`` (a :class:`~srl.nets.precision.PrecisionMLP`) mapping
+        ``(..., in_features)`` to ``(..., out_features)``.
 
     Examples:
         >>> import torch
@@ -52,4 +58,4 @@ def make_mlp(
     layers.append(nn.Linear(width, out_features))
     if output_activation is not None:
         layers.append(output_activation())
-    return nn.Sequential(*layers)
+    return PrecisionMLP(*layers, precision=precision)

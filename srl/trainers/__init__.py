@@ -5,13 +5,12 @@ from srl.trainers.collector import OfflineCollector
 from srl.trainers.hooks import (
     Checkpoint,
     Evaluation,
-    FiniteLossStepper,
     LRSchedule,
-    NonFiniteLossError,
     ReturnToGo,
     RNGState,
     SampleBatch,
     TargetUpdate,
+    UpdateStepper,
 )
 from srl.trainers.offline import (
     DatasetNotReadyError,
@@ -22,13 +21,14 @@ from srl.trainers.offline import (
     make_offline_trainer,
     write_summary,
 )
+from srl.trainers.update import NonFiniteLossError, UpdateStep
 
 __all__ = [
     "Agent",
     "Checkpoint",
     "DatasetNotReadyError",
     "Evaluation",
-    "FiniteLossStepper",
+    "UpdateStepper",
     "LRSchedule",
     "NonFiniteLossError",
     "OfflineCollector",
@@ -39,6 +39,7 @@ __all__ = [
     "SampleBatch",
     "TargetUpdate",
     "TrainConfig",
+    "UpdateStep",
     "check_dataset",
     "make_agent",
     "make_offline_trainer",

@@ -13,6 +13,7 @@ from torchrl.objectives.utils import TargetNetUpdater
 
 from srl.envs.layout import PIXEL_EMBEDDING_KEY, PROPRIO_DIM, PROPRIO_KEY, hand_frame_dim
 from srl.nets import EMBEDDING_KEY, FeatureEncoder, make_actor, make_critic, make_encoder
+from srl.nets.precision import Precision
 from srl.objectives import (
     ActorPolicy,
     BCLoss,
@@ -52,6 +53,7 @@ def make_agent(
     proprio_dim: int = PROPRIO_DIM,
     num_props: int = 0,
     normalization: tuple[Tensor, Tensor] | None = None,
+    precision: Precision = "fp32",
 ) -> Agent:
     """Builds the encoder, actor and critic of ``cfg`` and the loss that trains them.
 
@@ -79,6 +81,8 @@ def make_agent(
         normalization: ``(loc, scale)`` of the feature encoder's
             :meth:`~srl.nets.FeatureEncoder.inputs`, set before the loss copies the
             targets (:func:`srl.jobs.train.feature_normalization` computes them).
+        precision: every net's arithmetic, ``fp32`` or ``bf16`` (:mod:`srl.nets.precision`;
+            ``train.precision``).
 
     Returns:
         An :class:`Agent`.
@@ -95,13 +99,16 @@ def make_agent(
         encoder = make_encoder(
             "features", features_dim=features_dim, proprio_dim=proprio_dim, embed_dim=None,
             hand_frame_dim=hand_frame_dim(features_dim, num_props) if model.hand_frame else 0,
+            precision=precision,
         )  # fmt: skip
         if normalization is not None:
             encoder.module.set_normalization(*normalization)
     else:
-        encoder = make_encoder("pixels", proprio_dim=proprio_dim, precision=model.pixel_precision)
+        encoder = make_encoder("pixels", proprio_dim=proprio_dim, precision=precision)
     dim, hidden = encoder.module.out_dim, tuple(model.hidden_dims)
-    actor = make_actor(dim, action_low, action_high, hidden_dims=hidden, std=model.actor_std)
+    actor = make_actor(
+        dim, action_low, action_high, hidden_dims=hidden, std=model.actor_std, precision=precision
+    )
     options = getattr(cfg, "loss", None)
     if options is None:  # BC: no critic, no loss options
         loss = BCLoss(actor, encoder_network=encoder)
@@ -111,7 +118,10 @@ def make_agent(
         if model.critic == "categorical"
         else {}
     )
-    critic = make_critic(dim, action_low.numel(), head=model.critic, hidden_dims=hidden, **kwargs)
+    critic = make_critic(
+        dim, action_low.numel(), head=model.critic, hidden_dims=hidden, precision=precision,
+        **kwargs,
+    )  # fmt: skip
     loss_cls = CRRLoss if isinstance(options, CRRConfig) else D4PGLoss
     loss = loss_cls(actor, critic, encoder_network=encoder, config=options)
     loss.make_value_estimator(gamma=gamma)

@@ -20,9 +20,10 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.objectives.utils import TargetNetUpdater
-from torchrl.trainers.trainers import DefaultOptimizationStepper, Trainer, TrainerHookBase
+from torchrl.trainers.trainers import OptimizationStepper, Trainer, TrainerHookBase
 
 from srl.evaluation import evaluate
+from srl.trainers.update import UpdateStep
 
 log = logging.getLogger(__name__)
 
@@ -33,40 +34,22 @@ RNG_STATE_GLOBALS = (
 )  # fmt: skip
 
 
-class NonFiniteLossError(RuntimeError):
-    """A loss term was NaN or infinite; training stopped before the optimiser stepped."""
+class UpdateStepper(OptimizationStepper):
+    """TorchRL's optimisation stepper for srl: each update is one :class:`UpdateStep`
+    call (losses, backward, clip, optimiser, targets; compiled as a whole with
+    ``train.compile``), which refuses a non-finite ``loss_*`` term before it reaches the
+    weights: :class:`NonFiniteLossError` names the step and the key, and no checkpoint is
+    written after it.
 
-    def __init__(self, step: int, key: str, value: float) -> None:
-        super().__init__(
-            f"non-finite loss at step {step}: {key} = {value}; training stopped, the last "
-            "checkpoint (if any) is the last good one."
-        )
-        self.step, self.key, self.value = step, key, value
-
-
-class FiniteLossStepper(DefaultOptimizationStepper):
-    """TorchRL's default step (sum of ``loss_*``, backward, clip, step) that refuses NaN.
-
-    Every ``loss_*`` entry is checked before ``backward``; a non-finite one raises
-    :class:`NonFiniteLossError` naming the step and the key, so no poisoned update
-    reaches the weights and no checkpoint is written after it.
+    Args:
+        update: the update step; its optimiser is the trainer's.
     """
 
+    def __init__(self, update: UpdateStep) -> None:
+        self.update = update
+
     def step(self, trainer: Trainer, sub_batch: TensorDictBase) -> TensorDictBase:
-        losses = trainer.compute_loss(sub_batch)
-        for key, value in losses.items():
-            if key.startswith("loss") and not bool(torch.isfinite(value).all()):
-                raise NonFiniteLossError(trainer._optim_count, key, float(value.detach()))
-        loss = sum(v for k, v in losses.items() if k.startswith("loss"))
-        loss.backward()
-        grad_norm = self._compute_and_clip_grad_norm(
-            trainer.optimizer, trainer.clip_grad_norm, trainer.clip_norm
-        )
-        trainer.optimizer.step()
-        trainer.optimizer.zero_grad()
-        out = losses.detach()
-        out["grad_norm"] = torch.tensor(grad_norm)
-        return out
+        return self.update(sub_batch, step=trainer._optim_count)
 
 
 class ReturnToGo:
@@ -118,7 +101,9 @@ class SampleBatch(TrainerHookBase):
 
 
 class TargetUpdate(TrainerHookBase):
-    """``post_optim``: steps a TorchRL ``SoftUpdate``/``HardUpdate``; keeps its counter.
+    """The checkpointed state of a TorchRL ``SoftUpdate``/``HardUpdate`` (and, with
+    ``register(..., step=True)``, a ``post_optim`` hook that steps it; srl's trainer steps
+    it inside :class:`UpdateStep` instead).
 
     :class:`~torchrl.objectives.HardUpdate` counts calls and copies on every
     ``(interval + 1)``-th; the counter is saved so that a resumed run copies on the same
@@ -138,8 +123,9 @@ class TargetUpdate(TrainerHookBase):
         if state_dict.get("counter") is not None:
             self.updater.counter = state_dict["counter"]
 
-    def register(self, trainer: Trainer, name: str = "target_update") -> None:
-        trainer.register_op("post_optim", self)
+    def register(self, trainer: Trainer, name: str = "target_update", *, step: bool = True) -> None:
+        if step:
+            trainer.register_op("post_optim", self)
         trainer.register_module(name, self)
 
 

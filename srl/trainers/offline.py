@@ -25,18 +25,20 @@ from torchrl.trainers import Trainer
 from tqdm import tqdm
 
 from srl.data import TrajectoryDataset
+from srl.nets.precision import Precision, check_precision
 from srl.optim import adam
 from srl.trainers.agents import Agent
 from srl.trainers.collector import OfflineCollector
 from srl.trainers.hooks import (
     Checkpoint,
     Evaluation,
-    FiniteLossStepper,
     LRSchedule,
     RNGState,
     SampleBatch,
     TargetUpdate,
+    UpdateStepper,
 )
+from srl.trainers.update import UpdateStep
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +91,12 @@ class TrainConfig:
         log_every: updates between logged losses.
         progress: show a tqdm bar (redrawn once a minute when stderr is not a terminal).
         threads: ``torch.set_num_threads``.
-        compile: ``torch.compile`` the loss module.
+        compile: ``torch.compile`` the whole update (:class:`~srl.trainers.update.UpdateStep`:
+            losses and backward as one compiled region, the optimiser and target step as
+            another).
+        precision: the arithmetic of every net of the agent (encoder, actor, critic):
+            ``fp32``, or ``bf16`` autocast with float32 weights, optimiser and losses
+            (:mod:`srl.nets.precision`); the policy acts in it too.
     """
 
     dataset: str = ""
@@ -109,6 +116,7 @@ class TrainConfig:
     progress: bool = True
     threads: int = 1
     compile: bool = False
+    precision: Precision = "fp32"
 
     def __post_init__(self) -> None:
         if self.logger not in LOGGERS:
@@ -125,6 +133,7 @@ class TrainConfig:
                 raise ValueError(f"train.{key} must be >= 1, got {getattr(self, key)}.")
         if self.eval_every < 0:
             raise ValueError(f"train.eval_every must be >= 0, got {self.eval_every}.")
+        check_precision(self.precision)
 
 
 def check_dataset(
@@ -277,7 +286,9 @@ def make_offline_trainer(
     """A TorchRL ``Trainer`` that trains ``agent`` on ``dataset`` for ``cfg.steps`` updates.
 
     Hooks, in the order they run each update: dataset sample (``process_optim_batch``),
-    NaN-refusing optimiser step, target update (``post_optim``), evaluation every
+    the whole update (:class:`~srl.trainers.update.UpdateStep`: losses, backward, the
+    NaN check, clip, optimiser and target step; compiled with ``cfg.compile``), the lr
+    schedule (``post_optim``), evaluation every
     ``cfg.eval_every`` updates and at the end (``post_steps``), checkpoint every
     ``cfg.checkpoint_every`` updates and at the end (``post_steps``, after evaluation,
     so the checkpoint holds its history). Losses are logged every ``cfg.log_every``
@@ -307,19 +318,19 @@ def make_offline_trainer(
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    loss_module = torch.compile(agent.loss) if cfg.compile else agent.loss
     optimizer = adam(agent.loss.parameters(), lr=lr)
+    update = UpdateStep(
+        agent.loss, optimizer, updater=agent.updater, clip_norm=clip_norm, compile=cfg.compile
+    )
     trainer = Trainer(
         collector=OfflineCollector(cfg.steps),
         total_frames=cfg.steps,
         frame_skip=1,
         optim_steps_per_batch=1,
-        loss_module=loss_module,
+        loss_module=agent.loss,
         optimizer=optimizer,
-        optimization_stepper=FiniteLossStepper(),
+        optimization_stepper=UpdateStepper(update),
         logger=make_logger(cfg.logger, run_dir, project=cfg.wandb_project, mode=cfg.wandb_mode),
-        clip_grad_norm=clip_norm is not None,
-        clip_norm=clip_norm,
         progress_bar=False,  # TorchRL's bar redraws on every update: ProgressBar throttles
         log_interval=cfg.log_every - 1,
     )
@@ -329,8 +340,8 @@ def make_offline_trainer(
     # size. Keeping the recent values only (what its hooks read) holds memory flat.
     trainer._log_dict = defaultdict(lambda: deque(maxlen=LOG_HISTORY))
     SampleBatch(dataset, transform=batch_transform, device=device).register(trainer)
-    if agent.updater is not None:
-        TargetUpdate(agent.updater).register(trainer)
+    if agent.updater is not None:  # stepped by the update; its counter checkpointed here
+        TargetUpdate(agent.updater).register(trainer, step=False)
     schedule = LRSchedule.make(lr_schedule, optimizer, cfg.steps)
     if schedule is not None:
         schedule.register(trainer)

@@ -1,0 +1,79 @@
+"""The arithmetic a network runs in: float32, or bfloat16 autocast with float32 outputs.
+
+One mechanism for every net of an agent (the conv trunk, the encoders' MLPs, the actor, the
+critic): :func:`autocast` is the context a net's forward runs under, and the net casts what
+it returns back to float32, so that log-probabilities, softmaxes, the losses' reductions,
+the weights (the optimiser's master copy) and their gradients all stay float32. Only the
+matmuls and convs (and what autocast's CPU policy lowers with them) run in bfloat16: on a
+CPU with AMX its peak is about 7x the float32 peak (docs/results/speed.md).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Literal, get_args
+
+import torch
+from torch import Tensor, nn
+
+#: ``fp32``: float32 throughout; ``bf16``: the net's body under ``torch.autocast`` in bfloat16.
+Precision = Literal["fp32", "bf16"]
+PRECISIONS: tuple[str, ...] = get_args(Precision)
+
+__all__ = ["PRECISIONS", "Precision", "PrecisionMLP", "autocast", "check_precision"]
+
+
+def check_precision(precision: str) -> str:
+    """Returns ``precision`` if it is one of :data:`PRECISIONS`, else raises ``ValueError``."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}.")
+    return precision
+
+
+def autocast(precision: str, device_type: str) -> contextlib.AbstractContextManager:
+    """The context a net's body runs under: bfloat16 autocast for ``"bf16"``; for ``"fp32"``
+    nothing (a caller's own autocast stays in force).
+
+    Examples:
+        >>> with autocast("bf16", "cpu"):
+        ...     torch.mm(torch.ones(2, 2), torch.ones(2, 2)).dtype
+        torch.bfloat16
+        >>> with autocast("fp32", "cpu"):
+        ...     torch.mm(torch.ones(2, 2), torch.ones(2, 2)).dtype
+        torch.float32
+    """
+    if precision == "bf16":
+        return torch.autocast(device_type, dtype=torch.bfloat16)
+    return contextlib.nullcontext()
+
+
+class PrecisionMLP(nn.Sequential):
+    """An ``nn.Sequential`` whose forward runs in ``precision`` and returns float32.
+
+    Its ``state_dict`` is a plain ``nn.Sequential``'s (``0.weight``, ...): weights stay
+    float32 whatever the precision, so a checkpoint loads into either.
+
+    Args:
+        *layers: the layers, as for ``nn.Sequential``.
+        precision: ``"fp32"`` or ``"bf16"``.
+
+    Examples:
+        >>> net = PrecisionMLP(nn.Linear(3, 4), nn.ReLU(), nn.Linear(4, 2), precision="bf16")
+        >>> out = net(torch.ones(5, 3))
+        >>> out.dtype, net[0].weight.dtype
+        (torch.float32, torch.float32)
+    """
+
+    def __init__(self, *layers: nn.Module, precision: Precision = "fp32") -> None:
+        super().__init__(*layers)
+        self.precision = check_precision(precision)
+
+    def forward(self, x: Tensor) -> Tensor:
+        if self.precision == "fp32":
+            return super().forward(x)
+        with autocast(self.precision, x.device.type):
+            out = super().forward(x)
+        return out.float()
+
+    def extra_repr(self) -> str:
+        return f"precision={self.precision}"

@@ -1,0 +1,175 @@
+"""``UpdateStep``: one whole gradient update of an srl loss, eager or compiled as a whole.
+
+One update is: the loss module's forward on a batch, the sum of its ``loss_*`` terms,
+backward, an optional gradient-norm clip, the optimiser's step, and the target networks'
+update. :class:`UpdateStep` runs them as two regions with one check between them:
+
+1. *losses and gradients*: forward and backward;
+2. the check: every ``loss_*`` term finite, else :class:`NonFiniteLossError` before
+   anything touches the weights;
+3. *apply*: the gradient norm (and clip), the optimiser step, ``zero_grad`` and the
+   target update: ``SoftUpdate`` as one fused ``torch._foreach_lerp_`` over all target
+   tensors (TorchRL's walks its TensorDicts every call: ~1 ms of a 5-10 ms update here),
+   ``HardUpdate`` by its own counter.
+
+With ``compile=True`` each region is one ``torch.compile`` graph (and its backward), so
+the TensorDict plumbing of the loss, the autograd bookkeeping and the optimiser's and
+targets' many small tensors run as a few generated kernels: TorchRL's own recipe for
+compiled updates (its SOTA scripts compile the update function, not the loss alone). The
+learning rate is a tensor in the optimiser's param groups while compiled, so a schedule
+changes it without recompiling.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.objectives import LossModule, SoftUpdate
+from torchrl.objectives.utils import TargetNetUpdater
+
+log = logging.getLogger(__name__)
+
+__all__ = ["NonFiniteLossError", "UpdateStep"]
+
+
+class NonFiniteLossError(RuntimeError):
+    """A loss term was NaN or infinite; training stopped before the optimiser stepped."""
+
+    def __init__(self, step: int, key: str, value: float) -> None:
+        super().__init__(
+            f"non-finite loss at step {step}: {key} = {value}; training stopped, the last "
+            "checkpoint (if any) is the last good one."
+        )
+        self.step, self.key, self.value = step, key, value
+
+
+def _soft_update_lists(updater: SoftUpdate) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+    """The source and target tensors of a ``SoftUpdate``, paired as its ``step`` pairs them."""
+    updater.init_() if not updater.initialized else None
+    sources, targets = [], []
+    for key, param in updater._sources.items():
+        target = updater._targets.get(f"target_{key}")
+        source_leaves = param.flatten_keys()
+        target_leaves = target.flatten_keys()
+        for leaf in source_leaves.keys():
+            sources.append(source_leaves.get(leaf).data)
+            targets.append(target_leaves.get(leaf).data)
+    return sources, targets
+
+
+class UpdateStep:
+    """One gradient update: losses, backward, clip, optimiser step, target update.
+
+    Args:
+        loss_module: a TorchRL loss whose output's ``loss_*`` entries are summed.
+        optimizer: over ``loss_module``'s parameters (e.g. :func:`srl.optim.adam`).
+
+    Keyword Args:
+        updater: the target-network updater (``SoftUpdate``, ``HardUpdate``) or ``None``.
+        clip_norm: clip the global gradient norm to this (``None``: no clip; the norm is
+            reported either way as ``grad_norm``).
+        compile: run each region under ``torch.compile``.
+
+    Calling it with a batch returns the loss module's output, detached, plus
+    ``grad_norm``; ``step`` counts its calls (the trainer passes its own count, which
+    its checkpoints keep, for the error message).
+
+    Raises:
+        NonFiniteLossError: from a call whose ``loss_*`` term is not finite (the weights,
+            the optimiser's state and the targets are left as they were).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.objectives import SoftUpdate
+        >>> from srl.nets import make_actor, make_critic
+        >>> from srl.objectives import CRRLoss
+        >>> from srl.optim import adam
+        >>> actor = make_actor(3, -torch.ones(2), torch.ones(2), in_keys=["observation"])
+        >>> critic = make_critic(3, 2, in_keys=["observation"])
+        >>> loss = CRRLoss(actor, critic)
+        >>> _ = loss.make_value_estimator(gamma=0.99)
+        >>> update = UpdateStep(loss, adam(loss.parameters(), lr=1e-3),
+        ...                     updater=SoftUpdate(loss, tau=0.005))
+        >>> obs = torch.randn(8, 3)
+        >>> batch = TensorDict({"observation": obs, "action": torch.rand(8, 2) * 2 - 1,
+        ...     "next": {"observation": obs, "reward": torch.ones(8, 1),
+        ...              "done": torch.zeros(8, 1, dtype=torch.bool),
+        ...              "terminated": torch.zeros(8, 1, dtype=torch.bool)}}, [8])
+        >>> out = update(batch)
+        >>> sorted(k for k in out.keys() if k.startswith("loss")), update.step
+        (['loss_actor', 'loss_qvalue'], 1)
+    """
+
+    def __init__(
+        self,
+        loss_module: LossModule,
+        optimizer: torch.optim.Optimizer,
+        *,
+        updater: TargetNetUpdater | None = None,
+        clip_norm: float | None = None,
+        compile: bool = False,
+    ) -> None:
+        self.loss_module, self.optimizer, self.updater = loss_module, optimizer, updater
+        self.clip_norm = clip_norm
+        self.compiled = compile
+        self.step = 0
+        loss_module.in_keys  # built once here, not on the first (traced) call  # noqa: B018
+        self.params = [p for group in optimizer.param_groups for p in group["params"]]
+        self._soft = None
+        if isinstance(updater, SoftUpdate):
+            self._soft = (*_soft_update_lists(updater), 1.0 - updater.eps)
+        self._losses_and_grads = self._eager_losses_and_grads
+        self._apply = self._eager_apply
+        if compile:
+            self._tensor_lr()
+            self._losses_and_grads = torch.compile(self._eager_losses_and_grads)
+            self._apply = torch.compile(self._eager_apply)
+
+    def _tensor_lr(self) -> None:
+        """The learning rates as 0-d tensors: a schedule then fills them in place, where a
+        new float each update would recompile the optimiser's step (after a checkpoint's
+        ``load_state_dict`` too, which restores floats)."""
+        for group in self.optimizer.param_groups:
+            if not isinstance(group["lr"], torch.Tensor):
+                group["lr"] = torch.tensor(float(group["lr"]))
+
+    def _eager_losses_and_grads(self, batch: TensorDictBase) -> TensorDictBase:
+        losses = self.loss_module(batch)
+        total = sum(value for key, value in losses.items() if key.startswith("loss"))
+        total.backward()
+        return losses.detach()
+
+    def _eager_apply(self) -> torch.Tensor:
+        grads = [p.grad for p in self.params if p.grad is not None]
+        norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))
+        if self.clip_norm is not None:
+            scale = (self.clip_norm / (norm + 1e-6)).clamp(max=1.0)
+            torch._foreach_mul_(grads, scale)
+        self.optimizer.step()
+        self.optimizer.zero_grad(set_to_none=True)
+        if self._soft is not None:
+            sources, targets, weight = self._soft
+            torch._foreach_lerp_(targets, sources, weight)
+        return norm
+
+    def __call__(self, batch: TensorDictBase, *, step: int | None = None) -> TensorDictBase:
+        """One update on ``batch``; ``step`` names it in a :class:`NonFiniteLossError`
+        (default: this object's count)."""
+        losses = self._losses_and_grads(batch)
+        for key, value in losses.items():
+            if key.startswith("loss") and not bool(torch.isfinite(value).all()):
+                self.optimizer.zero_grad(set_to_none=True)
+                where = self.step if step is None else step
+                raise NonFiniteLossError(where, key, float(value.detach().float().mean()))
+        if self.compiled:
+            self._tensor_lr()
+        norm = self._apply()
+        if self.updater is not None and self._soft is None:
+            self.updater.step()  # HardUpdate: its counter copies every interval
+        self.step += 1
+        out = losses if isinstance(losses, TensorDict) else losses.to_tensordict()
+        out.set("grad_norm", norm.detach())
+        return out
