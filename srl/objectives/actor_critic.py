@@ -20,7 +20,7 @@ from torchrl.objectives.common import LossModule
 from torchrl.objectives.utils import ValueEstimators, _vmap_func, dispatch_value_estimator
 
 from srl.nets.critic import CategoricalQValueHead
-from srl.objectives.distributional import categorical_projection
+from srl.objectives.distributional import categorical_point_mass, categorical_projection
 
 EnsembleReduce = Literal["min", "mean"]
 EncoderUpdate = Literal["critic", "actor", "both"]
@@ -333,10 +333,13 @@ class ActorCriticLoss(LossModule):
         return out
 
     def _embed(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Runs the encoder on ``s`` (online, with grad) and ``s'`` (target, no grad)."""
+        """Runs the encoder on ``s`` (online, with grad) and ``s'`` (target, no grad; not
+        with ``return_weight = 1``, whose target reads no ``s'``)."""
         if self.encoder_network is None:
             return tensordict
         embedded = self._encode(tensordict, self.encoder_network_params)
+        if self.return_weight == 1:
+            return embedded
         with torch.no_grad():
             next_td = self._encode(tensordict.get("next"), self.target_encoder_network_params)
         embedded.set("next", next_td)
@@ -413,45 +416,51 @@ class ActorCriticLoss(LossModule):
         reward = tensordict.get(("next", self.tensor_keys.reward))
         return value.reshape(reward.shape).to(reward.dtype)
 
+    def _td_target(self, tensordict: TensorDictBase) -> Tensor:
+        """The TD target from the target actor and critic at ``s'``: the projected
+        distribution ``(*B, N)`` for a categorical critic, else the value ``(*B, 1)``."""
+        next_td = tensordict.get("next")
+        next_action = self._target_action(next_td)  # (*B, A)
+        self._check_action(tensordict.get(self.tensor_keys.action), next_action.shape[-1])
+        next_out = self._qvalues(
+            next_td, next_action, self.target_qvalue_network_params
+        )  # batch (K, *B)
+        next_q = next_out.get(self.tensor_keys.state_action_value)  # (K, *B, 1)
+        if self.distributional:
+            next_probs = next_out.get(self.tensor_keys.state_action_value_logits).softmax(-1)
+            if self.target_ensemble == "min":
+                # the member with the lowest mean, per transition: (K, *B, N) -> (*B, N)
+                index = next_q.argmin(0, keepdim=True).expand_as(next_probs[:1])
+                next_probs = next_probs.gather(0, index).squeeze(0)
+            else:
+                next_probs = next_probs.mean(0)
+            reward = tensordict.get(("next", self.tensor_keys.reward))
+            return categorical_projection(
+                next_probs, reward, self._discount(tensordict), self.support
+            )  # (*B, N)
+        reduce = torch.amin if self.target_ensemble == "min" else torch.mean
+        next_value = reduce(next_q, dim=0)  # (K, *B, 1) -> (*B, 1)
+        return self.value_estimator.value_estimate(tensordict, next_value=next_value)
+
     def _qvalue_loss(self, tensordict: TensorDictBase) -> tuple[Tensor, dict[str, Tensor]]:
+        w = self.return_weight
         with torch.no_grad():
-            next_td = tensordict.get("next")
-            next_action = self._target_action(next_td)  # (*B, A)
-            self._check_action(tensordict.get(self.tensor_keys.action), next_action.shape[-1])
-            next_out = self._qvalues(
-                next_td, next_action, self.target_qvalue_network_params
-            )  # batch (K, *B)
-            next_q = next_out.get(self.tensor_keys.state_action_value)  # (K, *B, 1)
+            # w = 1 (a Monte-Carlo critic): the TD target has weight 0, so neither the
+            # target actor nor the target critic runs
+            td_target = self._td_target(tensordict) if w < 1 else None
             if self.distributional:
-                next_probs = next_out.get(self.tensor_keys.state_action_value_logits).softmax(-1)
-                if self.target_ensemble == "min":
-                    # the member with the lowest mean, per transition: (K, *B, N) -> (*B, N)
-                    index = next_q.argmin(0, keepdim=True).expand_as(next_probs[:1])
-                    next_probs = next_probs.gather(0, index).squeeze(0)
-                else:
-                    next_probs = next_probs.mean(0)
-                reward = tensordict.get(("next", self.tensor_keys.reward))
-                target_probs = categorical_projection(
-                    next_probs, reward, self._discount(tensordict), self.support
-                )  # (*B, N)
-                if self.return_weight:
-                    # a point mass at G: any probs, shifted by G with discount 0
-                    point = categorical_projection(
-                        next_probs, self._return_to_go(tensordict), torch.zeros_like(reward),
-                        self.support,
-                    )  # fmt: skip
-                    w = self.return_weight
-                    target_probs = (1 - w) * target_probs + w * point
+                target_probs = td_target
+                if w:
+                    # a point mass at G (categorical_projection of any probs, shifted by
+                    # G with discount 0)
+                    point = categorical_point_mass(self._return_to_go(tensordict), self.support)
+                    target_probs = point if td_target is None else (1 - w) * td_target + w * point
                 target_value = (target_probs * self.support).sum(-1)  # (*B)
             else:
-                reduce = torch.amin if self.target_ensemble == "min" else torch.mean
-                next_value = reduce(next_q, dim=0)  # (K, *B, 1) -> (*B, 1)
-                target_value = self.value_estimator.value_estimate(
-                    tensordict, next_value=next_value
-                )  # (*B, 1)
-                if self.return_weight:
-                    w = self.return_weight
-                    target_value = (1 - w) * target_value + w * self._return_to_go(tensordict)
+                target_value = td_target
+                if w:
+                    g = self._return_to_go(tensordict)
+                    target_value = g if td_target is None else (1 - w) * td_target + w * g
                 target_value = target_value.squeeze(-1)  # (*B, 1) -> (*B)
 
         out = self._qvalues(

@@ -41,3 +41,28 @@ def categorical_projection(
     distance = (shifted.unsqueeze(-2) - support.unsqueeze(-1)).abs()
     weights = (1.0 - distance / delta).clamp(min=0.0)
     return (weights * probs.unsqueeze(-2)).sum(dim=-1)  # (*batch, N_i, N_j) -> (*batch, N_i)
+
+
+def categorical_point_mass(value: Tensor, support: Tensor) -> Tensor:
+    r"""The projection of a point mass at ``value`` onto ``support``: what
+    :func:`categorical_projection` gives for any ``probs`` with ``reward = value`` and
+    ``discount = 0`` (every shifted atom lands on ``value``), computed without the
+    ``(N, N)`` kernel: :math:`m_i = \max(0, 1 - |\mathrm{clip}(v) - z_i| / \Delta z)`.
+
+    Args:
+        value: ``(*batch, 1)``.
+        support: evenly spaced atoms ``z``, ``(N,)``.
+
+    Returns:
+        ``(*batch, N)`` probabilities (two neighbouring atoms share the mass).
+
+    Examples:
+        >>> import torch
+        >>> support = torch.tensor([0.0, 1.0, 2.0])
+        >>> categorical_point_mass(torch.tensor([[1.25], [5.0]]), support)
+        tensor([[0.0000, 0.7500, 0.2500],
+                [0.0000, 0.0000, 1.0000]])
+    """
+    delta = support[1] - support[0]
+    clipped = value.clamp(support[0], support[-1])  # (*batch, 1)
+    return (1.0 - (clipped - support).abs() / delta).clamp(min=0.0)  # (*batch, N)

@@ -12,12 +12,14 @@ update. :class:`UpdateStep` runs them as two regions with one check between them
    tensors (TorchRL's walks its TensorDicts every call: ~1 ms of a 5-10 ms update here),
    ``HardUpdate`` by its own counter.
 
-With ``compile=True`` each region is one ``torch.compile`` graph (and its backward), so
-the TensorDict plumbing of the loss, the autograd bookkeeping and the optimiser's and
-targets' many small tensors run as a few generated kernels: TorchRL's own recipe for
-compiled updates (its SOTA scripts compile the update function, not the loss alone). The
-learning rate is a tensor in the optimiser's param groups while compiled, so a schedule
-changes it without recompiling.
+With ``compile=True`` the first region is one ``torch.compile`` graph with its backward
+(AOTAutograd), so the loss's TensorDict plumbing, its many small ops and their gradients
+run as a few generated kernels around the matmuls (TorchRL's SOTA scripts compile their
+update functions the same way). The apply region stays eager: it is already three fused
+kernels (``_foreach_norm``, fused Adam, ``_foreach_lerp_``), and tracing it split into nine
+graphs (the optimiser's ``step`` and ``zero_grad`` are not traceable, fused Adam is
+``compiler.disable``-d), whose guard checks cost more than the kernels: 82 against 92
+updates/s for the study's configuration here (lift features, crr_mc, batch 512, bf16).
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ class NonFiniteLossError(RuntimeError):
 
 def _soft_update_lists(updater: SoftUpdate) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
     """The source and target tensors of a ``SoftUpdate``, paired as its ``step`` pairs them."""
-    updater.init_() if not updater.initialized else None
+    if not updater.initialized:
+        updater.init_()
     sources, targets = [], []
     for key, param in updater._sources.items():
         target = updater._targets.get(f"target_{key}")
@@ -70,7 +73,7 @@ class UpdateStep:
         updater: the target-network updater (``SoftUpdate``, ``HardUpdate``) or ``None``.
         clip_norm: clip the global gradient norm to this (``None``: no clip; the norm is
             reported either way as ``grad_norm``).
-        compile: run each region under ``torch.compile``.
+        compile: run the losses-and-gradients region under ``torch.compile``.
 
     Calling it with a batch returns the loss module's output, detached, plus
     ``grad_norm``; ``step`` counts its calls (the trainer passes its own count, which
@@ -122,19 +125,8 @@ class UpdateStep:
         if isinstance(updater, SoftUpdate):
             self._soft = (*_soft_update_lists(updater), 1.0 - updater.eps)
         self._losses_and_grads = self._eager_losses_and_grads
-        self._apply = self._eager_apply
         if compile:
-            self._tensor_lr()
             self._losses_and_grads = torch.compile(self._eager_losses_and_grads)
-            self._apply = torch.compile(self._eager_apply)
-
-    def _tensor_lr(self) -> None:
-        """The learning rates as 0-d tensors: a schedule then fills them in place, where a
-        new float each update would recompile the optimiser's step (after a checkpoint's
-        ``load_state_dict`` too, which restores floats)."""
-        for group in self.optimizer.param_groups:
-            if not isinstance(group["lr"], torch.Tensor):
-                group["lr"] = torch.tensor(float(group["lr"]))
 
     def _eager_losses_and_grads(self, batch: TensorDictBase) -> TensorDictBase:
         losses = self.loss_module(batch)
@@ -142,7 +134,7 @@ class UpdateStep:
         total.backward()
         return losses.detach()
 
-    def _eager_apply(self) -> torch.Tensor:
+    def _apply(self) -> torch.Tensor:
         grads = [p.grad for p in self.params if p.grad is not None]
         norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))
         if self.clip_norm is not None:
@@ -164,8 +156,6 @@ class UpdateStep:
                 self.optimizer.zero_grad(set_to_none=True)
                 where = self.step if step is None else step
                 raise NonFiniteLossError(where, key, float(value.detach().float().mean()))
-        if self.compiled:
-            self._tensor_lr()
         norm = self._apply()
         if self.updater is not None and self._soft is None:
             self.updater.step()  # HardUpdate: its counter copies every interval

@@ -25,6 +25,7 @@ from srl.objectives import (
     CRRLoss,
     categorical_projection,
 )
+from srl.objectives.distributional import categorical_point_mass
 
 # Toy actor: loc = w·s; m samples are loc + OFFSETS[:m], a single sample is loc;
 # log π(a|s) = -Σ (a - loc)². Toy critic: Q(s, a) = c·(s + 2a).
@@ -223,6 +224,41 @@ def test_categorical_return_weight_adds_a_projected_point_mass():
     targets = [[(a + b) / 2 for a, b in zip(t, q)] for t, q in zip(td, point)]
     ce = [-sum(t * math.log(pi) for t, pi in zip(target, p)) for target in targets]
     assert out["loss_qvalue"].item() == pytest.approx(sum(ce) / 2, rel=1e-5)
+
+
+def test_categorical_point_mass_is_the_projection_with_discount_zero():
+    support = torch.linspace(0.0, 25.0, 51)
+    probs = torch.softmax(torch.randn(64, 51, generator=torch.Generator().manual_seed(0)), -1)
+    value = torch.linspace(-3.0, 30.0, 64).unsqueeze(-1)  # below, on, between, above atoms
+    expected = categorical_projection(probs, value, torch.zeros_like(value), support)
+    assert torch.allclose(categorical_point_mass(value, support), expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("categorical", [False, True])
+def test_monte_carlo_critic_reads_no_target_network(categorical):
+    """With return_weight = 1 the TD target has weight 0: the target actor, critic and
+    encoder never run (NaN target weights leave every output finite), and the loss is the
+    one of the mixture formula at w = 1."""
+    p = [0.2, 0.5, 0.3]
+    critic = constant_categorical_critic(p) if categorical else toy_critic()
+    loss = CRRLoss(toy_actor(), critic, config=CRRConfig(return_weight=1.0))
+    loss.make_value_estimator(gamma=GAMMA)
+    SoftUpdate(loss, tau=0.1)
+    with torch.no_grad():
+        for params in (loss.target_actor_network_params, loss.target_qvalue_network_params):
+            params.apply_(lambda x: x.fill_(float("nan")))
+    batch = toy_batch()
+    batch["return_to_go"] = torch.tensor([[1.5], [0.0]])
+    out = loss(batch)
+    assert all(torch.isfinite(out[k]).all() for k in out.keys())
+    if categorical:
+        point = [[0.0, 0.5, 0.5], [1.0, 0.0, 0.0]]
+        ce = [-sum(t * math.log(pi) for t, pi in zip(target, p)) for target in point]
+        assert out["loss_qvalue"].item() == pytest.approx(sum(ce) / 2, rel=1e-5)
+    else:
+        q = [s + 2 * a for s, a in zip(S, A)]
+        expected = ((q[0] - 1.5) ** 2 + (q[1] - 0.0) ** 2) / 2
+        assert out["loss_qvalue"].item() == pytest.approx(expected)
 
 
 def test_truncation_bootstraps_but_termination_does_not():

@@ -1,0 +1,53 @@
+"""srl.nets.precision: bf16 autocast bodies with float32 weights, outputs and gradients."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from srl.nets import make_actor, make_critic, make_encoder
+from srl.nets.mlp import make_mlp
+from srl.nets.precision import PrecisionMLP, check_precision
+
+
+def test_bf16_mlp_runs_its_matmuls_in_bf16_and_returns_float32():
+    torch.manual_seed(0)
+    net = make_mlp(16, 8, hidden_dims=(32, 32), layer_norm=True, precision="bf16")
+    seen = []
+    net[0].register_forward_hook(lambda m, i, o: seen.append(o.dtype))
+    x = torch.randn(64, 16)
+    out = net(x)
+    assert seen == [torch.bfloat16] and out.dtype == torch.float32
+    out.sum().backward()
+    assert all(p.dtype == torch.float32 and p.grad.dtype == torch.float32 for p in net.parameters())
+
+
+def test_bf16_and_fp32_nets_share_weights_and_agree_to_bf16_rounding():
+    torch.manual_seed(0)
+    fp32 = make_mlp(16, 8, hidden_dims=(64, 64), layer_norm=True)
+    bf16 = make_mlp(16, 8, hidden_dims=(64, 64), layer_norm=True, precision="bf16")
+    assert list(fp32.state_dict()) == list(bf16.state_dict())  # a checkpoint loads in either
+    bf16.load_state_dict(fp32.state_dict())
+    x = torch.randn(256, 16)
+    a, b = fp32(x), bf16(x)
+    assert not torch.equal(a, b)  # bf16 did round
+    assert torch.allclose(a, b, atol=0.05, rtol=0.05)
+
+
+def test_agent_nets_take_the_precision():
+    actor = make_actor(6, -torch.ones(3), torch.ones(3), hidden_dims=(8,), precision="bf16")
+    critic = make_critic(6, 3, head="categorical", hidden_dims=(8,), precision="bf16")
+    encoder = make_encoder("pixels", precision="bf16")
+    for module in (actor, critic, encoder):
+        mlps = [m for m in module.modules() if isinstance(m, PrecisionMLP)]
+        assert mlps and all(m.precision == "bf16" for m in mlps)
+    front = torch.zeros(2, 64, 64, 3, dtype=torch.uint8)
+    assert encoder.module(front, front, torch.zeros(2, 36)).dtype == torch.float32
+
+
+@pytest.mark.parametrize("bad", ["fp16", "bfloat16", ""])
+def test_unknown_precision_is_refused(bad):
+    with pytest.raises(ValueError, match="precision must be one of"):
+        check_precision(bad)
+    with pytest.raises(ValueError, match="precision must be one of"):
+        make_mlp(2, 2, precision=bad)
