@@ -46,9 +46,11 @@ from torch.utils.flop_counter import FlopCounterMode
 from torchrl.objectives import SoftUpdate
 
 from srl.data import ShardWriter, TrajectoryDataset, to_d3rlpy
-from srl.nets import make_actor, make_critic, make_encoder
+from srl.nets import PixelEncoder, make_actor, make_critic, make_encoder
+from srl.nets.precision import autocast
 from srl.objectives import CRRConfig, CRRLoss
 from srl.optim import adam
+from srl.trainers import UpdateStep
 
 FEATURES = Path("runs/relabelled/lift36-gt")  # studies/relabel_gt.py of the fallback
 FEATURES_FALLBACK = Path("data/lift-features-cpu-seed0")
@@ -89,31 +91,66 @@ def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
 
 
 def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precision: str = "fp32"):
+    """srl's update as srl-train runs it: ``UpdateStep`` (losses, backward, NaN check, Adam,
+    target update; ``compile`` the losses-and-gradients region) with every net in
+    ``precision``, on a fresh ``TrajectoryDataset.sample()`` each call."""
     ds = TrajectoryDataset(path, batch_size=batch, check_values=False)
     if obs == "features":
         shapes = ds.manifest.keys["steps"]
         encoder = make_encoder(
             "features", features_dim=shapes["features"].shape[-1],
-            proprio_dim=shapes["proprio"].shape[-1], embed_dim=None,
+            proprio_dim=shapes["proprio"].shape[-1], embed_dim=None, precision=precision,
         )  # fmt: skip
     else:
         encoder = make_encoder("pixels", precision=precision)
     dim = encoder.module.out_dim
-    actor = make_actor(dim, -torch.ones(9), torch.ones(9), hidden_dims=HIDDEN)
-    critic = make_critic(dim, 9, hidden_dims=HIDDEN)
+    actor = make_actor(dim, -torch.ones(9), torch.ones(9), hidden_dims=HIDDEN, precision=precision)
+    critic = make_critic(dim, 9, hidden_dims=HIDDEN, precision=precision)
     loss = CRRLoss(actor, critic, encoder_network=encoder, config=CRRConfig())
     loss.make_value_estimator(gamma=0.99)
-    updater = SoftUpdate(loss, tau=0.005)
-    optim = adam(loss.parameters(), lr=3e-4)  # srl-train's optimiser
-    forward = torch.compile(loss) if compile else loss  # as srl-train's train.compile=true
+    update = UpdateStep(
+        loss, adam(loss.parameters(), lr=3e-4), updater=SoftUpdate(loss, tau=0.005),
+        compile=compile,
+    )  # fmt: skip
 
     def step() -> None:
-        out = forward(ds.sample())
-        optim.zero_grad()
-        (out["loss_actor"] + out["loss_qvalue"]).backward()
-        optim.step()
-        updater.step()
+        update(ds.sample())
 
+    step.sample = ds.sample
+    step.loss = loss
+    return step
+
+
+def study_update(path: Path):
+    """The study's own update: ``srl.jobs.train.build`` on the lift features dataset with
+    ``agent=crr_mc scale=cpu`` (its batch, nets, compile and precision), sampled through
+    the trainer's own batch hook (``HandFrame`` and ``ReturnToGo`` included)."""
+    from srl.config import compose
+    from srl.jobs.train import build
+
+    cfg = compose([
+        "task=lift", "obs=features", "agent=crr_mc", "scale=cpu", "reward=gt",
+        f"train.dataset={path}", "train.progress=false", "train.logger=none",
+        f"train.gt_dir={tempfile.mkdtemp(prefix='crr_bench_gt_')}",
+    ])  # fmt: skip
+    trainer, _ = build(cfg, Path(tempfile.mkdtemp(prefix="crr_bench_run_")))
+    hooks = trainer._process_optim_batch_ops
+    update = trainer.optimization_stepper.update
+
+    def sample():
+        batch = None
+        for op, kwargs in hooks:
+            batch = op(batch, **kwargs)
+        return batch
+
+    def step() -> None:
+        update(sample())
+
+    step.sample = sample
+    step.loss = update.loss_module
+    step.batch = int(cfg.train.batch)
+    step.config = {k: str(cfg.train[k]) for k in ("batch", "compile", "precision", "steps")}
+    step.config["hidden_dims"] = list(cfg.agent.model.hidden_dims)
     return step
 
 
@@ -232,14 +269,52 @@ def features_dataset() -> tuple[Path, bool]:
     return ground_truth_relabelled(GENERATED, relabelled).root, True
 
 
+def conv_rate(batch: int, seconds: float) -> dict:
+    """The pixel encoder's conv trunk alone, in bf16 autocast as the update runs it: forward
+    and backward on a batch's images (s, both cameras), forward only on s' (the target);
+    GFLOP counted at dispatch, over the time of one such pass."""
+    encoder = PixelEncoder(precision="bf16")
+    images = torch.randint(0, 256, (batch * 2, 64, 64, 3), dtype=torch.uint8)
+
+    def trunk(x: torch.Tensor) -> torch.Tensor:
+        x = encoder.shift(x.permute(0, 3, 1, 2))
+        with autocast("bf16", "cpu"):
+            return encoder.trunk(x.float().div_(255.0))
+
+    def step() -> None:
+        trunk(images).float().sum().backward()
+        with torch.no_grad():
+            trunk(images)
+
+    return {"flops": flops_of(step), "per_s": rate(step, seconds)}
+
+
+def case_steps(obs: str, batch: int, path: Path, args, have_d3rlpy: bool) -> dict:
+    """The variants timed for one case, name -> step (each a fresh sample + one update)."""
+    if obs == "study":
+        study = study_update(path)
+        d3 = d3rlpy_update(path, "features", study.batch) if have_d3rlpy else None
+        return {"srl_study": study, "d3rlpy": d3}
+    steps = {"srl": srl_update(path, obs, batch)}
+    if not args.no_compile:
+        if obs == "features":
+            steps["srl_compiled"] = srl_update(path, obs, batch, compile=True)
+        steps["srl_bf16"] = srl_update(path, obs, batch, compile=True, precision="bf16")
+    if have_d3rlpy:
+        steps["d3rlpy"] = d3rlpy_update(path, obs, batch)
+        if obs == "pixels":
+            steps["d3rlpy_bf16"] = autocast_bf16(steps["d3rlpy"])
+    return steps
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=8.0, help="per timed block")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--rounds", type=int, default=3, help="ABBA rounds per case (median speedup)")
-    p.add_argument("--no-compile", action="store_true", help="skip the torch.compile'd srl rows")
-    p.add_argument("--obs", choices=("features", "pixels"), action="append",
-                   help="only these cases (repeatable; default: both)")  # fmt: skip
+    p.add_argument("--no-compile", action="store_true", help="skip the compiled srl rows")
+    p.add_argument("--obs", choices=("features", "pixels", "study"), action="append",
+                   help="only these cases (repeatable; default: all)")  # fmt: skip
     p.add_argument("--out", default="benchmarks/results/crr_updates.json")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
@@ -254,31 +329,25 @@ def main() -> None:
         have_d3rlpy = False
     tmp = Path(tempfile.mkdtemp(prefix="crr_bench_"))
     pixels = pixel_dataset(tmp / "pixels")
-    cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256)]
+    cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256), ("study", 0)]
     cases = [case for case in cases if args.obs is None or case[0] in args.obs]
     features, generated = (None, False)
-    if any(obs == "features" for obs, _ in cases):
+    if any(obs in ("features", "study") for obs, _ in cases):
         features, generated = features_dataset()
     load_before = os.getloadavg()[0]
     peak_before, bf16_peak_before = mm_peak(), mm_peak(dtype=torch.bfloat16)
     results = []
     for obs, batch in cases:
-        path = features if obs == "features" else pixels
-        srl = srl_update(path, obs, batch)
-        d3 = d3rlpy_update(path, obs, batch) if have_d3rlpy else None
-        srl_flops, d3_flops = flops_of(srl), flops_of(d3) if d3 else None
-        seconds = args.seconds / (2 if obs == "pixels" and batch == 256 else 1)
-        compiled, compile_s, bf16 = None, None, None
-        if obs == "features" and not args.no_compile:
-            compiled = srl_update(path, obs, batch, compile=True)
+        path = pixels if obs == "pixels" else features
+        steps = {k: v for k, v in case_steps(obs, batch, path, args, have_d3rlpy).items() if v}
+        batch = getattr(steps.get("srl_study"), "batch", batch)
+        compile_s = {}
+        for name, step in steps.items():  # compiles (first call) outside the timed blocks
             start = time.perf_counter()
-            compiled()  # compiles the loss's forward and backward
-            compile_s = time.perf_counter() - start
-        if obs == "pixels":
-            bf16 = srl_update(path, obs, batch, precision="bf16")
-        steps = {"srl": srl, "srl_compiled": compiled, "srl_bf16": bf16, "d3rlpy": d3,
-                 "d3rlpy_bf16": autocast_bf16(d3) if d3 and bf16 else None}  # fmt: skip
-        steps = {name: step for name, step in steps.items() if step is not None}
+            step()
+            compile_s[name] = time.perf_counter() - start
+        flops = {name: flops_of(step) for name, step in steps.items() if name != "d3rlpy_bf16"}
+        seconds = args.seconds / (2 if obs == "pixels" and batch == 256 else 1)
         rounds = []
         for _ in range(args.rounds):  # each round ABBA over every variant: a, b, .., b, a
             order = [*steps, *reversed(steps)]
@@ -287,44 +356,44 @@ def main() -> None:
                 r[name].append(rate(steps[name], seconds / 2))
             rounds.append({name: float(np.mean(v)) for name, v in r.items()})
         ups = {name: float(np.mean([r[name] for r in rounds])) for name in steps}
-        eager, comp = ratios(rounds, "srl", "d3rlpy"), ratios(rounds, "srl_compiled", "d3rlpy")
-        half = ratios(rounds, "srl_bf16", "d3rlpy_bf16")
-        half_fp32 = ratios(rounds, "srl_bf16", "d3rlpy")
-        srl_ups, d3_ups = ups["srl"], ups.get("d3rlpy")
-        row = {
-            "obs": obs, "batch": batch, "srl_updates_per_s": srl_ups,
-            "srl_gflop_per_update": srl_flops / 1e9, "srl_gflop_per_s": srl_ups * srl_flops / 1e9,
-            "d3rlpy_updates_per_s": d3_ups,
-            "d3rlpy_gflop_per_update": d3_flops / 1e9 if d3 else None,
-            "d3rlpy_gflop_per_s": d3_ups * d3_flops / 1e9 if d3 else None,
-            # speedups: the median of the rounds' ratios (each round's rates share its load)
-            "speedup": median(eager), "speedup_rounds": eager,
-            "srl_compiled_updates_per_s": ups.get("srl_compiled"), "srl_compile_s": compile_s,
-            "speedup_compiled": median(comp), "speedup_compiled_rounds": comp,
-            "srl_bf16_updates_per_s": ups.get("srl_bf16"),
-            "srl_bf16_gflop_per_s": ups["srl_bf16"] * srl_flops / 1e9 if bf16 else None,
-            "d3rlpy_bf16_updates_per_s": ups.get("d3rlpy_bf16"),
-            # bf16 against bf16 (d3rlpy's whole update under the same autocast), and against
-            # d3rlpy's default fp32
-            "speedup_bf16": median(half), "speedup_bf16_rounds": half,
-            "speedup_bf16_vs_fp32_d3rlpy": median(half_fp32),
-        }  # fmt: skip
+        row = {"obs": obs, "batch": batch, "updates_per_s": ups, "first_call_s": compile_s,
+               "gflop_per_update": {k: v / 1e9 for k, v in flops.items()},
+               "gflop_per_s": {k: ups[k] * v / 1e9 for k, v in flops.items()}}  # fmt: skip
+        for name in steps:
+            if name.startswith("srl") and hasattr(steps[name], "sample"):
+                sample_rate = rate(steps[name].sample, seconds / 4)
+                row.setdefault("sample_fraction", {})[name] = ups[name] / sample_rate
+        # speedups: the median of the rounds' ratios (each round's rates share its load)
+        for name in steps:
+            if name.startswith("srl") and "d3rlpy" in steps:
+                per_round = ratios(rounds, name, "d3rlpy")
+                row.setdefault("speedup_vs_d3rlpy", {})[name] = median(per_round)
+                row.setdefault("speedup_vs_d3rlpy_rounds", {})[name] = per_round
+        if "d3rlpy_bf16" in steps and "srl_bf16" in steps:
+            row["speedup_bf16_vs_d3rlpy_bf16"] = median(ratios(rounds, "srl_bf16", "d3rlpy_bf16"))
+        if obs == "pixels" and "srl_bf16" in steps:
+            conv = conv_rate(batch, seconds / 2)
+            row["conv_bf16_gflop_per_s"] = conv["per_s"] * conv["flops"] / 1e9
+        if obs == "study":
+            row["study_config"] = steps["srl_study"].config
         results.append(row)
         print(f"{obs:8s} batch {batch:5d}: " + ", ".join(
             f"{name} {value:.2f} upd/s" for name, value in ups.items()
         ) + "".join(
-            f"; {key} {row[key]:.2f}x" for key in
-            ("speedup", "speedup_compiled", "speedup_bf16", "speedup_bf16_vs_fp32_d3rlpy")
-            if row[key] is not None
-        ) + (f" (compile {compile_s:.0f} s)" if compile_s else ""), flush=True)  # fmt: skip
+            f"; {name} {x:.2f}x d3rlpy" for name, x in row.get("speedup_vs_d3rlpy", {}).items()
+        ) + "".join(
+            f"; sampling {name} {x:.0%}" for name, x in row.get("sample_fraction", {}).items()
+        ), flush=True)  # fmt: skip
     peak = (peak_before + mm_peak()) / 2
     bf16_peak = (bf16_peak_before + mm_peak(dtype=torch.bfloat16)) / 2
     for row in results:
-        row["srl_fraction_of_mm_peak"] = row["srl_gflop_per_s"] / peak
-        if row["srl_bf16_gflop_per_s"] is not None:
-            row["srl_bf16_fraction_of_bf16_mm_peak"] = row["srl_bf16_gflop_per_s"] / bf16_peak
-        if row["d3rlpy_gflop_per_s"] is not None:
-            row["d3rlpy_fraction_of_mm_peak"] = row["d3rlpy_gflop_per_s"] / peak
+        row["fraction_of_fp32_mm_peak"] = {k: v / peak for k, v in row["gflop_per_s"].items()}
+        row["fraction_of_bf16_mm_peak"] = {k: v / bf16_peak for k, v in row["gflop_per_s"].items()}
+        if "conv_bf16_gflop_per_s" in row:
+            row["conv_fraction_of_bf16_mm_peak"] = row["conv_bf16_gflop_per_s"] / bf16_peak
+            print(f"pixels batch {row['batch']}: conv trunk (bf16) "
+                  f"{row['conv_bf16_gflop_per_s']:.0f} GFLOP/s, "
+                  f"{row['conv_fraction_of_bf16_mm_peak']:.0%} of the bf16 peak")  # fmt: skip
     print(
         f"torch.mm peak (1024x1024, {args.threads} thread(s)): fp32 {peak:.1f} GFLOP/s, "
         f"bf16 {bf16_peak:.1f} GFLOP/s"

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
+from tensordict.utils import unravel_key
 from torchrl.data.replay_buffers import TensorStorage
 
 from srl.data.schema import (
@@ -454,9 +455,47 @@ class TrajectoryStorage(TensorStorage):
         self.final = final
         self._obs = steps.select(*obs_keys)
         self._final_obs = final.select(*obs_keys)
+        self.sample_only(None)  # what get(index) gathers: every visible key
         # Small per-row columns, held in RAM: the episode id and whether a row ends it.
         self._episode = torch.as_tensor(steps.get("episode")).clone()
         self._last = torch.as_tensor(steps.get(("next", "done"))).reshape(-1).clone()
+
+    def sample_only(self, keys) -> None:
+        """Gathers only ``keys`` in row-indexed reads (what samplers make): the stored step
+        keys among them, and the observations among their ``("next", obs)`` entries.
+        Slice reads still return every visible key.
+
+        Args:
+            keys: nested keys, e.g. a loss module's ``in_keys``; ``None`` gathers all again.
+
+        Raises:
+            KeyError: a key that is neither stored nor a next observation, naming it.
+        """
+        if keys is None:
+            self._sampled, self._next_keys = self._storage, self.obs_keys
+            self._next_obs, self._next_final = self._obs, self._final_obs
+            return
+        stored = set(self._storage.keys(include_nested=True, leaves_only=True))
+        wanted, next_obs = [], []
+        for key in keys:
+            key = unravel_key(key)
+            if (
+                isinstance(key, tuple)
+                and key[0] == "next"
+                and len(key) == 2
+                and key[1] in self.obs_keys
+            ):
+                next_obs.append(key[1])
+            elif key in stored:
+                wanted.append(key)
+            else:
+                raise KeyError(
+                    f"sample_only: {key!r} is not a stored key nor a next observation ({sorted(map(str, stored))})."
+                )
+        self._sampled = self._storage.select(*wanted)
+        self._next_keys = tuple(k for k in self.obs_keys if k in next_obs)
+        self._next_obs = self._obs.select(*self._next_keys)
+        self._next_final = self._final_obs.select(*self._next_keys)
 
     def set(self, *args, **kwargs):
         raise RuntimeError(
@@ -475,13 +514,17 @@ class TrajectoryStorage(TensorStorage):
             raise IndexError(
                 out_of_range("storage row", idx, len(self), "the dataset", "rows", "rows")
             )
-        rows = gather(self._storage, idx)
-        following = (idx + 1).clamp(max=len(self) - 1)
-        nxt = gather(self._obs, following)  # (B,)
-        ends = self._last[idx].nonzero().squeeze(-1)
-        if ends.numel():
-            finals = gather(self._final_obs, self._episode[idx[ends]])
-            for key in self.obs_keys:
-                nxt.get(key).index_copy_(0, ends, finals.get(key))
-        rows.get("next").update(nxt)
+        rows = gather(self._sampled, idx)
+        if self._next_keys:
+            following = (idx + 1).clamp(max=len(self) - 1)
+            nxt = gather(self._next_obs, following)  # (B,)
+            ends = self._last[idx].nonzero().squeeze(-1)
+            if ends.numel():
+                finals = gather(self._next_final, self._episode[idx[ends]])
+                for key in self._next_keys:
+                    nxt.get(key).index_copy_(0, ends, finals.get(key))
+            if "next" in rows.keys():
+                rows.get("next").update(nxt)
+            else:
+                rows.set("next", nxt)
         return rows.reshape(shape_index.shape) if shape_index.dim() != 1 else rows

@@ -31,15 +31,43 @@ from srl.envs.layout import (
 __all__ = ["HandFrame", "hand_frame_terms", "quaternion_to_matrix"]
 
 
-def quaternion_to_matrix(q: Tensor) -> Tensor:
-    """``(..., 4)`` unit quaternions ``(w, x, y, z)`` to ``(..., 3, 3)`` rotation matrices."""
-    w, x, y, z = q.unbind(-1)
-    rows = [
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+def _quadratic_terms() -> Tensor:
+    """``(16, 9)``: row-major rotation entries as quadratic forms of ``(w, x, y, z)``: entry
+    ``k`` is ``identity[k] + sum_ij C[4i + j, k] q_i q_j`` (the textbook formula, term by term)."""
+    w, x, y, z = range(4)
+    terms = [
+        [(-2, y, y), (-2, z, z)], [(2, x, y), (-2, z, w)], [(2, x, z), (2, y, w)],
+        [(2, x, y), (2, z, w)], [(-2, x, x), (-2, z, z)], [(2, y, z), (-2, x, w)],
+        [(2, x, z), (-2, y, w)], [(2, y, z), (2, x, w)], [(-2, x, x), (-2, y, y)],
     ]  # fmt: skip
-    return torch.stack(rows, -1).reshape(*q.shape[:-1], 3, 3)
+    table = torch.zeros(16, 9)
+    for k, entry in enumerate(terms):
+        for coefficient, i, j in entry:
+            table[4 * i + j, k] += coefficient
+    return table
+
+
+_QUADRATIC = _quadratic_terms()
+_IDENTITY = torch.eye(3).reshape(9)
+
+
+def quaternion_to_matrix(q: Tensor) -> Tensor:
+    """``(..., 4)`` unit quaternions ``(w, x, y, z)`` to ``(..., 3, 3)`` rotation matrices.
+
+    As one small matmul of the quaternion's outer product (a batch's hand-frame terms
+    took a third of a feature batch's sampling time as 30 elementwise ops).
+
+    Examples:
+        >>> quaternion_to_matrix(torch.tensor([1.0, 0.0, 0.0, 0.0]))
+        tensor([[1., 0., 0.],
+                [0., 1., 0.],
+                [0., 0., 1.]])
+        >>> quaternion_to_matrix(torch.tensor([0.0, 0.0, 0.0, 1.0]))[0]  # 180 deg about z
+        tensor([-1.,  0.,  0.])
+    """
+    outer = (q.unsqueeze(-1) * q.unsqueeze(-2)).flatten(-2)  # (..., 4, 4) -> (..., 16)
+    flat = _IDENTITY.to(q) + outer @ _QUADRATIC.to(q)  # (..., 9)
+    return flat.reshape(*q.shape[:-1], 3, 3)
 
 
 def hand_frame_terms(features: Tensor, proprio: Tensor, num_props: int) -> Tensor:
@@ -65,15 +93,19 @@ def hand_frame_terms(features: Tensor, proprio: Tensor, num_props: int) -> Tenso
     hand_frame_dim(features.shape[-1], num_props)  # refuses a features size that does not fit
     rotation = proprio[..., PROPRIO_HAND_ROTATION]
     hand_t = rotation.reshape(*proprio.shape[:-1], 3, 3).transpose(-1, -2)  # (*batch, 3, 3)
-    parts, vectors = [], []
+    columns, vectors = [], []
     for i in range(num_props):
         prop = features[..., PROP_FEATURES * i : PROP_FEATURES * (i + 1)]
-        relative = hand_t @ quaternion_to_matrix(prop[..., PROP_QUATERNION])
-        parts.append(relative.flatten(-2))  # (*batch, 3, 3) -> (*batch, 9)
+        columns.append(quaternion_to_matrix(prop[..., PROP_QUATERNION]))  # (*batch, 3, 3)
         vectors.append(prop[..., PROP_GRIP])
     for start in range(PROP_FEATURES * num_props, features.shape[-1], GOAL_FEATURES):
         vectors.append(features[..., start : start + GOAL_FEATURES][..., GOAL_GRIP])
-    parts += [(hand_t @ v.unsqueeze(-1)).squeeze(-1) for v in vectors]  # (*batch, 3) each
+    # every prop rotation and every vector (as a column) through one matmul with hand_t
+    product = hand_t @ torch.cat([*columns, torch.stack(vectors, -1)], -1)  # (*batch, 3, C)
+    parts = [
+        product[..., 3 * i : 3 * (i + 1)].flatten(-2) for i in range(num_props)
+    ]  # (*batch, 9) each, row-major
+    parts.append(product[..., 3 * num_props :].transpose(-1, -2).flatten(-2))  # (*batch, 3V)
     return torch.cat(parts, -1)
 
 

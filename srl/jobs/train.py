@@ -21,6 +21,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from tensordict.utils import unravel_key
 from torchrl.envs import EnvBase, Transform, TransformedEnv
 from tqdm.contrib.logging import logging_redirect_tqdm
 
@@ -188,6 +189,26 @@ def training_dataset(cfg: DictConfig) -> str:
     return str(gt.root)
 
 
+def stored_keys(loss_keys: Sequence, written: dict) -> list:
+    """The dataset keys a training batch needs: the loss's ``in_keys``, where a key the
+    batch transforms write stands (``written``: key -> the keys its transform reads, at
+    the same level, root or ``"next"``) those it reads instead.
+
+    Examples:
+        >>> stored_keys(["action", "hand_frame", ("next", "hand_frame"), "return_to_go"],
+        ...             {"hand_frame": ("features", "proprio"), "return_to_go": ()})
+        ['action', 'features', 'proprio', ('next', 'features'), ('next', 'proprio')]
+    """
+    keys = []
+    for key in map(unravel_key, loss_keys):
+        prefix, leaf = (key[:-1], key[-1]) if isinstance(key, tuple) else ((), key)
+        if leaf in written:
+            keys += [unravel_key((*prefix, read)) for read in written[leaf]]
+        else:
+            keys.append(key)
+    return list(dict.fromkeys(keys))
+
+
 def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     """Validates ``cfg``, opens the data, builds the agent and the trainer (no training)."""
     schemas = validate(cfg)
@@ -249,6 +270,11 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     batch_transform = None
     if getattr(agent.loss, "needs_return_to_go", False):
         batch_transform = ReturnToGo(plain.returns_to_go(root.gamma))
+    # gather only what the loss reads (a Monte-Carlo critic reads no next observation)
+    written = {key: tuple(transform.in_keys) for key in transform.out_keys} if transform else {}
+    if batch_transform is not None:
+        written[batch_transform.key] = ()  # from the sample's "index"
+    dataset.storage.sample_only(stored_keys(agent.loss.in_keys, written))
     make_eval_env = functools.partial(
         make_policy_env, task, obs, agent_cfg, seed=train_cfg.eval_seed
     )

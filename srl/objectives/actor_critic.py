@@ -255,10 +255,12 @@ class ActorCriticLoss(LossModule):
 
     def _set_in_keys(self) -> None:
         obs = self.observation_keys
+        # the next observation feeds the TD target only (none with return_weight = 1)
+        next_obs = [unravel_key(("next", k)) for k in obs] if self.return_weight < 1 else []
         keys = [
             self.tensor_keys.action,
             *obs,
-            *(unravel_key(("next", k)) for k in obs),
+            *next_obs,
             unravel_key(("next", self.tensor_keys.reward)),
             unravel_key(("next", self.tensor_keys.done)),
             unravel_key(("next", self.tensor_keys.terminated)),
