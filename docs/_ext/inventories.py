@@ -135,7 +135,7 @@ UNDOCUMENTED = frozenset(
     {
         "tensordict.NestedKey",
         "torchrl.objectives.utils.TargetNetUpdater",
-        "torchrl.trainers.trainers.DefaultOptimizationStepper",
+        "torchrl.trainers.trainers.OptimizationStepper",
     }
 )
 
