@@ -11,6 +11,7 @@ CPU with AMX its peak is about 7x the float32 peak (docs/results/speed.md).
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Iterable, Iterator
 from typing import Literal, get_args
 
 import torch
@@ -20,7 +21,14 @@ from torch import Tensor, nn
 Precision = Literal["fp32", "bf16"]
 PRECISIONS: tuple[str, ...] = get_args(Precision)
 
-__all__ = ["PRECISIONS", "Precision", "PrecisionMLP", "autocast", "check_precision"]
+__all__ = [
+    "PRECISIONS",
+    "Precision",
+    "PrecisionMLP",
+    "autocast",
+    "check_precision",
+    "precision_of",
+]
 
 
 def check_precision(precision: str) -> str:
@@ -77,3 +85,35 @@ class PrecisionMLP(nn.Sequential):
 
     def extra_repr(self) -> str:
         return f"precision={self.precision}"
+
+
+@contextlib.contextmanager
+def precision_of(modules: Iterable[nn.Module], precision: Precision) -> Iterator[None]:
+    """Runs every srl net inside ``modules`` (each submodule with a ``precision``) in
+    ``precision`` for the ``with`` block, then restores their own.
+
+    The policies act through it in float32: a batch of one state gains nothing from bf16
+    (an actor's step took twice as long under autocast here), and the weights are float32
+    whatever the training precision.
+
+    Examples:
+        >>> net = PrecisionMLP(nn.Linear(2, 2), precision="bf16")
+        >>> with precision_of([net], "fp32"):
+        ...     net.precision
+        'fp32'
+        >>> net.precision
+        'bf16'
+    """
+    check_precision(precision)
+    nets = [
+        m for module in modules for m in module.modules()
+        if isinstance(getattr(m, "precision", None), str) and m.precision in PRECISIONS
+    ]  # fmt: skip
+    saved = [m.precision for m in nets]
+    for m in nets:
+        m.precision = precision
+    try:
+        yield
+    finally:
+        for m, value in zip(nets, saved):
+            m.precision = value

@@ -21,6 +21,7 @@ from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, T
 from torch import Tensor
 from torch.distributions import Categorical, Distribution
 
+from srl.nets.precision import precision_of
 from srl.objectives.actor_critic import (
     NOT_RELABELLED,
     ActorCriticLoss,
@@ -415,12 +416,15 @@ class CriticWeightedPolicy(TensorDictModuleBase):
         for module in modules:
             module.eval()
         try:
-            td = tensordict
-            if loss.encoder_network is not None:
-                td = loss._encode(tensordict, loss.encoder_network_params)
-            dist = loss._dist(td, loss.actor_network_params)
-            samples = dist.sample(torch.Size([self.num_samples]))  # (m, *B, A)
-            q = loss._q(td, samples, loss.qvalue_network_params).mean(0)  # (K, m, *B) -> (m, *B)
+            with precision_of(modules, "fp32"):  # acting: the float32 weights as they are
+                td = tensordict
+                if loss.encoder_network is not None:
+                    td = loss._encode(tensordict, loss.encoder_network_params)
+                dist = loss._dist(td, loss.actor_network_params)
+                samples = dist.sample(torch.Size([self.num_samples]))  # (m, *B, A)
+                q = loss._q(td, samples, loss.qvalue_network_params).mean(
+                    0
+                )  # (K, m, *B) -> (m, *B)
         finally:
             for module, mode in zip(modules, modes):
                 module.train(mode)

@@ -8,13 +8,16 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import LossModule
 
+from srl.nets.precision import precision_of
+
 
 class ActorPolicy(TensorDictModuleBase):
     """The actor of ``loss`` (after its encoder, if any), acting with the online parameters.
 
     It follows training without copies (the loss is not a submodule), runs the networks
-    in eval mode (no image augmentation) and restores their modes, and acts with the
-    distribution's mode unless ``exploration`` says otherwise.
+    in eval mode (no image augmentation) and in float32 (:func:`srl.nets.precision.precision_of`;
+    the weights are float32 whatever the training precision) and restores both, and acts
+    with the distribution's mode unless ``exploration`` says otherwise.
 
     Args:
         loss: a :class:`~srl.objectives.CRRLoss`, :class:`~srl.objectives.D4PGLoss` or
@@ -49,12 +52,13 @@ class ActorPolicy(TensorDictModuleBase):
         for module in modules:
             module.eval()
         try:
-            td = tensordict
-            if encoder is not None:
-                td = loss._encode(tensordict, loss.encoder_network_params)
-            with set_exploration_type(self.exploration):
-                with loss.actor_network_params.to_module(loss.actor_network):
-                    out = loss.actor_network(td.copy())
+            with precision_of(modules, "fp32"):
+                td = tensordict
+                if encoder is not None:
+                    td = loss._encode(tensordict, loss.encoder_network_params)
+                with set_exploration_type(self.exploration):
+                    with loss.actor_network_params.to_module(loss.actor_network):
+                        out = loss.actor_network(td.copy())
         finally:
             for module, mode in zip(modules, modes):
                 module.train(mode)

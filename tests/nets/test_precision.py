@@ -51,3 +51,22 @@ def test_unknown_precision_is_refused(bad):
         check_precision(bad)
     with pytest.raises(ValueError, match="precision must be one of"):
         make_mlp(2, 2, precision=bad)
+
+
+def test_the_policy_acts_in_fp32_and_training_stays_bf16():
+    from tensordict import TensorDict
+
+    from srl.objectives import ActorPolicy, BCLoss
+
+    actor = make_actor(
+        3, -torch.ones(2), torch.ones(2), in_keys=["observation"], hidden_dims=(8,),
+        precision="bf16",
+    )  # fmt: skip
+    seen = []
+    linear = next(m for m in actor.modules() if isinstance(m, torch.nn.Linear))
+    linear.register_forward_hook(lambda m, i, o: seen.append(o.dtype))
+    policy = ActorPolicy(BCLoss(actor))
+    policy(TensorDict(observation=torch.zeros(3), batch_size=[]))
+    assert seen == [torch.float32]
+    mlps = [m for m in actor.modules() if isinstance(m, PrecisionMLP)]
+    assert all(m.precision == "bf16" for m in mlps)  # restored for training
