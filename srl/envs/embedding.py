@@ -11,18 +11,17 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
-from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.data import Composite, Unbounded
-from torchrl.envs.transforms import Transform
 
 from srl.envs.layout import PIXEL_EMBEDDING_KEY, PIXEL_KEYS
+from srl.envs.transforms import ObservationTransform
 
 __all__ = ["FrozenEmbedding"]
 
 
-class FrozenEmbedding(Transform):
+class FrozenEmbedding(ObservationTransform):
     """Writes ``encoder(*images)`` of an observation's cameras, never training the encoder.
 
     The encoder runs in eval mode under ``torch.no_grad``; its parameters are frozen
@@ -72,33 +71,8 @@ class FrozenEmbedding(Transform):
         return self
 
     @torch.no_grad()
-    def _embed(self, *images: torch.Tensor) -> torch.Tensor:
+    def _apply_transform(self, *images: torch.Tensor) -> torch.Tensor:
         return self.encoder(*images).float()
-
-    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        values = [next_tensordict.get(key, None) for key in self.in_keys]
-        if any(value is None for value in values):
-            if self.missing_tolerance:
-                return next_tensordict
-            missing = [key for key, value in zip(self.in_keys, values) if value is None]
-            raise KeyError(f"{self}: {missing} not found in tensordict {next_tensordict}")
-        next_tensordict.set(self.out_keys[0], self._embed(*values))
-        return next_tensordict
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Batch path: the root observation, and the next one where the batch holds it."""
-        self._call(tensordict)
-        next_tensordict = tensordict.get("next", None)
-        if next_tensordict is not None and all(
-            key in next_tensordict.keys(include_nested=True) for key in self.in_keys
-        ):
-            self._call(next_tensordict)
-        return tensordict
-
-    def _reset(
-        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
-    ) -> TensorDictBase:
-        return self._call(tensordict_reset)
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         missing = [key for key in self.in_keys if key not in observation_spec.keys(True, True)]

@@ -28,7 +28,7 @@ from srl.envs.layout import (
     hand_frame_dim,
 )
 
-__all__ = ["HandFrame", "hand_frame_terms", "quaternion_to_matrix"]
+__all__ = ["HandFrame", "ObservationTransform", "hand_frame_terms", "quaternion_to_matrix"]
 
 
 def _quadratic_terms() -> Tensor:
@@ -109,7 +109,38 @@ def hand_frame_terms(features: Tensor, proprio: Tensor, num_props: int) -> Tenso
     return torch.cat(parts, -1)
 
 
-class HandFrame(Transform):
+class ObservationTransform(Transform):
+    """A transform that writes one key computed from its ``in_keys`` (``_apply_transform``),
+    alike on an env (after each reset and step) and on a replay buffer's batches (the root
+    observation, and the one under ``"next"`` where the batch holds it)."""
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        values = [next_tensordict.get(key, None) for key in self.in_keys]
+        if any(value is None for value in values):
+            if self.missing_tolerance:
+                return next_tensordict
+            missing = [key for key, value in zip(self.in_keys, values) if value is None]
+            raise KeyError(f"{self}: {missing} not found in tensordict {next_tensordict}")
+        next_tensordict.set(self.out_keys[0], self._apply_transform(*values))
+        return next_tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Batch path: the root observation, and the next one where the batch holds it."""
+        self._call(tensordict)
+        next_tensordict = tensordict.get("next", None)
+        if next_tensordict is not None and all(
+            key in next_tensordict.keys(include_nested=True) for key in self.in_keys
+        ):
+            self._call(next_tensordict)
+        return tensordict
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+
+class HandFrame(ObservationTransform):
     """Writes :func:`hand_frame_terms` of an observation's ``features`` and ``proprio``.
 
     A TorchRL transform: on an env (``TransformedEnv``, after each reset and step), on a
@@ -149,31 +180,6 @@ class HandFrame(Transform):
 
     def _apply_transform(self, features: Tensor, proprio: Tensor) -> Tensor:
         return hand_frame_terms(features, proprio, self.num_props)
-
-    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        values = [next_tensordict.get(key, None) for key in self.in_keys]
-        if any(value is None for value in values):
-            if self.missing_tolerance:
-                return next_tensordict
-            missing = [key for key, value in zip(self.in_keys, values) if value is None]
-            raise KeyError(f"{self}: {missing} not found in tensordict {next_tensordict}")
-        next_tensordict.set(self.out_keys[0], self._apply_transform(*values))
-        return next_tensordict
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Batch path: the root observation, and the next one where the batch holds it."""
-        self._call(tensordict)
-        next_tensordict = tensordict.get("next", None)
-        if next_tensordict is not None and all(
-            key in next_tensordict.keys(include_nested=True) for key in self.in_keys
-        ):
-            self._call(next_tensordict)
-        return tensordict
-
-    def _reset(
-        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
-    ) -> TensorDictBase:
-        return self._call(tensordict_reset)
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         features_key, _ = self.in_keys
