@@ -63,12 +63,7 @@ class ImageEmbedding(nn.Module):
         if not encoders:
             raise ValueError("ImageEmbedding needs at least one PixelEncoder.")
         self.encoders = nn.ModuleList(encoders)
-        with torch.no_grad():
-            # PixelEncoder's output is its image features, then its proprio embedding.
-            self._sizes = [
-                e.out_dim - e.proprio_mlp(torch.zeros(1, e.proprio_dim)).shape[-1] for e in encoders
-            ]
-        self.out_dim = sum(self._sizes)
+        self.out_dim = sum(e.out_dim - e.proprio_embed_dim for e in encoders)
         self.requires_grad_(False)
         self.eval()
 
@@ -79,12 +74,7 @@ class ImageEmbedding(nn.Module):
     @torch.no_grad()
     def forward(self, *images: Tensor) -> Tensor:
         """Maps the cameras, uint8 ``(*batch, H, W, 3)`` each, to ``(*batch, out_dim)``."""
-        batch = images[0].shape[:-3]
-        parts = []
-        for encoder, size in zip(self.encoders, self._sizes):
-            proprio = torch.zeros(*batch, encoder.proprio_dim, device=images[0].device)
-            parts.append(encoder(*images, proprio)[..., :size].float())
-        return torch.cat(parts, dim=-1)
+        return torch.cat([e.image_features(*images) for e in self.encoders], dim=-1)
 
 
 def _pixel_encoders(model: RewardModel, path: Path) -> list[PixelEncoder]:

@@ -149,6 +149,7 @@ class PixelEncoder(nn.Module):
             proprio_dim, proprio_embed_dim, hidden_dims=(proprio_embed_dim,), layer_norm=True,
             precision=precision,
         )  # fmt: skip
+        self.proprio_embed_dim = proprio_embed_dim
         self.out_dim = feature_dim + proprio_embed_dim
 
     def _check(self, images: Sequence[Tensor], proprio: Tensor) -> None:
@@ -170,23 +171,28 @@ class PixelEncoder(nn.Module):
                 f"got {tuple(proprio.shape)}."
             )
 
-    def forward(self, *inputs: Tensor) -> Tensor:
-        """Encodes ``(*images, proprio)``, each with leading shape ``batch``.
-
-        Returns:
-            ``(*batch, out_dim)`` features.
-        """
-        *images, proprio = inputs
-        self._check(images, proprio)
-        batch = proprio.shape[:-1]
+    def image_features(self, *images: Tensor) -> Tensor:
+        """The image half of :meth:`forward`: the cameras, uint8 ``(*batch, H, W, 3)``
+        each, through the (shifted, in training mode) trunk and the projection, to
+        ``(*batch, feature_dim)``; no proprio."""
+        batch = images[0].shape[:-3]
         size = self.image_size
         stacked = torch.stack(images, dim=len(batch))  # (*batch, K, H, W, 3)
         x = stacked.reshape(-1, size, size, 3)  # (*batch, K, H, W, 3) -> (N*K, H, W, 3)
         x = self.shift(x.permute(0, 3, 1, 2))  # (N*K, H, W, 3) -> (N*K, 3, H, W), uint8
         with autocast(self.precision, x.device.type):
             maps = self.trunk(x.float().div_(255.0))  # (N*K, flat), bf16 under autocast
-        maps = maps.reshape(*batch, -1)  # (N*K, flat) -> (*batch, K*flat)
-        return torch.cat([self.projection(maps), self.proprio_mlp(proprio)], dim=-1)
+        return self.projection(maps.reshape(*batch, -1))  # (*batch, K*flat) -> (*batch, F)
+
+    def forward(self, *inputs: Tensor) -> Tensor:
+        """Encodes ``(*images, proprio)``, each with leading shape ``batch``.
+
+        Returns:
+            ``(*batch, out_dim)`` features: :meth:`image_features`, then the proprio MLP's.
+        """
+        *images, proprio = inputs
+        self._check(images, proprio)
+        return torch.cat([self.image_features(*images), self.proprio_mlp(proprio)], dim=-1)
 
 
 class FeatureEncoder(nn.Module):
