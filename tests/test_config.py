@@ -68,6 +68,8 @@ def test_wrong_type_fails_at_composition_naming_the_key():
         ("reward.combine=max", "reward.combine"),
         ("supervision.kind=frames", "supervision.kind"),
         ("train.logger=mlflow", "train.logger"),
+        ("train.precision=fp16", "train.precision"),
+        ("scale.train_precision=int8", "scale.train_precision"),
     ],
 )
 def test_named_options_and_types_fail_at_composition_naming_the_key(override, key):
@@ -91,6 +93,11 @@ def test_named_options_and_types_fail_at_composition_naming_the_key(override, ke
 def test_top_level_and_plain_nodes_are_validated_naming_the_key(override, match):
     with pytest.raises(ValueError, match=match):
         validate(make([override]))
+
+
+@pytest.mark.parametrize("scale, precision", [("tiny", "fp32"), ("quick", "fp32"), ("cpu", "bf16")])
+def test_each_scale_says_the_agents_precision(scale, precision):
+    assert validate(make([f"scale={scale}"]))["train"].precision == precision
 
 
 def test_validated_options_compare_and_print_as_their_strings():
