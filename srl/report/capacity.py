@@ -52,11 +52,13 @@ FAILED = "failed.json"
 #: The issue's bar: CRR-GT at least this fraction of BC on all solved episodes.
 BAR = 0.9
 WIDTH_RULE = (
-    "the net size with the highest mean selection-seed success of CRR-GT over all tasks "
-    "(per task the mean over seeds of the final training evaluation, on the selection env "
-    "seed; then the mean over tasks), one choice for all tasks, among the net sizes with a "
-    "finished CRR-GT run on every task; ties go to the smaller net (fewer hidden-layer "
-    "weights, then the narrower)"
+    "the smallest net size (fewest hidden-layer weights, then the narrower) whose CRR-GT "
+    "reaches at least 0.9x BC on all solved episodes with the same nets on every task, both "
+    "on the selection env seed (per task and method the mean over seeds of the final "
+    "training evaluation); one choice for all tasks; a net size is scored once CRR-GT and "
+    "BC-solved have a selection figure on every task, by its worst task's ratio; a larger "
+    "size need only be trained where a smaller one misses the bar, and if none meets it the "
+    "highest score wins"
 )
 _NET = re.compile(r"^([1-9]\d*)x([1-9]\d*)$")
 _RUN = re.compile(r"^(" + "|".join(METHODS) + r")-(\d+x\d+)-s(\d+)$")
@@ -186,33 +188,49 @@ def collect_capacity_runs(root: str | Path) -> tuple[list[CapacityRun], dict]:
     return runs, study
 
 
+def _selection_ratio(crr: float, bc: float) -> float:
+    """CRR-GT over BC-solved on the selection seed (``inf`` over a BC of 0; 0 over 0 is 1)."""
+    if bc > 0:
+        return crr / bc
+    return math.inf if crr > 0 else 1.0
+
+
 def choose_net(runs: Sequence[CapacityRun]) -> tuple[str | None, dict[str, float | None]]:
-    """The net size :data:`WIDTH_RULE` picks, from the selection figures of CRR-GT only,
-    and each net size's score (``None``: not eligible, a task without a finished run).
+    """The net size :data:`WIDTH_RULE` picks, from the selection figures only, and each net
+    size's score: its worst task's CRR-GT / BC-solved ratio (``None``: a task without both
+    selection figures).
 
     Examples:
-        >>> runs = [CapacityRun(t, "crr_gt", n, 0, "", "done", selection=s)
-        ...         for t, n, s in [("box", "256x2", 0.5), ("box", "512x3", 0.5)]]
-        >>> choose_net(runs)
-        ('256x2', {'256x2': 0.5, '512x3': 0.5})
+        >>> runs = [CapacityRun("box", m, n, 0, "", "done", selection=s) for m, n, s in [
+        ...     ("crr_gt", "256x2", 0.5), ("bc_solved", "256x2", 0.5),
+        ...     ("crr_gt", "512x3", 0.8), ("bc_solved", "512x3", 0.5)]]
+        >>> choose_net(runs)  # both meet the bar: the smaller
+        ('256x2', {'256x2': 1.0, '512x3': 1.6})
     """
-    crr = [r for r in runs if r.method == "crr_gt"]
     tasks = sorted({r.task for r in runs})
+
+    def mean_selection(method: str, net: str, task: str) -> float | None:
+        values = [r.selection for r in runs if (r.method, r.net, r.task) == (method, net, task)]
+        values = [v for v in values if v is not None]
+        return math.fsum(values) / len(values) if values else None
+
     scores: dict[str, float | None] = {}
-    for net in sorted({r.net for r in crr}, key=_net_order):
-        per_task = []
+    for net in sorted({r.net for r in runs if r.method == "crr_gt"}, key=_net_order):
+        ratios = []
         for task in tasks:
-            values = [r.selection for r in crr if r.net == net and r.task == task]
-            values = [v for v in values if v is not None]
-            if not values:
+            crr, bc = mean_selection("crr_gt", net, task), mean_selection("bc_solved", net, task)
+            if crr is None or bc is None:
                 break
-            per_task.append(math.fsum(values) / len(values))
-        scores[net] = math.fsum(per_task) / len(per_task) if len(per_task) == len(tasks) else None
-    eligible = [net for net, score in scores.items() if score is not None]
+            ratios.append(_selection_ratio(crr, bc))
+        scores[net] = min(ratios) if ratios and len(ratios) == len(tasks) else None
+    eligible = [net for net, score in scores.items() if score is not None]  # smaller first
     if not eligible:
         return None, scores
+    meeting = [net for net in eligible if scores[net] >= BAR]
+    if meeting:
+        return meeting[0], scores
     best = max(scores[net] for net in eligible)
-    return next(net for net in eligible if scores[net] == best), scores  # sorted: smaller first
+    return next(net for net in eligible if scores[net] == best), scores
 
 
 @dataclass
@@ -352,7 +370,7 @@ def _page(table: CapacityTable, root: Path, note: str | None) -> str:
     episodes = study.get("report_episodes", REPORT_EPISODES)
     selection_seed = study.get("selection_seed", "(unrecorded)")
     scores = ", ".join(
-        f"{net} {'not eligible' if s is None else f'{100 * s:.1f}%'}"
+        f"{net} {'not scored yet' if s is None else f'worst-task ratio {s:.2f}'}"
         for net, s in table.scores.items()
     )
     lines = ["# Capacity study", ""]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -70,30 +71,44 @@ def test_parse_net_and_its_errors():
             parse_net(bad)
 
 
-def test_the_rule_reads_selection_figures_only_and_ties_go_to_the_smaller_net():
-    runs = [
-        # the report figures favour 512x3; the selection figures 256x2
-        CapacityRun("box", "crr_gt", "512x3", 0, "", "done", report=0.9, selection=0.3),
-        CapacityRun("box", "crr_gt", "256x2", 0, "", "done", report=0.1, selection=0.5),
-        CapacityRun("lift", "crr_gt", "512x3", 0, "", "done", report=0.9, selection=0.7),
-        CapacityRun("lift", "crr_gt", "256x2", 0, "", "done", report=0.1, selection=0.5),
-        # BC's selection figures never count
-        CapacityRun("box", "bc_solved", "512x3", 0, "", "done", report=1.0, selection=1.0),
-    ]
+def _runs(figures):
+    """CapacityRuns from (task, method, net, report, selection) tuples, seed 0."""
+    return [CapacityRun(t, m, n, 0, "", "done", report=r, selection=s)
+            for t, m, n, r, s in figures]  # fmt: skip
+
+
+def test_the_rule_takes_the_smallest_net_meeting_the_bar_on_the_selection_seed():
+    runs = _runs([
+        # the report figures favour 512x3; the selection figures say both meet the bar
+        ("box", "crr_gt", "512x3", 0.9, 0.6), ("box", "bc_solved", "512x3", 0.2, 0.5),
+        ("box", "crr_gt", "256x2", 0.1, 0.45), ("box", "bc_solved", "256x2", 0.9, 0.5),
+        ("lift", "crr_gt", "512x3", 0.9, 0.7), ("lift", "bc_solved", "512x3", 0.9, 0.7),
+        ("lift", "crr_gt", "256x2", 0.1, 0.8), ("lift", "bc_solved", "256x2", 0.9, 0.4),
+    ])  # fmt: skip
     chosen, scores = choose_net(runs)
-    assert chosen == "256x2" and scores == {"256x2": 0.5, "512x3": pytest.approx(0.5)}
-    runs[1].selection = 0.45
+    assert chosen == "256x2"
+    assert scores == {"256x2": pytest.approx(0.9), "512x3": pytest.approx(1.0)}
+    runs[2].selection = 0.4  # box 256x2 now 0.8x: under the bar, 512x3 meets it
     assert choose_net(runs)[0] == "512x3"
+    runs[0].selection = 0.3  # neither meets it: the highest worst-task ratio (0.8 vs 0.6)
+    assert choose_net(runs)[0] == "256x2"
 
 
-def test_a_net_without_crr_gt_on_every_task_is_not_eligible():
+def test_the_rule_handles_a_bc_of_zero():
+    runs = _runs([("box", "crr_gt", "256x2", 0, 0.1), ("box", "bc_solved", "256x2", 0, 0.0)])
+    assert choose_net(runs) == ("256x2", {"256x2": math.inf})
+    runs[0].selection = 0.0  # neither learns: 0 >= 0.9 x 0 holds
+    assert choose_net(runs) == ("256x2", {"256x2": 1.0})
+
+
+def test_a_net_without_both_methods_on_every_task_is_not_scored():
     runs = [
-        CapacityRun("box", "crr_gt", "512x3", 0, "", "done", selection=0.9),
-        CapacityRun("box", "crr_gt", "256x2", 0, "", "done", selection=0.2),
-        CapacityRun("lift", "crr_gt", "256x2", 0, "", "done", selection=0.2),
+        *_runs([("box", "crr_gt", "512x3", 0, 0.9), ("box", "bc_solved", "512x3", 0, 0.5),
+                ("box", "crr_gt", "256x2", 0, 0.2), ("box", "bc_solved", "256x2", 0, 0.5),
+                ("lift", "crr_gt", "256x2", 0, 0.2), ("lift", "bc_solved", "256x2", 0, 0.5)]),
         CapacityRun("lift", "crr_gt", "512x3", 0, "", "failed"),
-    ]
-    assert choose_net(runs) == ("256x2", {"256x2": 0.2, "512x3": None})
+    ]  # fmt: skip
+    assert choose_net(runs) == ("256x2", {"256x2": pytest.approx(0.4), "512x3": None})
 
 
 def _study_tree(root):
@@ -106,6 +121,7 @@ def _study_tree(root):
         fake_run(root, "lift", "crr_gt", "256x2", seed, report=0.5, selection=0.4)
     fake_run(root, "lift", "crr_gt", "512x3", 0, report=0.9, selection=0.9)
     fake_run(root, "lift", "bc_solved", "512x3", 0, failed="train")
+    fake_run(root, "lift", "bc_solved", "512x3", 1, selection=0.8)  # trained, not evaluated
     fake_run(root, "lift", "bc_solved", "256x2", 0, selection=0.5)  # trained, not evaluated
     fake_run(root, "box", "bc_solved", "256x2", 0, report=0.5, selection=0.5, eval_seed=1000)
 
@@ -119,12 +135,12 @@ def test_the_table_cells_ratio_bar_and_what_is_missing(tmp_path):
     assert box["crr_gt"].success.half_width == pytest.approx(1.27062, rel=1e-4)
     assert table.ratio("box", "512x3") == pytest.approx(1.0)
     lift = table.rows["lift", "512x3"]
-    assert lift["bc_solved"].failed == [0] and lift["bc_solved"].not_run == [1]
+    assert lift["bc_solved"].failed == [0] and lift["bc_solved"].pending == [1]
     assert table.ratio("lift", "512x3") is None
     assert table.rows["lift", "256x2"]["bc_solved"].pending == [0]
     assert table.rows["lift", "256x2"]["bc_de"].text() == "not run"
-    # 512x3: box 0.6, lift 0.9 -> 0.75 against 256x2's 0.3
-    assert table.chosen == "512x3"
+    # 512x3's worst task: box 0.6 / 0.7 (lift 0.9 / 0.8); 256x2 has no box BC selection figure
+    assert table.chosen == "512x3" and table.scores["512x3"] == pytest.approx(0.6 / 0.7)
     # a run evaluated during training on the report seed gives no selection figure
     leaked = next(r for r in table.runs if r.method == "bc_solved" and r.net == "256x2"
                   and r.task == "box")  # fmt: skip
@@ -136,7 +152,7 @@ def test_the_table_cells_ratio_bar_and_what_is_missing(tmp_path):
         box_line
     )
     lift_line = next(line for line in lines if line.startswith("| lift | **512x3**"))
-    assert "| 90% (n=1); not run s1 | failed s0; not run s1 |" in lift_line
+    assert "| 90% (n=1); not run s1 | failed s0; pending s1 |" in lift_line
     assert "| – | – |" in lift_line
 
 
@@ -157,7 +173,7 @@ def test_cli_writes_markdown_csv_and_json(tmp_path, capsys):
     assert "chosen net: 512x3" in printed and "1 failed" in printed
     page = (out / "capacity.md").read_text()
     assert page.startswith("# Capacity study\n\n**FAKE RUNS**\n")
-    assert "**chosen: 512x3**" in page and "Width/depth rule: the net size" in page
+    assert "**chosen: 512x3**" in page and "Width/depth rule: the smallest net size" in page
     assert "## Failed runs" in page and "lift/bc_solved-512x3-s0`: train: exit status 2" in page
     assert "over the runs of `python studies/capacity.py` at commit `abc1234`" in page
     with open(out / "capacity.csv", newline="") as f:
@@ -168,8 +184,8 @@ def test_cli_writes_markdown_csv_and_json(tmp_path, capsys):
     )
     assert float(box["mean"]) == pytest.approx(0.7) and box["chosen"] == "True"
     data = json.loads((out / "capacity.json").read_text())
-    assert data["chosen"] == "512x3" and data["scores"]["512x3"] == pytest.approx(0.75)
-    assert data["study"]["selection_seed"] == 2000 and len(data["runs"]) == 14
+    assert data["chosen"] == "512x3" and data["scores"]["512x3"] == pytest.approx(0.6 / 0.7)
+    assert data["study"]["selection_seed"] == 2000 and len(data["runs"]) == 15
 
 
 def test_cli_refuses_an_empty_folder_and_two_modes(tmp_path, capsys):
