@@ -121,10 +121,11 @@ def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precisio
     return step
 
 
-def study_update(path: Path):
+def study_update(path: Path, eager: bool = False):
     """The study's own update: ``srl.jobs.train.build`` on the lift features dataset with
     ``agent=crr_mc scale=cpu`` (its batch, nets, compile and precision), sampled through
-    the trainer's own batch hook (``HandFrame`` and ``ReturnToGo`` included)."""
+    the trainer's own batch hook (``HandFrame`` and ``ReturnToGo`` included); ``eager``:
+    the same uncompiled (to count its FLOPs)."""
     from srl.config import compose
     from srl.jobs.train import build
 
@@ -132,6 +133,7 @@ def study_update(path: Path):
         "task=lift", "obs=features", "agent=crr_mc", "scale=cpu", "reward=gt",
         f"train.dataset={path}", "train.progress=false", "train.logger=none",
         f"train.gt_dir={tempfile.mkdtemp(prefix='crr_bench_gt_')}",
+        *(["train.compile=false"] if eager else []),
     ])  # fmt: skip
     trainer, _ = build(cfg, Path(tempfile.mkdtemp(prefix="crr_bench_run_")))
     hooks = trainer._process_optim_batch_ops
@@ -346,7 +348,15 @@ def main() -> None:
             start = time.perf_counter()
             step()
             compile_s[name] = time.perf_counter() - start
-        flops = {name: flops_of(step) for name, step in steps.items() if name != "d3rlpy_bf16"}
+        # FLOPs are counted on the eager steps: the same maths, and a compiled step run
+        # under the counter's dispatch mode recompiles into an entry that stays eager
+        flops = {name: flops_of(step) for name, step in steps.items()
+                 if name in ("srl", "d3rlpy")}  # fmt: skip
+        if "srl_study" in steps:
+            flops["srl_study"] = flops_of(study_update(path, eager=True))
+        for name in steps:
+            if name.startswith("srl") and name not in flops:
+                flops[name] = flops["srl"]  # compiled or bf16: the same matmuls
         seconds = args.seconds / (2 if obs == "pixels" and batch == 256 else 1)
         rounds = []
         for _ in range(args.rounds):  # each round ABBA over every variant: a, b, .., b, a
