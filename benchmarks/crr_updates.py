@@ -108,6 +108,7 @@ def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precisio
     critic = make_critic(dim, 9, hidden_dims=HIDDEN, precision=precision)
     loss = CRRLoss(actor, critic, encoder_network=encoder, config=CRRConfig())
     loss.make_value_estimator(gamma=0.99)
+    ds.storage.sample_only(loss.in_keys)  # as srl-train: only the keys the loss reads
     update = UpdateStep(
         loss, adam(loss.parameters(), lr=3e-4), updater=SoftUpdate(loss, tau=0.005),
         compile=compile,
