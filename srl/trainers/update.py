@@ -2,20 +2,20 @@
 
 One update is: the loss module's forward on a batch, the sum of its ``loss_*`` terms,
 backward, an optional gradient-norm clip, the optimiser's step, and the target networks'
-update. :class:`UpdateStep` runs them as two regions with one check between them:
+update. :class:`UpdateStep` runs them in three parts:
 
-1. *losses and gradients*: forward and backward;
-2. the check: every ``loss_*`` term finite, else :class:`NonFiniteLossError` before
-   anything touches the weights;
-3. *apply*: the gradient norm (and clip), the optimiser step, ``zero_grad`` and the
+1. *losses*: the forward and the sum;
+2. the check: every ``loss_*`` term finite, else :class:`NonFiniteLossError` before the
+   backward and before anything touches the weights;
+3. *gradients and apply*: backward, the gradient norm (and clip), the optimiser step, ``zero_grad`` and the
    target update: ``SoftUpdate`` as one fused ``torch._foreach_lerp_`` over all target
    tensors (TorchRL's walks its TensorDicts every call: ~1 ms of a 5-10 ms update here),
    ``HardUpdate`` by its own counter.
 
-With ``compile=True`` the first region is one ``torch.compile`` graph with its backward
-(AOTAutograd), so the loss's TensorDict plumbing, its many small ops and their gradients
+With ``compile=True`` the losses are one ``torch.compile`` graph whose backward
+(AOTAutograd) the ``backward`` call runs, so the loss's TensorDict plumbing, its many small ops and their gradients
 run as a few generated kernels around the matmuls (TorchRL's SOTA scripts compile their
-update functions the same way). The apply region stays eager: it is already three fused
+update functions the same way). The rest stays eager: the apply half is already three fused
 kernels (``_foreach_norm``, fused Adam, ``_foreach_lerp_``), and tracing it split into nine
 graphs (the optimiser's ``step`` and ``zero_grad`` are not traceable, fused Adam is
 ``compiler.disable``-d), whose guard checks cost more than the kernels: 82 against 92
@@ -73,7 +73,7 @@ class UpdateStep:
         updater: the target-network updater (``SoftUpdate``, ``HardUpdate``) or ``None``.
         clip_norm: clip the global gradient norm to this (``None``: no clip; the norm is
             reported either way as ``grad_norm``).
-        compile: run the losses-and-gradients region under ``torch.compile``.
+        compile: run the losses (and so their backward) under ``torch.compile``.
 
     Calling it with a batch returns the loss module's output, detached, plus
     ``grad_norm``; ``step`` counts its calls (the trainer passes its own count, which
@@ -124,15 +124,13 @@ class UpdateStep:
         self._soft = None
         if isinstance(updater, SoftUpdate):
             self._soft = (*_soft_update_lists(updater), 1.0 - updater.eps)
-        self._losses_and_grads = self._eager_losses_and_grads
+        self._losses = self._eager_losses
         if compile:
-            self._losses_and_grads = torch.compile(self._eager_losses_and_grads)
+            self._losses = torch.compile(self._eager_losses)
 
-    def _eager_losses_and_grads(self, batch: TensorDictBase) -> TensorDictBase:
+    def _eager_losses(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
         losses = self.loss_module(batch)
-        total = sum(value for key, value in losses.items() if key.startswith("loss"))
-        total.backward()
-        return losses.detach()
+        return losses, sum(value for key, value in losses.items() if key.startswith("loss"))
 
     def _apply(self) -> torch.Tensor:
         grads = [p.grad for p in self.params if p.grad is not None]
@@ -150,12 +148,13 @@ class UpdateStep:
     def __call__(self, batch: TensorDictBase, *, step: int | None = None) -> TensorDictBase:
         """One update on ``batch``; ``step`` names it in a :class:`NonFiniteLossError`
         (default: this object's count)."""
-        losses = self._losses_and_grads(batch)
+        losses, total = self._losses(batch)
         for key, value in losses.items():
             if key.startswith("loss") and not bool(torch.isfinite(value).all()):
-                self.optimizer.zero_grad(set_to_none=True)
                 where = self.step if step is None else step
                 raise NonFiniteLossError(where, key, float(value.detach().float().mean()))
+        total.backward()  # the compiled graph's own backward (AOTAutograd) when compiled
+        losses = losses.detach()
         norm = self._apply()
         if self.updater is not None and self._soft is None:
             self.updater.step()  # HardUpdate: its counter copies every interval
