@@ -27,11 +27,11 @@ written beside the run as ``eval_final_50ep_seed1000.json``. ``<out>/study.json`
 which seed is which, the datasets' content hashes, the command and the commit.
 
 **The width/depth rule** (:func:`srl.report.capacity.choose_net`, applied by the report):
-the smallest net size (fewest hidden-layer weights) whose CRR-GT reaches at least 0.9x BC on
-all solved episodes with the same nets on every task, both on the selection env seed (each
-task's mean over its seeds' final training evaluation); one choice for all tasks. A larger
-size need only be trained where a smaller one misses the bar (``--nets 512x3`` later adds
-it); if none meets it, the size whose worst task's ratio is highest.
+the net size with the highest mean selection-seed success of CRR-GT over all tasks (each
+task's mean over its seeds' final training evaluation), among those whose CRR-GT reaches at
+least 0.9x BC on all solved episodes with the same nets on every task, both on the selection
+env seed; one choice for all tasks; if none meets the bar, the highest mean; ties go to the
+smaller net. ``--nets 512x3`` in a later start adds a size to the same study.
 
 A job whose ``summary.json`` and report evaluation exist is skipped; one with only
 ``summary.json`` gets its report evaluation. A failed command writes ``failed.json`` (the

@@ -52,13 +52,13 @@ FAILED = "failed.json"
 #: The issue's bar: CRR-GT at least this fraction of BC on all solved episodes.
 BAR = 0.9
 WIDTH_RULE = (
-    "the smallest net size (fewest hidden-layer weights, then the narrower) whose CRR-GT "
-    "reaches at least 0.9x BC on all solved episodes with the same nets on every task, both "
-    "on the selection env seed (per task and method the mean over seeds of the final "
-    "training evaluation); one choice for all tasks; a net size is scored once CRR-GT and "
-    "BC-solved have a selection figure on every task, by its worst task's ratio; a larger "
-    "size need only be trained where a smaller one misses the bar, and if none meets it the "
-    "highest score wins"
+    "the net size with the highest mean selection-seed success of CRR-GT over all tasks "
+    "(per task the mean over seeds of the final training evaluation, on the selection env "
+    "seed; then the mean over tasks) among those whose CRR-GT reaches at least 0.9x BC on "
+    "all solved episodes with the same nets on every task (also on the selection seed); "
+    "one choice for all tasks; a net size is scored once CRR-GT and BC-solved have a "
+    "selection figure on every task; if none meets the bar, the highest mean of all; ties "
+    "go to the smaller net (fewer hidden-layer weights, then the narrower)"
 )
 _NET = re.compile(r"^([1-9]\d*)x([1-9]\d*)$")
 _RUN = re.compile(r"^(" + "|".join(METHODS) + r")-(\d+x\d+)-s(\d+)$")
@@ -188,24 +188,17 @@ def collect_capacity_runs(root: str | Path) -> tuple[list[CapacityRun], dict]:
     return runs, study
 
 
-def _selection_ratio(crr: float, bc: float) -> float:
-    """CRR-GT over BC-solved on the selection seed (``inf`` over a BC of 0; 0 over 0 is 1)."""
-    if bc > 0:
-        return crr / bc
-    return math.inf if crr > 0 else 1.0
-
-
 def choose_net(runs: Sequence[CapacityRun]) -> tuple[str | None, dict[str, float | None]]:
     """The net size :data:`WIDTH_RULE` picks, from the selection figures only, and each net
-    size's score: its worst task's CRR-GT / BC-solved ratio (``None``: a task without both
+    size's score: its mean CRR-GT success over tasks (``None``: a task without both
     selection figures).
 
     Examples:
         >>> runs = [CapacityRun("box", m, n, 0, "", "done", selection=s) for m, n, s in [
         ...     ("crr_gt", "256x2", 0.5), ("bc_solved", "256x2", 0.5),
         ...     ("crr_gt", "512x3", 0.8), ("bc_solved", "512x3", 0.5)]]
-        >>> choose_net(runs)  # both meet the bar: the smaller
-        ('256x2', {'256x2': 1.0, '512x3': 1.6})
+        >>> choose_net(runs)  # both meet the bar: the higher CRR-GT
+        ('512x3', {'256x2': 0.5, '512x3': 0.8})
     """
     tasks = sorted({r.task for r in runs})
 
@@ -215,20 +208,18 @@ def choose_net(runs: Sequence[CapacityRun]) -> tuple[str | None, dict[str, float
         return math.fsum(values) / len(values) if values else None
 
     scores: dict[str, float | None] = {}
+    meets: dict[str, bool] = {}
     for net in sorted({r.net for r in runs if r.method == "crr_gt"}, key=_net_order):
-        ratios = []
-        for task in tasks:
-            crr, bc = mean_selection("crr_gt", net, task), mean_selection("bc_solved", net, task)
-            if crr is None or bc is None:
-                break
-            ratios.append(_selection_ratio(crr, bc))
-        scores[net] = min(ratios) if ratios and len(ratios) == len(tasks) else None
-    eligible = [net for net, score in scores.items() if score is not None]  # smaller first
+        pairs = [(mean_selection("crr_gt", net, t), mean_selection("bc_solved", net, t))
+                 for t in tasks]  # fmt: skip
+        if any(crr is None or bc is None for crr, bc in pairs):
+            scores[net] = None
+            continue
+        scores[net] = math.fsum(crr for crr, _ in pairs) / len(pairs)
+        meets[net] = all(crr >= BAR * bc for crr, bc in pairs)
+    eligible = [net for net in meets if meets[net]] or list(meets)  # smaller first
     if not eligible:
         return None, scores
-    meeting = [net for net in eligible if scores[net] >= BAR]
-    if meeting:
-        return meeting[0], scores
     best = max(scores[net] for net in eligible)
     return next(net for net in eligible if scores[net] == best), scores
 
@@ -370,7 +361,7 @@ def _page(table: CapacityTable, root: Path, note: str | None) -> str:
     episodes = study.get("report_episodes", REPORT_EPISODES)
     selection_seed = study.get("selection_seed", "(unrecorded)")
     scores = ", ".join(
-        f"{net} {'not scored yet' if s is None else f'worst-task ratio {s:.2f}'}"
+        f"{net} {'not scored yet' if s is None else f'{100 * s:.1f}%'}"
         for net, s in table.scores.items()
     )
     lines = ["# Capacity study", ""]

@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -77,28 +76,26 @@ def _runs(figures):
             for t, m, n, r, s in figures]  # fmt: skip
 
 
-def test_the_rule_takes_the_smallest_net_meeting_the_bar_on_the_selection_seed():
+def test_the_rule_takes_the_best_crr_gt_among_nets_meeting_the_bar_on_the_selection_seed():
     runs = _runs([
-        # the report figures favour 512x3; the selection figures say both meet the bar
-        ("box", "crr_gt", "512x3", 0.9, 0.6), ("box", "bc_solved", "512x3", 0.2, 0.5),
-        ("box", "crr_gt", "256x2", 0.1, 0.45), ("box", "bc_solved", "256x2", 0.9, 0.5),
-        ("lift", "crr_gt", "512x3", 0.9, 0.7), ("lift", "bc_solved", "512x3", 0.9, 0.7),
-        ("lift", "crr_gt", "256x2", 0.1, 0.8), ("lift", "bc_solved", "256x2", 0.9, 0.4),
+        # the report figures favour 256x2; the selection figures 512x3
+        ("box", "crr_gt", "512x3", 0.1, 0.6), ("box", "bc_solved", "512x3", 0.2, 0.5),
+        ("box", "crr_gt", "256x2", 0.9, 0.45), ("box", "bc_solved", "256x2", 0.9, 0.5),
+        ("lift", "crr_gt", "512x3", 0.1, 0.7), ("lift", "bc_solved", "512x3", 0.9, 0.7),
+        ("lift", "crr_gt", "256x2", 0.9, 0.8), ("lift", "bc_solved", "256x2", 0.9, 0.4),
     ])  # fmt: skip
     chosen, scores = choose_net(runs)
-    assert chosen == "256x2"
-    assert scores == {"256x2": pytest.approx(0.9), "512x3": pytest.approx(1.0)}
-    runs[2].selection = 0.4  # box 256x2 now 0.8x: under the bar, 512x3 meets it
-    assert choose_net(runs)[0] == "512x3"
-    runs[0].selection = 0.3  # neither meets it: the highest worst-task ratio (0.8 vs 0.6)
+    assert chosen == "512x3"
+    assert scores == {"256x2": pytest.approx(0.625), "512x3": pytest.approx(0.65)}
+    runs[0].selection = 0.4  # 512x3's box now 0.8x BC: under the bar, 256x2 meets it
+    assert choose_net(runs)[0] == "256x2"
+    runs[2].selection = 0.3  # neither meets it: the higher mean (0.55 against 0.55): smaller
     assert choose_net(runs)[0] == "256x2"
 
 
 def test_the_rule_handles_a_bc_of_zero():
-    runs = _runs([("box", "crr_gt", "256x2", 0, 0.1), ("box", "bc_solved", "256x2", 0, 0.0)])
-    assert choose_net(runs) == ("256x2", {"256x2": math.inf})
-    runs[0].selection = 0.0  # neither learns: 0 >= 0.9 x 0 holds
-    assert choose_net(runs) == ("256x2", {"256x2": 1.0})
+    runs = _runs([("box", "crr_gt", "256x2", 0, 0.0), ("box", "bc_solved", "256x2", 0, 0.0)])
+    assert choose_net(runs) == ("256x2", {"256x2": 0.0})  # 0 >= 0.9 x 0: meets the bar
 
 
 def test_a_net_without_both_methods_on_every_task_is_not_scored():
@@ -108,7 +105,7 @@ def test_a_net_without_both_methods_on_every_task_is_not_scored():
                 ("lift", "crr_gt", "256x2", 0, 0.2), ("lift", "bc_solved", "256x2", 0, 0.5)]),
         CapacityRun("lift", "crr_gt", "512x3", 0, "", "failed"),
     ]  # fmt: skip
-    assert choose_net(runs) == ("256x2", {"256x2": pytest.approx(0.4), "512x3": None})
+    assert choose_net(runs) == ("256x2", {"256x2": pytest.approx(0.2), "512x3": None})
 
 
 def _study_tree(root):
@@ -139,8 +136,9 @@ def test_the_table_cells_ratio_bar_and_what_is_missing(tmp_path):
     assert table.ratio("lift", "512x3") is None
     assert table.rows["lift", "256x2"]["bc_solved"].pending == [0]
     assert table.rows["lift", "256x2"]["bc_de"].text() == "not run"
-    # 512x3's worst task: box 0.6 / 0.7 (lift 0.9 / 0.8); 256x2 has no box BC selection figure
-    assert table.chosen == "512x3" and table.scores["512x3"] == pytest.approx(0.6 / 0.7)
+    # 512x3: box 0.6 (0.86x BC: under the bar), lift 0.9 -> 0.75, the only net scored (256x2
+    # has no box BC selection figure), so chosen though under the bar
+    assert table.chosen == "512x3" and table.scores["512x3"] == pytest.approx(0.75)
     # a run evaluated during training on the report seed gives no selection figure
     leaked = next(r for r in table.runs if r.method == "bc_solved" and r.net == "256x2"
                   and r.task == "box")  # fmt: skip
@@ -173,7 +171,7 @@ def test_cli_writes_markdown_csv_and_json(tmp_path, capsys):
     assert "chosen net: 512x3" in printed and "1 failed" in printed
     page = (out / "capacity.md").read_text()
     assert page.startswith("# Capacity study\n\n**FAKE RUNS**\n")
-    assert "**chosen: 512x3**" in page and "Width/depth rule: the smallest net size" in page
+    assert "**chosen: 512x3**" in page and "Width/depth rule: the net size" in page
     assert "## Failed runs" in page and "lift/bc_solved-512x3-s0`: train: exit status 2" in page
     assert "over the runs of `python studies/capacity.py` at commit `abc1234`" in page
     with open(out / "capacity.csv", newline="") as f:
@@ -184,7 +182,7 @@ def test_cli_writes_markdown_csv_and_json(tmp_path, capsys):
     )
     assert float(box["mean"]) == pytest.approx(0.7) and box["chosen"] == "True"
     data = json.loads((out / "capacity.json").read_text())
-    assert data["chosen"] == "512x3" and data["scores"]["512x3"] == pytest.approx(0.6 / 0.7)
+    assert data["chosen"] == "512x3" and data["scores"]["512x3"] == pytest.approx(0.75)
     assert data["study"]["selection_seed"] == 2000 and len(data["runs"]) == 15
 
 
