@@ -42,8 +42,9 @@ def test_the_groups_of_the_design_have_their_options():
 
 # Every (reward, agent, supervision), with obs and scale rotated through all their options
 # (task x obs x scale: tests/test_config.py).
+OBS, SCALES = options("obs"), options("scale")
 COMBOS = [
-    (reward, agent, supervision, options("obs")[i % 3], options("scale")[i % 4])
+    (reward, agent, supervision, OBS[i % len(OBS)], SCALES[i % len(SCALES)])
     for i, (reward, agent, supervision) in enumerate(
         itertools.product(options("reward"), options("agent"), options("supervision"))
     )
@@ -56,6 +57,8 @@ def test_every_combination_composes_and_every_method_validates(
 ):
     overrides = [f"reward={reward}", f"agent={agent}", f"supervision={supervision}",
                  f"obs={obs}", f"scale={scale}"]  # fmt: skip
+    if obs == "embedding":  # names its encoder (a reward run's file) and emits pixels
+        overrides.append("obs.encoder=reward_model.pt")
     cfg = compose("pipeline", overrides=overrides)
     objects = validate(cfg)
     assert objects["reward"].method == ("tgr_i" if reward == "compare" else reward)
@@ -69,7 +72,8 @@ def test_every_combination_composes_and_every_method_validates(
         assert methods == (COMPARE if reward == "compare" else [reward])
     method_cfg = compose_method(cfg, overrides, methods[0], config_name="pipeline")
     checked = validate(method_cfg)
-    assert checked["scale"].name == scale and checked["obs"].env == obs
+    assert checked["scale"].name == scale
+    assert checked["obs"].env == ("pixels" if obs == "embedding" else obs)
     if methods[0] in ("sup_demo", "sup_and_flat"):
         assert checked["supervision"].kind == "timestep"
     if methods[0] == "bc":
