@@ -19,7 +19,8 @@ PAGE = Path("docs/results/training.md")
 
 
 def report_body(root: Path) -> str:
-    subprocess.run(["srl-report", "--capacity", str(root)], check=True, capture_output=True)
+    command = [sys.executable, "-m", "srl.cli.report", "--capacity", str(root)]
+    subprocess.run(command, check=True, capture_output=True)
     text = (root / "capacity.md").read_text()
     lines = text.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("Width/depth rule"))
