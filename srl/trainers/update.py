@@ -7,14 +7,14 @@ update. :class:`UpdateStep` runs them in three parts:
 1. *losses*: the forward and the sum;
 2. the check: every ``loss_*`` term finite, else :class:`NonFiniteLossError` before the
    backward and before anything touches the weights;
-3. *gradients and apply*: backward, the gradient norm (and clip), the optimiser step, ``zero_grad`` and the
-   target update: ``SoftUpdate`` as one fused ``torch._foreach_lerp_`` over all target
+3. *gradients and apply*: backward, the gradient norm (and clip), the optimiser step,
+   ``zero_grad`` and the target update: ``SoftUpdate`` as one fused ``torch._foreach_lerp_`` over all target
    tensors (TorchRL's walks its TensorDicts every call: ~1 ms of a 5-10 ms update here),
    ``HardUpdate`` by its own counter.
 
 With ``compile=True`` the losses are one ``torch.compile`` graph whose backward
-(AOTAutograd) the ``backward`` call runs, so the loss's TensorDict plumbing, its many small ops and their gradients
-run as a few generated kernels around the matmuls (TorchRL's SOTA scripts compile their
+(AOTAutograd) the ``backward`` call runs, so the loss's TensorDict plumbing, its many small
+ops and their gradients run as a few generated kernels around the matmuls (TorchRL's SOTA scripts compile their
 update functions the same way). The rest stays eager: the apply half is already three fused
 kernels (``_foreach_norm``, fused Adam, ``_foreach_lerp_``), and tracing it split into nine
 graphs (the optimiser's ``step`` and ``zero_grad`` are not traceable, fused Adam is
@@ -24,14 +24,10 @@ updates/s for the study's configuration here (lift features, crr_mc, batch 512, 
 
 from __future__ import annotations
 
-import logging
-
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.objectives import LossModule, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
-
-log = logging.getLogger(__name__)
 
 __all__ = ["NonFiniteLossError", "UpdateStep"]
 
@@ -117,7 +113,6 @@ class UpdateStep:
     ) -> None:
         self.loss_module, self.optimizer, self.updater = loss_module, optimizer, updater
         self.clip_norm = clip_norm
-        self.compiled = compile
         self.step = 0
         loss_module.in_keys  # built once here, not on the first (traced) call  # noqa: B018
         self.params = [p for group in optimizer.param_groups for p in group["params"]]
