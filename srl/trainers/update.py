@@ -58,6 +58,14 @@ def _soft_update_lists(updater: SoftUpdate) -> tuple[list[torch.Tensor], list[to
     return sources, targets
 
 
+def _skip_memo_guards(guard_entries) -> list[bool]:
+    """Keeps every dynamo guard but those on tensordict's type memo (``_TENSORCLASS_MEMO``,
+    a cache of ``is_tensorclass`` per type): the first evaluation adds the env's types to
+    it, and a guard on its length recompiled the loss once per run (13-20 s) for a cache
+    whose contents cannot change what the graph computes."""
+    return ["_TENSORCLASS_MEMO" not in entry.name for entry in guard_entries]
+
+
 class UpdateStep:
     """One gradient update: losses, backward, clip, optimiser step, target update.
 
@@ -121,7 +129,8 @@ class UpdateStep:
             self._soft = (*_soft_update_lists(updater), 1.0 - updater.eps)
         self._losses = self._eager_losses
         if compile:
-            self._losses = torch.compile(self._eager_losses)
+            options = {"guard_filter_fn": _skip_memo_guards}
+            self._losses = torch.compile(self._eager_losses, options=options)
 
     def _eager_losses(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
         losses = self.loss_module(batch)

@@ -111,3 +111,20 @@ def test_compiled_update_matches_eager_within_rounding():
             compiled(batch(step))
     for (name, a), b in zip(eager_loss.state_dict().items(), compiled_loss.state_dict().values()):
         assert torch.allclose(a, b, atol=1e-5), name
+
+
+def test_compiled_update_does_not_recompile_when_new_types_are_seen():
+    """An evaluation between updates meets new types, which tensordict memoises in
+    ``_TENSORCLASS_MEMO``; the compiled loss must not recompile for it (it did, once per run)."""
+    import tensordict.utils
+
+    loss = make_loss()
+    update = UpdateStep(loss, adam(loss.parameters(), lr=1e-2),
+                        updater=SoftUpdate(loss, tau=0.1), compile=True)  # fmt: skip
+    update(batch(0))
+    memo = tensordict.utils._TENSORCLASS_MEMO
+    size = len(memo)
+    tensordict.utils.is_tensorclass(type("NewType", (), {}))  # what an evaluation does
+    assert len(memo) == size + 1
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        update(batch(1))
