@@ -108,6 +108,9 @@ MAX_EXTRA = 100
 def _extra(override_dirname: str) -> str:
     if not override_dirname:
         return ""
+    # a path value (train.dataset=data/x, obs.encoder=runs/.../reward_model.pt) is one
+    # folder, not nested ones: "/" is written %2F (and "%" itself %25), as in URLs
+    override_dirname = override_dirname.replace("%", "%25").replace("/", "%2F")
     if len(override_dirname) > MAX_EXTRA:  # the full list is in .hydra/overrides.yaml
         return f",overrides={hashlib.sha256(override_dirname.encode()).hexdigest()[:10]}"
     return f",{override_dirname}"

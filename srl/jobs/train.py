@@ -361,6 +361,8 @@ def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
     with logging_redirect_tqdm():  # log lines above the bar, not inside it
         trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
-    return write_summary(
-        trainer, run_dir / "summary.json", agent=cfg.agent.name, dataset=str(trainer.dataset.root)
-    )
+    dataset = trainer.dataset
+    provenance = {"dataset": str(dataset.root), "dataset_hash": dataset.manifest.content_hash}
+    if isinstance(dataset, EmbeddedDataset):  # which encoder's embeddings the policy read
+        provenance.update(encoder=str(cfg.obs.encoder), encoder_hash=dataset.encoder_hash)
+    return write_summary(trainer, run_dir / "summary.json", agent=cfg.agent.name, **provenance)

@@ -247,7 +247,11 @@ def test_srl_train_reads_the_embedding_and_srl_eval_acts_from_it(tmp_path, data_
     run.mkdir()
     summary = run_train(make_cfg(data_copy, f"obs.encoder={reward_file}"), run)
     assert summary["steps"] == 4 and len(summary["evaluations"]) == 1
-    assert len(list((data_copy.parent / "embeddings").iterdir())) == 1
+    (cache,) = (data_copy.parent / "embeddings").iterdir()
+    manifest = json.loads((cache / EMBEDDINGS_MANIFEST).read_text())
+    assert summary["encoder"] == str(reward_file)  # which encoder the policy read
+    assert summary["encoder_hash"] == manifest["encoder_hash"]
+    assert summary["dataset_hash"] == manifest["dataset_hash"]
     state = torch.load(run / "final.pt", weights_only=True)
     loc = next(v for k, v in state.items() if k.endswith("loc"))
     assert loc.shape == (6 + 36,)  # the embedding, then proprio: no conv weights trained

@@ -155,6 +155,10 @@ def test_run_folders_name_the_choices_methods_budget_and_seed(hydra_ctx):
         "task=lift,obs=features,method=sup_and_flat,agent=crr_mc,supervision=timestep,budget=8,"
         "scale=quick,seed=0,reward.lr=0.001"
     )
+    # a path is one folder name, not nested folders
+    assert run_dir(["train.dataset=data/a%b"], multirun=True).endswith(
+        ",seed=0,train.dataset=data%2Fa%25b"
+    )
     long = [f"agent.model.hidden_dims=[{','.join(['512'] * 30)}]"]
     assert run_dir(long, multirun=True).endswith(
         ",seed=0,overrides=" + run_dir(long, multirun=True)[-10:]
