@@ -405,6 +405,12 @@ class ActorCriticLoss(LossModule):
         """Whether batches must carry ``return_to_go`` (``return_weight > 0``)."""
         return self.return_weight > 0
 
+    @property
+    def uses_target_networks(self) -> bool:
+        """Whether any loss term reads the target networks: only the TD target does, so not
+        with ``return_weight = 1`` (a Monte-Carlo critic), whose targets need no update."""
+        return self.return_weight < 1
+
     def _return_to_go(self, tensordict: TensorDictBase) -> Tensor:
         """The batch's ``return_to_go``, ``(*B, 1)``; a clear error when it is missing."""
         key = self.tensor_keys.return_to_go

@@ -10,7 +10,8 @@ update. :class:`UpdateStep` runs them in three parts:
 3. *gradients and apply*: backward, the gradient norm (and clip), the optimiser step,
    ``zero_grad`` and the target update: ``SoftUpdate`` as one fused ``torch._foreach_lerp_`` over all target
    tensors (TorchRL's walks its TensorDicts every call: ~1 ms of a 5-10 ms update here),
-   ``HardUpdate`` by its own counter.
+   ``HardUpdate`` by its own counter; neither for a loss whose ``uses_target_networks`` is
+   false (``crr_mc``'s Monte-Carlo critic reads no target network).
 
 With ``compile=True`` the losses are one ``torch.compile`` graph whose backward
 (AOTAutograd) the ``backward`` call runs, so the loss's TensorDict plumbing, its many small
@@ -125,7 +126,10 @@ class UpdateStep:
         loss_module.in_keys  # built once here, not on the first (traced) call  # noqa: B018
         self.params = [p for group in optimizer.param_groups for p in group["params"]]
         self._soft = None
-        if isinstance(updater, SoftUpdate):
+        # a loss that reads no target network (a Monte-Carlo critic) skips their update;
+        # the updater stays, so its counter is checkpointed as before
+        self._update_targets = getattr(loss_module, "uses_target_networks", True)
+        if isinstance(updater, SoftUpdate) and self._update_targets:
             self._soft = (*_soft_update_lists(updater), 1.0 - updater.eps)
         self._losses = self._eager_losses
         if compile:
@@ -160,7 +164,7 @@ class UpdateStep:
         total.backward()  # the compiled graph's own backward (AOTAutograd) when compiled
         losses = losses.detach()
         norm = self._apply()
-        if self.updater is not None and self._soft is None:
+        if self.updater is not None and self._soft is None and self._update_targets:
             self.updater.step()  # HardUpdate: its counter copies every interval
         self.step += 1
         out = losses if isinstance(losses, TensorDict) else losses.to_tensordict()

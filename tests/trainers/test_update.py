@@ -128,3 +128,22 @@ def test_compiled_update_does_not_recompile_when_new_types_are_seen():
     assert len(memo) == size + 1
     with torch._dynamo.config.patch(error_on_recompile=True):
         update(batch(1))
+
+
+@pytest.mark.parametrize("return_weight", [0.5, 1.0])
+def test_targets_move_only_for_a_loss_that_reads_them(return_weight):
+    """A Monte-Carlo critic (return_weight 1) reads no target network: its update skips them."""
+    torch.manual_seed(0)
+    actor = make_actor(5, -torch.ones(3), torch.ones(3), in_keys=["observation"], hidden_dims=(16,))
+    critic = make_critic(5, 3, in_keys=["observation"], hidden_dims=(16,))
+    loss = CRRLoss(actor, critic, config=CRRConfig(weight="binary", return_weight=return_weight))
+    loss.make_value_estimator(gamma=0.9)
+    assert loss.uses_target_networks == (return_weight < 1)
+    update = UpdateStep(loss, adam(loss.parameters(), lr=1e-2), updater=SoftUpdate(loss, tau=0.5))
+    target = lambda: loss.target_qvalue_network_params.flatten_keys().clone()
+    before = target()
+    data = batch(0)
+    data["return_to_go"] = torch.rand(32, 1)
+    update(data)
+    moved = not (target() == before).all()
+    assert moved == (return_weight < 1)
