@@ -50,6 +50,7 @@ def evaluate(
     exploration: ExplorationType = ExplorationType.DETERMINISTIC,
     success_key: NestedKey = "solved",
     reward_key: NestedKey = "reward",
+    step_callback: Callable[[int, EnvBase], None] | None = None,
 ) -> EvalResult:
     """Runs ``episodes`` episodes of ``policy`` in ``env``, one after the other.
 
@@ -66,6 +67,9 @@ def evaluate(
             actor's mode) by default.
         success_key: the per-step flag that marks an episode solved.
         reward_key: the per-step reward, read under ``"next"``.
+        step_callback: called after every step as ``step_callback(episode, env)``, with the
+            episode's index from 0 (e.g. to read the simulator's state: the failure-mode
+            study, ``studies/failure_modes.py``).
 
     Returns:
         An :class:`EvalResult`.
@@ -95,8 +99,14 @@ def evaluate(
     parameter = next(iter(policy.parameters()), None) if hasattr(policy, "parameters") else None
     cast = parameter is not None and parameter.device != torch.device(env.device or "cpu")
     with set_exploration_type(exploration):
-        for _ in range(episodes):
-            td = env.rollout(max_steps, policy, break_when_any_done=True, auto_cast_to_device=cast)
+        for episode in range(episodes):
+            callback = None
+            if step_callback is not None:
+                callback = lambda env, _td, episode=episode: step_callback(episode, env)
+            td = env.rollout(
+                max_steps, policy, break_when_any_done=True, auto_cast_to_device=cast,
+                callback=callback,
+            )  # fmt: skip
             nxt = td.get("next")
             if success_key not in nxt.keys(include_nested=True):
                 raise ValueError(f"the env emits no {success_key!r}; cannot count successes.")

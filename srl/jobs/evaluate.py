@@ -21,8 +21,9 @@ from omegaconf import DictConfig, OmegaConf
 from srl.config import compose, validate
 from srl.evaluation import evaluate
 from srl.jobs.train import RUN_CONFIG, build, make_policy_env
+from srl.trainers import Agent
 
-__all__ = ["evaluate_run", "run_config"]
+__all__ = ["evaluate_run", "load_agent", "run_config"]
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +54,44 @@ def run_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictConfig
         )
     own = [o for o in OmegaConf.load(path) if not str(o).startswith(("hydra.", "resume="))]
     return compose([*own, *overrides])
+
+
+def load_agent(
+    run_dir: str | Path, weights: str | Path = "final.pt", overrides: Sequence[str] = ()
+) -> tuple[dict, Agent]:
+    """A training run's agent, rebuilt from its config (:func:`run_config`) with ``weights``
+    (relative to ``run_dir``, or absolute) loaded; and the config's validated schemas.
+
+    Raises:
+        FileNotFoundError: no run config or no weights file.
+        ValueError: ``weights`` that are not a state dict (a trainer checkpoint), or that do
+            not fit the agent the config builds now.
+    """
+    run_dir, weights = Path(run_dir), Path(weights)
+    cfg = run_config(run_dir, overrides)
+    weights_path = weights if weights.is_absolute() else run_dir / weights
+    if not weights_path.is_file():
+        raise FileNotFoundError(f"{weights_path}: no such weights file.")
+    try:
+        state = torch.load(weights_path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # the trainer's checkpoint holds more than tensors
+        state = None
+    if not isinstance(state, dict) or "trainer" in state:
+        raise ValueError(
+            f"{weights_path} is not a loss state dict (a trainer checkpoint?); give final.pt "
+            "or checkpoints/eval_step_<N>.pt."
+        )
+    schemas = validate(cfg)
+    with tempfile.TemporaryDirectory() as scratch:  # the trainer's logs and checkpoints
+        _, agent = build(cfg, Path(scratch))
+    try:
+        agent.loss.load_state_dict(state)
+    except (RuntimeError, ValueError) as error:  # torch's key or tensordict's shape mismatch
+        raise ValueError(
+            f"{weights_path} does not fit the agent that {run_dir}'s config builds now (trained "
+            f"with other options, or configs whose defaults changed since):\n{error}"
+        ) from None
+    return schemas, agent
 
 
 def evaluate_run(
@@ -96,30 +135,8 @@ def evaluate_run(
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}.")
     run_dir = Path(run_dir)
-    cfg = run_config(run_dir, overrides)
     weights = Path(weights if weights is not None else "final.pt")
-    weights_path = weights if weights.is_absolute() else run_dir / weights
-    if not weights_path.is_file():
-        raise FileNotFoundError(f"{weights_path}: no such weights file.")
-    try:
-        state = torch.load(weights_path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError:  # the trainer's checkpoint holds more than tensors
-        state = None
-    if not isinstance(state, dict) or "trainer" in state:
-        raise ValueError(
-            f"{weights_path} is not a loss state dict (a trainer checkpoint?); give final.pt "
-            "or checkpoints/eval_step_<N>.pt."
-        )
-    schemas = validate(cfg)
-    with tempfile.TemporaryDirectory() as scratch:  # the trainer's logs and checkpoints
-        _, agent = build(cfg, Path(scratch))
-    try:
-        agent.loss.load_state_dict(state)
-    except (RuntimeError, ValueError) as error:  # torch's key or tensordict's shape mismatch
-        raise ValueError(
-            f"{weights_path} does not fit the agent that {run_dir}'s config builds now (trained "
-            f"with other options, or configs whose defaults changed since):\n{error}"
-        ) from None
+    schemas, agent = load_agent(run_dir, weights, overrides)
     seed = schemas["train"].eval_seed if seed is None else seed
     # the env as the run's own evaluations saw it (with the policy's observation transform)
     env = make_policy_env(schemas["task"], schemas["obs"], schemas["agent"], seed=seed)

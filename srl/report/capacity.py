@@ -91,6 +91,50 @@ def run_name(method: str, net: str, seed: int) -> str:
     return f"{method}-{net}-s{seed}"
 
 
+#: ``studies/failure_modes.py``'s default: the first 20 report episodes of each run.
+FAILURE_MODES = {"episodes": 20, "seed": REPORT_SEED}
+FAILURE_STAGES = ("solved", "near", "moved", "untouched")
+
+
+def failure_modes_name(episodes: int = 20, seed: int = REPORT_SEED) -> str:
+    """The file ``studies/failure_modes.py`` writes into a run: ``failure_modes_20ep_seed1000.json``."""
+    return f"failure_modes_{episodes}ep_seed{seed}.json"
+
+
+def failure_table(runs: Sequence[CapacityRun]) -> str:
+    """Markdown: per task, net and method, the episodes of every run's failure-mode file
+    (``studies/failure_modes.py``) by the furthest stage they reached, summed over seeds;
+    empty when no run has one."""
+    name = failure_modes_name(**FAILURE_MODES)
+    cells: dict[tuple[str, str, str], dict] = {}
+    for run in runs:
+        path = Path(run.path) / name
+        if not path.is_file():
+            continue
+        found = _read_json(path)
+        cell = cells.setdefault(
+            (run.task, run.net, run.method), {"episodes": 0, "touched": 0, "seeds": []}
+        )
+        cell["episodes"] += found["episodes"]
+        cell["touched"] += found["touched"]
+        cell["seeds"].append(run.seed)
+        for stage in FAILURE_STAGES:
+            cell[stage] = cell.get(stage, 0) + found["stages"][stage]
+    if not cells:
+        return ""
+    header = ["task", "net", "method", "seeds", "episodes", *FAILURE_STAGES, "touched the prop"]
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    order = {m: i for i, m in enumerate(METHODS)}
+    for (task, net, method), cell in sorted(
+        cells.items(), key=lambda kv: (kv[0][0], _net_order(kv[0][1]), order[kv[0][2]])
+    ):
+        seeds = ", ".join(map(str, sorted(cell["seeds"])))
+        row = [task, net, METHOD_LABELS[method], seeds, str(cell["episodes"])]
+        row += [str(cell[stage]) for stage in FAILURE_STAGES] + [str(cell["touched"])]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def report_eval_name(episodes: int = REPORT_EPISODES, seed: int = REPORT_SEED) -> str:
     """The file ``srl-eval`` writes for the final weights: ``eval_final_50ep_seed1000.json``."""
     return f"eval_final_{episodes}ep_seed{seed}.json"
@@ -381,6 +425,19 @@ def _page(table: CapacityTable, root: Path, note: str | None) -> str:
         "",
         table.markdown(),
     ]
+    failures = failure_table(table.runs)
+    if failures:
+        episodes, seed = FAILURE_MODES["episodes"], FAILURE_MODES["seed"]
+        lines += [
+            "## Where the episodes fail", "",
+            f"`python studies/failure_modes.py {root}`: each run's final weights on the first "
+            f"{episodes} episodes of the report seed {seed}, with the simulator read after "
+            "every step. Each episode counts once, at the furthest stage it reached: "
+            "*solved*; *near* (the prop's root body came within 3 cm of the task's goal "
+            "point); *moved* (the prop moved more than 1 cm); *untouched*. *Touched the "
+            "prop*: episodes in which the arm or hand touched it (the paper tasks).", "",
+            failures, "",
+        ]  # fmt: skip
     failed = [r for r in table.runs if r.status == "failed"]
     if failed:
         lines += ["## Failed runs", ""]

@@ -17,6 +17,8 @@ from srl.report.capacity import (
     CapacityRun,
     capacity_table,
     choose_net,
+    failure_modes_name,
+    failure_table,
     parse_net,
     report_eval_name,
 )
@@ -24,15 +26,15 @@ from srl.report.capacity import (
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _load_study():
-    spec = importlib.util.spec_from_file_location("capacity_study", REPO / "studies/capacity.py")
+def _load_script(name: str):
+    spec = importlib.util.spec_from_file_location(f"{name}_study", REPO / f"studies/{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 
 
-study = _load_study()
+study = _load_script("capacity")
 
 
 def fake_run(root, task, method, net, seed, *, report=None, selection=None, eval_seed=2000,
@@ -343,3 +345,37 @@ def test_a_tiny_study_end_to_end(tmp_path):
     table = capacity_table(out)
     assert table.chosen == "8x1"
     assert all(cell.done == [0] for cell in table.rows["lift", "8x1"].values())
+    # the failure modes of the same report episodes: the same outcome, and the table's section
+    failures = _load_script("failure_modes")
+    assert failures.main([str(crr), "--episodes", "1"]) == 0
+    found = json.loads((crr / failure_modes_name(1)).read_text())
+    report = json.loads((crr / "eval_final_1ep_seed1000.json").read_text())
+    assert [row["solved"] for row in found["per_episode"]] == report["successes"]
+    assert sum(found["stages"].values()) == 1 and found["task"] == "lift"
+    assert found["per_episode"][0]["closest"] >= 0
+
+
+def test_the_failure_table_sums_each_cell_over_seeds(tmp_path):
+    runs = []
+    for seed, stages in ((0, [3, 1, 4, 2]), (1, [5, 0, 5, 0])):
+        run = fake_run(tmp_path, "box", "crr_gt", "512x3", seed, report=0.2, selection=0.2)
+        found = {"episodes": 10, "touched": 8 + seed,
+                 "stages": dict(zip(("solved", "near", "moved", "untouched"), stages))}  # fmt: skip
+        (run / failure_modes_name()).write_text(json.dumps(found))
+        runs.append(CapacityRun("box", "crr_gt", "512x3", seed, str(run), "done"))
+    runs.append(CapacityRun("box", "bc_de", "512x3", 0, str(tmp_path / "none"), "done"))
+    table = failure_table(runs)
+    assert table.splitlines()[2] == "| box | 512x3 | CRR-GT | 0, 1 | 20 | 8 | 1 | 9 | 2 | 17 |"
+    assert len(table.splitlines()) == 3  # the run without a file has no row
+    assert failure_table(runs[2:]) == ""
+    _study_json(tmp_path)
+    assert report_main(["--capacity", str(tmp_path)]) == 0
+    assert "## Where the episodes fail" in (tmp_path / "capacity.md").read_text()
+
+
+def test_a_failure_stage_is_the_furthest_reached():
+    stage = _load_script("failure_modes").stage
+    assert stage({"closest": 0.5, "moved": 0.0}, True) == "solved"
+    assert stage({"closest": 0.02, "moved": 0.2}, False) == "near"
+    assert stage({"closest": 0.2, "moved": 0.05}, False) == "moved"
+    assert stage({"closest": 0.2, "moved": 0.001}, False) == "untouched"
