@@ -13,6 +13,7 @@ over ``--baseline-steps`` updates after a warm-up; its whole-run time is project
 ``30000 / rate`` plus the evaluations' time measured in the study run.
 
     python benchmarks/study_run.py [--task lift] [--baseline-steps 2000] [--core 0]
+    python benchmarks/study_run.py --task box --override 'agent.model.hidden_dims=[512,512,512]'
 
 Needs ``data/<task>-features-cpu-seed0`` (``srl-generate task=<task> obs=features
 scale=cpu``). Writes ``benchmarks/results/study_run.json``.
@@ -52,7 +53,8 @@ def main() -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="an srl-train override of the study run (a smoke test; recorded)",
+        help="an srl-train override of the study run and its baseline, e.g. "
+        "'agent.model.hidden_dims=[512,512,512]' (recorded)",
     )
     p.add_argument("--out", default="benchmarks/results/study_run.json")
     args = p.parse_args()
@@ -99,7 +101,8 @@ def main() -> None:
     end = time.perf_counter()
     steps = int(cfg.train.steps)
     study = {
-        "config": {k: str(cfg.train[k]) for k in ("steps", "batch", "compile", "precision")},
+        "config": {k: str(cfg.train[k]) for k in ("steps", "batch", "compile", "precision")}
+        | {"hidden_dims": list(cfg.agent.model.hidden_dims), "task": args.task},
         "wall_s": end - start, "train_with_evaluations_s": trained - start,
         "first_update_s": first["t"] - start, "evaluations_s": eval_seconds,
         "report_evaluation_s": end - trained, "report_success_rate": report["success_rate"],
@@ -116,9 +119,9 @@ def main() -> None:
     )
 
     # the baseline: eager fp32, the same nets and batch
-    base_cfg = compose_run(
+    base_cfg = compose_run(  # the study run's overrides (its nets), then the baseline's own
         args.task, dataset, gt_dir,
-        ["train.compile=false", "train.precision=fp32", "train.eval_every=0",
+        [*args.override, "train.compile=false", "train.precision=fp32", "train.eval_every=0",
          f"train.steps={args.baseline_steps + 100}", "train.checkpoint_every=1000000"],
     )  # fmt: skip
     trainer, _ = build(base_cfg, tmp / "baseline")
