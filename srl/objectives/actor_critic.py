@@ -134,6 +134,8 @@ class ActorCriticLoss(LossModule):
                 Defaults to ``"td_error"``.
             priority_weight: the importance weights a prioritized buffer samples.
                 Defaults to ``"priority_weight"``.
+            episode: the logged episode's index, read with ``critic_folds > 1`` (its fold).
+                Defaults to ``"episode"``.
         """
 
         action: NestedKey = "action"
@@ -146,6 +148,7 @@ class ActorCriticLoss(LossModule):
         return_to_go: NestedKey = "return_to_go"
         priority: NestedKey = "td_error"
         priority_weight: NestedKey = "priority_weight"
+        episode: NestedKey = "episode"
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
@@ -172,6 +175,7 @@ class ActorCriticLoss(LossModule):
         target_ensemble: EnsembleReduce = "min",
         encoder_update: EncoderUpdate = "critic",
         return_weight: float = 0.0,
+        critic_folds: int = 1,
         reduction: Reduction | None = None,
         use_prioritized_weights: str | bool = "auto",
         deactivate_vmap: bool = False,
@@ -179,6 +183,12 @@ class ActorCriticLoss(LossModule):
         super().__init__()
         if not 0.0 <= return_weight <= 1.0:
             raise ValueError(f"return_weight must be in [0, 1], got {return_weight!r}.")
+        if critic_folds > 1 and critic_folds != num_qvalue_nets:
+            raise ValueError(
+                f"critic_folds={critic_folds} needs one critic per fold: num_qvalue_nets="
+                f"{critic_folds}, got {num_qvalue_nets}."
+            )
+        self.critic_folds = int(critic_folds)
         reduction = "mean" if reduction is None else reduction
         check_choice("reduction", reduction, get_args(Reduction))
         self.return_weight = float(return_weight)
@@ -267,6 +277,8 @@ class ActorCriticLoss(LossModule):
         ]
         if self.needs_return_to_go:
             keys.append(unravel_key(self.tensor_keys.return_to_go))
+        if self.critic_folds > 1:
+            keys.append(unravel_key(self.tensor_keys.episode))
         self._in_keys = list(dict.fromkeys(keys))
 
     def set_keys(self, **kwargs) -> None:
@@ -378,6 +390,28 @@ class ActorCriticLoss(LossModule):
         out = self._qvalues(tensordict, action, params)
         return out.get(self.tensor_keys.state_action_value).squeeze(-1)  # (K, *b, 1) -> (K, *b)
 
+    def _fold(self, tensordict: TensorDictBase) -> Tensor:
+        """Each transition's fold, ``episode % critic_folds``, ``(*B)``: critic ``k`` trains on
+        the other folds' episodes, and rates the actions of fold ``k``'s."""
+        episode = tensordict.get(self.tensor_keys.episode, None)
+        if episode is None:
+            raise KeyError(
+                f"critic_folds={self.critic_folds} needs each transition's episode index under "
+                f"{self.tensor_keys.episode!r} (TrajectoryDataset batches carry it)."
+            )
+        reward = tensordict.get(("next", self.tensor_keys.reward))
+        return episode.reshape(reward.shape[:-1]).long() % self.critic_folds
+
+    def _held_out(self, values: Tensor, tensordict: TensorDictBase) -> Tensor:
+        """``values`` ``(K, ..., *B)`` of the K critics to ``(..., *B)``: with
+        ``critic_folds > 1``, each transition's value by the critic that never trained on its
+        episode; else the ensemble mean."""
+        if self.critic_folds == 1:
+            return values.mean(0)
+        fold = self._fold(tensordict)
+        index = fold.expand(values.shape[1:])[None]  # (1, ..., *B)
+        return values.gather(0, index).squeeze(0)
+
     # --- losses ---
 
     def _target_action(self, next_td: TensorDictBase) -> Tensor:
@@ -482,6 +516,11 @@ class ActorCriticLoss(LossModule):
             per_net = -(target_probs * log_probs).sum(-1)  # (K, *B, N) -> (K, *B)
         else:
             per_net = (pred - target_value).pow(2)  # (K, *B)
+        if self.critic_folds > 1:  # critic k learns only from the other folds' episodes
+            members = torch.arange(per_net.shape[0], device=per_net.device)
+            fold = self._fold(tensordict)
+            keep = members.view(-1, *[1] * fold.ndim) != fold[None]  # (K, *B)
+            per_net = per_net * keep.to(per_net.dtype)
         weights = self._maybe_get_priority_weight(tensordict)
         loss = self._reduce_loss(per_net.sum(0), tensordict=tensordict, weights=weights)
         metadata = {

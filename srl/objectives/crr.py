@@ -11,6 +11,8 @@ samples (their Sec. 3.2; the mean and max baselines are Table 1's CRR variants).
 
 from __future__ import annotations
 
+import functools
+
 import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal, Protocol, get_args
@@ -135,6 +137,13 @@ class CRRConfig:
             of the behaviour's :math:`Q(s, a)` that knows whether this episode succeeded.
             Departure from CRR: ``"return"`` (``agent=crr_mc``) filters on how the
             logged episode ended, where CRR's ``Â`` reads the critic only.
+        critic_folds: ``F`` >= 1. With ``F > 1`` (``num_qvalue_nets = F``), *cross-fitted
+            critics*: the episodes are split into ``F`` folds (``episode % F``), critic
+            ``k`` learns only from the other folds' episodes, and each transition's ``Â`` is
+            computed with the critic that never saw its episode. Departure from CRR (ours,
+            ``agent=crr_xfit``): a Monte-Carlo critic fits each logged episode's own return,
+            so on the data it trained on ``G - Q(s, a_j)`` is near 0 and ``1[Â > 0]`` close to
+            a coin flip; a held-out critic's ``Q`` is the average over similar states' episodes.
 
     Examples:
         >>> CRRConfig(weight="binary", advantage="max").num_action_samples
@@ -159,6 +168,7 @@ class CRRConfig:
     encoder_update: EncoderUpdate = "critic"
     return_weight: float = 0.0
     advantage_q: AdvantageQ = "critic"
+    critic_folds: int = 1
 
     def __post_init__(self) -> None:
         key = self._config_key
@@ -172,10 +182,15 @@ class CRRConfig:
         for name in ("beta", "max_weight"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{key}.{name} must be > 0, got {getattr(self, name)!r}.")
-        for name in ("num_action_samples", "num_qvalue_nets"):
+        for name in ("num_action_samples", "num_qvalue_nets", "critic_folds"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{key}.{name} must be an integer >= 1, got {value!r}.")
+        if self.critic_folds > 1 and self.num_qvalue_nets != self.critic_folds:
+            raise ValueError(
+                f"{key}.critic_folds={self.critic_folds} needs one critic per fold: set "
+                f"num_qvalue_nets={self.critic_folds} (got {self.num_qvalue_nets})."
+            )
 
 
 class CRRLoss(ActorCriticLoss):
@@ -286,6 +301,7 @@ class CRRLoss(ActorCriticLoss):
             target_ensemble=config.target_ensemble,
             encoder_update=config.encoder_update,
             return_weight=config.return_weight,
+            critic_folds=config.critic_folds,
             reduction=reduction,
             use_prioritized_weights=use_prioritized_weights,
             deactivate_vmap=deactivate_vmap,
@@ -311,13 +327,14 @@ class CRRLoss(ActorCriticLoss):
         """
         params = self.qvalue_network_params
         samples = dist.sample(torch.Size([self.config.num_action_samples]))  # (m, *B, A)
+        held_out = functools.partial(self._held_out, tensordict=tensordict)  # (K, ...) -> (...)
         if self._last_qvalue is not None:  # Q(s, a) from the critic loss of this batch
-            q_data = self._last_qvalue.mean(0)  # (K, *B) -> (*B)
-            q_samples = self._q(tensordict, samples, params).mean(0)  # (K, m, *B) -> (m, *B)
+            q_data = held_out(self._last_qvalue)  # (K, *B) -> (*B)
+            q_samples = held_out(self._q(tensordict, samples, params))  # (K, m, *B) -> (m, *B)
         else:
             # the logged action and the m samples in one critic pass: (1 + m, *B, A)
             actions = torch.cat([tensordict.get(self.tensor_keys.action)[None], samples])
-            q_all = self._q(tensordict, actions, params).mean(0)  # (K, 1+m, *B) -> (1+m, *B)
+            q_all = held_out(self._q(tensordict, actions, params))  # (K, 1+m, *B) -> (1+m, *B)
             q_data, q_samples = q_all[0], q_all[1:]
         if self.config.advantage_q == "return":
             # the logged return from (s, a) on: a one-sample estimate of Q^beta(s, a) that

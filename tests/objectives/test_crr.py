@@ -735,3 +735,67 @@ def test_compiled_loss_matches_eager():
             results.append((out["loss_actor"].detach(), out["loss_qvalue"].detach(), grad))
     for eager, comp in zip(*results):
         torch.testing.assert_close(comp, eager, rtol=1e-4, atol=1e-5)
+
+
+# --- cross-fitted critics (critic_folds) ---
+
+
+def folded_batch(episodes: list[int]) -> TensorDict:
+    batch = feature_batch(len(episodes))
+    batch["episode"] = torch.tensor(episodes)
+    batch["return_to_go"] = torch.rand(len(episodes), 1) * 4
+    return batch
+
+
+def critic_grads(loss: CRRLoss, batch: TensorDict) -> list[torch.Tensor]:
+    loss.zero_grad(set_to_none=True)
+    out, _ = loss.qvalue_loss(batch)
+    out.backward()
+    leaves = loss.qvalue_network_params.flatten_keys()
+    found = [leaves.get(k).grad for k in sorted(leaves.keys())]  # each (K, ...); buffers: None
+    return [grad.clone() for grad in found if grad is not None]
+
+
+@pytest.mark.parametrize("head", ["scalar", "categorical"])
+def test_each_cross_fitted_critic_learns_only_from_the_other_folds(head):
+    torch.manual_seed(0)
+    loss = feature_loss(head, return_weight=1.0, num_qvalue_nets=2, critic_folds=2,
+                        advantage_q="return", weight="binary")  # fmt: skip
+    assert unravel_in(loss, "episode")
+    batch = folded_batch([0, 1, 2, 3, 4, 5])  # folds 0, 1, 0, 1, 0, 1
+    before = critic_grads(loss, batch)
+    changed = batch.clone()
+    changed["return_to_go"][0::2] += 2.0  # fold 0's returns
+    after = critic_grads(loss, changed)
+    assert len(before) >= 4
+    for a, b in zip(before, after):
+        assert torch.equal(a[0], b[0])  # critic 0 never reads fold 0's episodes
+        assert not torch.equal(a[1], b[1])  # critic 1 does
+
+
+def unravel_in(loss: CRRLoss, key: str) -> bool:
+    return key in [k if isinstance(k, str) else k[0] for k in loss.in_keys]
+
+
+def test_the_advantage_reads_the_critic_that_never_saw_the_episode():
+    loss = feature_loss(return_weight=1.0, num_qvalue_nets=2, critic_folds=2)
+    batch = folded_batch([0, 1, 3])
+    values = torch.tensor([[10.0, 11.0, 12.0], [20.0, 21.0, 22.0]])  # (K, B)
+    assert loss._held_out(values, batch).tolist() == [10.0, 21.0, 22.0]
+    samples = torch.stack([values, values + 100])  # (m=2, K, B) -> (K, m, B)
+    assert loss._held_out(samples.transpose(0, 1), batch).tolist() == [
+        [10.0, 21.0, 22.0], [110.0, 121.0, 122.0],
+    ]  # fmt: skip
+    plain = feature_loss(num_qvalue_nets=2)
+    assert plain._held_out(values, batch).tolist() == [15.0, 16.0, 17.0]  # the ensemble mean
+
+
+def test_cross_fitting_needs_one_critic_per_fold_and_the_episode():
+    with pytest.raises(ValueError, match="critic_folds=2 needs one critic per fold"):
+        CRRConfig(critic_folds=2)
+    with pytest.raises(ValueError, match="critic_folds must be an integer >= 1"):
+        CRRConfig(critic_folds=0)
+    loss = feature_loss(return_weight=1.0, num_qvalue_nets=2, critic_folds=2)
+    batch = folded_batch([0, 1]).exclude("episode")
+    with pytest.raises(KeyError, match="needs each transition's episode index"):
+        loss(batch)
