@@ -353,6 +353,11 @@ def test_a_tiny_study_end_to_end(tmp_path):
     assert [row["solved"] for row in found["per_episode"]] == report["successes"]
     assert sum(found["stages"].values()) == 1 and found["task"] == "lift"
     assert found["per_episode"][0]["closest"] >= 0
+    # what CRR's binary filter keeps of the run's own batches, solved against failed steps
+    assert _load_script("advantage_filter").main([str(crr), "--batches", "1"]) == 0
+    kept = json.loads((crr / "advantage_filter.json").read_text())
+    assert kept["solved"]["share"] + kept["failed"]["share"] == pytest.approx(1.0)
+    assert 0 <= kept["kept"] <= 1 and kept["steps"] == 32  # scale=tiny's batch
 
 
 def test_the_failure_table_sums_each_cell_over_seeds(tmp_path):
