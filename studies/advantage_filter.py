@@ -2,12 +2,14 @@
 split by whether the step's episode was solved (issue 18: why CRR-GT trails BC-solved).
 
     python studies/advantage_filter.py runs/capacity/box/crr_gt-512x3-s0 [RUN_DIR ...]
+    python studies/advantage_filter.py RUN --weights checkpoints/eval_step_10000.pt
 
 For each run: its final weights, the batches its own srl-train config samples (its
 dataset, batch size and transforms; ``--batches`` of them, torch seed 0), and per batch
 the loss's advantage ``Â`` (:meth:`srl.objectives.CRRLoss._advantage`, as the actor loss
 computes it), the logged return-to-go ``G`` and the episode's hidden ``gt_solved``. Printed
-and written beside the run as ``advantage_filter.json``, for the solved and the failed
+and written beside the run as ``advantage_filter.json`` (``advantage_filter_<weights>.json``
+for other weights), for the solved and the failed
 episodes' steps: their share of the batches, the share with ``1[Â > 0]`` (what the binary
 filter keeps), the mean ``G``, ``Â`` and ``|Â|``. Reads the hidden ground truth on purpose.
 """
@@ -30,11 +32,11 @@ OUTPUT = "advantage_filter.json"
 
 
 @torch.no_grad()
-def probe(run_dir: Path, batches: int) -> dict:
+def probe(run_dir: Path, batches: int, weights: str = "final.pt") -> dict:
     cfg = run_config(run_dir)
     with tempfile.TemporaryDirectory() as scratch:
         trainer, _ = build(cfg, Path(scratch))
-    _, agent = load_agent(run_dir)
+    _, agent = load_agent(run_dir, weights)
     loss = agent.loss
     if not hasattr(loss, "_advantage"):
         raise SystemExit(f"{run_dir}: a {cfg.agent.name} run has no CRR advantage")
@@ -53,7 +55,8 @@ def probe(run_dir: Path, batches: int) -> dict:
         returns.append(loss._return_to_go(embedded).reshape(-1).float())
         in_solved.append(solved[batch.get("episode").reshape(-1)])
     advantage, returns, in_solved = map(torch.cat, (advantage, returns, in_solved))
-    out = {"run_dir": str(run_dir), "steps": len(advantage), "batches": batches}
+    out = {"run_dir": str(run_dir), "weights": str(weights), "steps": len(advantage),
+           "batches": batches}  # fmt: skip
     for name, mask in (("solved", in_solved), ("failed", ~in_solved)):
         a = advantage[mask]
         if not len(a):  # no such step in the batches
@@ -73,11 +76,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--batches", type=int, default=8)
+    parser.add_argument(
+        "--weights", default="final.pt",
+        help="relative to each run: final.pt or checkpoints/eval_step_<N>.pt",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     for run in args.runs:
-        result = probe(run, args.batches)
-        (run / OUTPUT).write_text(json.dumps(result, indent=1))
+        result = probe(run, args.batches, args.weights)
+        name = OUTPUT if args.weights == "final.pt" else f"advantage_filter_{Path(args.weights).stem}.json"
+        (run / name).write_text(json.dumps(result, indent=1))
         parts = [
             f"{name} steps {100 * r['share']:.1f}%: kept {100 * r['kept']:.1f}%, mean G "
             f"{r['mean_return']:.2f}, mean |A| {r['mean_abs_advantage']:.3f}"
