@@ -11,8 +11,8 @@ chooses nothing), while the simulator is read after every step. Per episode:
 
 - ``moved``: how far the task's first prop ever got from where it started (m);
 - ``closest``: the smallest distance from that prop's root body to the task's first goal
-  point (its ``features`` targets: the box's inside, the base brick's top, the disc, the
-  banana's base, lift's height) (m);
+  point (its first ``features`` target: the box's inside, the base brick's top, the disc,
+  lift's height; stack_banana, whose features have none: the top of the banana's box) (m);
 - ``touched``: whether the arm or hand ever touched the prop (the paper tasks);
 - ``stud_to_hole``: insertion's smallest stud-to-hole distance (m; 1 mm clicks);
 - ``stage``: ``solved``; else ``near`` (closest within ``NEAR`` = 3 cm); else ``moved``
@@ -43,6 +43,17 @@ NEAR = 0.03  # m: within this of the goal point, an unsolved episode was close
 MOVED = 0.01  # m: a prop displaced less than this was never moved
 
 
+def base_top(task, physics) -> np.ndarray:
+    """stack_banana's goal point: the top centre of the box the banana must rest on (its
+    ``features`` have no target point: the box is a prop)."""
+    position, rotation = body_frame(physics, task.base)
+    return position + rotation[:, 2] * task.BASE_HALF[2]
+
+
+#: A task whose goal point is not its first ``features`` target.
+GOALS = {"stack_banana": base_top}
+
+
 class Probe:
     """Reads the prop, the goal and the contacts of a JacoEnv after every step."""
 
@@ -54,7 +65,7 @@ class Probe:
         physics, task, spec = self.env.physics, self.env.task, self.env.spec_
         prop = spec.props(task)[0]
         position = body_frame(physics, prop)[0]
-        goal = np.asarray(spec.targets(task, physics))[0]
+        goal = GOALS[spec.name](task, physics) if spec.name in GOALS else spec.targets(task, physics)[0]
         if episode == len(self.episodes):  # the first step of a new episode
             self.episodes.append(
                 {"start": position, "moved": 0.0, "closest": np.inf, "touched": False,

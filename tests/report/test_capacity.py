@@ -384,3 +384,20 @@ def test_a_failure_stage_is_the_furthest_reached():
     assert stage({"closest": 0.02, "moved": 0.2}, False) == "near"
     assert stage({"closest": 0.2, "moved": 0.05}, False) == "moved"
     assert stage({"closest": 0.2, "moved": 0.001}, False) == "untouched"
+
+
+def test_stack_banana_s_goal_is_the_top_of_its_box():
+    from srl.envs import make_env
+    from srl.envs.tasks.base import body_frame
+
+    goals = _load_script("failure_modes").GOALS
+    env = make_env("stack_banana", obs="features", seed=0)
+    try:
+        env.reset()
+        task, physics = env.task, env.physics
+        centre, rotation = body_frame(physics, task.base)
+        top = goals["stack_banana"](task, physics)
+        assert top == pytest.approx(centre + rotation[:, 2] * task.BASE_HALF[2])
+        assert top[2] > centre[2]
+    finally:
+        env.close()
