@@ -84,12 +84,17 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     for run in args.runs:
         result = probe(run, args.batches, args.weights)
-        name = OUTPUT if args.weights == "final.pt" else f"advantage_filter_{Path(args.weights).stem}.json"
+        name = (
+            OUTPUT
+            if args.weights == "final.pt"
+            else f"advantage_filter_{Path(args.weights).stem}.json"
+        )
         (run / name).write_text(json.dumps(result, indent=1))
         parts = [
             f"{name} steps {100 * r['share']:.1f}%: kept {100 * r['kept']:.1f}%, mean G "
             f"{r['mean_return']:.2f}, mean |A| {r['mean_abs_advantage']:.3f}"
-            if r["kept"] is not None else f"{name} steps: none"
+            if r["kept"] is not None
+            else f"{name} steps: none"
             for name, r in ((n, result[n]) for n in ("solved", "failed"))
         ]
         print(f"{run}: " + "; ".join(parts), flush=True)

@@ -37,7 +37,7 @@ from srl.envs.tasks.base import body_frame
 from srl.evaluation import evaluate
 from srl.jobs.evaluate import load_agent
 from srl.jobs.train import make_policy_env
-from srl.report.capacity import FAILURE_MODES, REPORT_SEED, failure_modes_name
+from srl.report.capacity import REPORT_SEED, failure_modes_name
 
 NEAR = 0.03  # m: within this of the goal point, an unsolved episode was close
 MOVED = 0.01  # m: a prop displaced less than this was never moved
@@ -65,7 +65,11 @@ class Probe:
         physics, task, spec = self.env.physics, self.env.task, self.env.spec_
         prop = spec.props(task)[0]
         position = body_frame(physics, prop)[0]
-        goal = GOALS[spec.name](task, physics) if spec.name in GOALS else spec.targets(task, physics)[0]
+        goal = (
+            GOALS[spec.name](task, physics)
+            if spec.name in GOALS
+            else spec.targets(task, physics)[0]
+        )
         if episode == len(self.episodes):  # the first step of a new episode
             self.episodes.append(
                 {"start": position, "moved": 0.0, "closest": np.inf, "touched": False,

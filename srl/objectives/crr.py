@@ -12,7 +12,6 @@ samples (their Sec. 3.2; the mean and max baselines are Table 1's CRR variants).
 from __future__ import annotations
 
 import functools
-
 import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal, Protocol, get_args
