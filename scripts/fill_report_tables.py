@@ -24,7 +24,25 @@ def report_body(root: Path) -> str:
     text = (root / "capacity.md").read_text()
     lines = text.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("Width/depth rule"))
-    return "\n".join(lines[start:]).strip()
+    # the report's sections sit under the page's own "## Capacity study": one level down
+    body = ["#" + line if line.startswith("#") else line for line in lines[start:]]
+    return "\n".join(body).strip()
+
+
+def net_of(row: str) -> str:
+    """A capacity table row's net size: ``| lift | **256x2** (chosen) | ...`` -> ``256x2``."""
+    return row.split("|")[2].replace("*", "").split()[0]
+
+
+def first_table(body: str) -> list[str]:
+    """The rows of the first markdown table in ``body`` (header and rule included)."""
+    rows = []
+    for line in body.splitlines():
+        if line.startswith("|"):
+            rows.append(line)
+        elif rows:
+            break
+    return rows
 
 
 def fill(page: str, marker: str, body: str) -> str:
@@ -42,13 +60,17 @@ def main() -> None:
     page = PAGE.read_text()
     capacity = report_body(args.capacity)
     precision = report_body(args.precision)
-    lift_bf16 = [line for line in capacity.splitlines() if line.startswith("| lift |")]
-    table_head = [line for line in capacity.splitlines() if line.startswith("| task |")][:1]
+    table = first_table(capacity)
+    nets = {net_of(line) for line in first_table(precision)[2:]}
+    lift_bf16 = [  # the capacity study's lift rows at the precision study's net sizes
+        line for line in table[2:] if line.startswith("| lift |") and net_of(line) in nets
+    ]
+    table_head = table[:1]
     rule = "| --- " * (table_head[0].count("|") - 1) + "|" if table_head else ""
     precision_tables = "\n".join(
         ["**bf16** (the capacity study's lift runs, `runs/capacity`):", "", *table_head, rule,
          *lift_bf16, "", "**fp32** (`runs/precision`, `--override train.precision=fp32`):",
-         "", *[line for line in precision.splitlines() if line.startswith("|")], "",
+         "", *first_table(precision), "",
          *[line for line in precision.splitlines() if line.startswith("Provenance")]]
     )  # fmt: skip
     page = fill(page, "precision-tables", precision_tables)
