@@ -37,7 +37,13 @@ from srl.envs.tasks.base import body_frame
 from srl.evaluation import evaluate
 from srl.jobs.evaluate import load_agent
 from srl.jobs.train import make_policy_env
-from srl.report.capacity import REPORT_SEED, failure_modes_name
+from srl.report.capacity import (
+    FAILURE_MODES,
+    FAILURE_STAGES,
+    collect_capacity_runs,
+    failure_modes_name,
+)
+from srl.report.results import ResultError
 
 NEAR = 0.03  # m: within this of the goal point, an unsolved episode was close
 MOVED = 0.01  # m: a prop displaced less than this was never moved
@@ -106,28 +112,28 @@ def diagnose(run_dir: Path, episodes: int, seed: int) -> dict:
     for record, solved, length in zip(probe.episodes, result.successes, result.lengths):
         record.pop("start")
         rows.append({**record, "solved": solved, "length": length, "stage": stage(record, solved)})
-    stages = ("solved", "near", "moved", "untouched")
     return {
         "run_dir": str(run_dir), "task": schemas["task"].name, "episodes": episodes,
         "seed": seed, "near_m": NEAR, "moved_m": MOVED,
-        "stages": {name: sum(row["stage"] == name for row in rows) for name in stages},
+        "stages": {name: sum(row["stage"] == name for row in rows) for name in FAILURE_STAGES},
         "touched": sum(row["touched"] for row in rows), "per_episode": rows,
     }  # fmt: skip
 
 
 def runs_of(paths: list[Path], nets: list[str] | None, seeds: list[int] | None) -> list[Path]:
-    """The run folders named, or under a study folder those of ``--nets`` and ``--seeds``."""
+    """The run folders named, or under a study folder (:func:`collect_capacity_runs`) its
+    trained runs of ``--nets`` and ``--seeds``."""
     runs = []
     for path in paths:
         if (path / "final.pt").is_file():
             runs.append(path)
             continue
-        for run in sorted(path.glob("*/*")):
-            if not (run / "final.pt").is_file():
-                continue
-            _method, net, seed = run.name.rsplit("-", 2)
-            if (nets is None or net in nets) and (seeds is None or int(seed[1:]) in seeds):
-                runs.append(run)
+        found, _ = collect_capacity_runs(path)
+        runs += [
+            Path(run.path) for run in found
+            if (Path(run.path) / "final.pt").is_file()
+            and (nets is None or run.net in nets) and (seeds is None or run.seed in seeds)
+        ]  # fmt: skip
     return runs
 
 
@@ -136,13 +142,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("paths", nargs="+", type=Path, help="run folders or a study folder")
     parser.add_argument("--nets", type=lambda s: s.split(","), default=None)
     parser.add_argument("--seeds", type=int, nargs="+", default=None)
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=REPORT_SEED)
+    parser.add_argument("--episodes", type=int, default=FAILURE_MODES["episodes"])
+    parser.add_argument("--seed", type=int, default=FAILURE_MODES["seed"])
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
     torch.set_num_threads(1)
-    runs = runs_of(args.paths, args.nets, args.seeds)
+    try:
+        runs = runs_of(args.paths, args.nets, args.seeds)
+    except ResultError as error:
+        parser.error(str(error))
     if not runs:
         parser.error(f"no finished run (final.pt) under {', '.join(map(str, args.paths))}")
     for run in runs:

@@ -140,7 +140,7 @@ class CRRConfig:
             critics*: the episodes are split into ``F`` folds (``episode % F``), critic
             ``k`` learns only from the other folds' episodes, and each transition's ``Â`` is
             computed with the critic that never saw its episode. Departure from CRR (ours,
-            ``agent=crr_xfit``): a Monte-Carlo critic fits each logged episode's own return,
+            off in every agent config): a Monte-Carlo critic fits each logged episode's own return,
             so on the data it trained on ``G - Q(s, a_j)`` is near 0 and ``1[Â > 0]`` close to
             a coin flip; a held-out critic's ``Q`` is the average over similar states' episodes.
 

@@ -96,7 +96,9 @@ FAILURE_MODES = {"episodes": 20, "seed": REPORT_SEED}
 FAILURE_STAGES = ("solved", "near", "moved", "untouched")
 
 
-def failure_modes_name(episodes: int = 20, seed: int = REPORT_SEED) -> str:
+def failure_modes_name(
+    episodes: int = FAILURE_MODES["episodes"], seed: int = FAILURE_MODES["seed"]
+) -> str:
     """The file ``studies/failure_modes.py`` writes into a run: ``failure_modes_20ep_seed1000.json``."""
     return f"failure_modes_{episodes}ep_seed{seed}.json"
 
