@@ -34,7 +34,17 @@ env seed; one choice for all tasks; if none meets the bar, the highest mean; tie
 smaller net. ``--nets 512x3`` in a later start adds a size to the same study.
 
 A job whose ``summary.json`` and report evaluation exist is skipped; one with only
-``summary.json`` gets its report evaluation. A failed command writes ``failed.json`` (the
+``summary.json`` gets its report evaluation.
+
+**Records, for a study over many sittings.** ``--records DIR`` (e.g. ``results/capacity``, a
+folder version control keeps) copies each job's records (:mod:`srl.records`: its config,
+``summary.json``, evaluations and failure; never weights or data) into
+``DIR/<task>/<run>/`` as it ends, and ``DIR/study.json``; a job whose report evaluation is in
+``DIR`` is skipped even where ``--out`` is empty (a fresh machine), and
+``srl-report --capacity DIR`` makes the table from the records alone. ``--save-records`` only
+copies what ``--out`` holds into ``DIR`` (e.g. after ``studies/failure_modes.py``) and exits.
+A later start on a dataset whose content hash is not the one ``study.json`` recorded is
+refused: regenerate it as the study did, or start another study. A failed command writes ``failed.json`` (the
 stage, its exit status, the command) beside its log (``train.log``, ``eval.log``) and the
 others go on; running the study again retries it (``resume=true`` continues its training).
 Reads the hidden ground truth (``gt_solved``) on purpose, as BC-solved needs it.
@@ -56,6 +66,7 @@ from pathlib import Path
 from srl.data import TrajectoryDataset, annotate
 from srl.data.annotate import SupervisionConfig
 from srl.pipeline.cache import git_revision
+from srl.records import RecordError, save_records
 from srl.report.capacity import (
     FAILED,
     METHODS,
@@ -90,9 +101,15 @@ class Job:
     def name(self) -> str:
         return f"{self.task}/{self.run_dir.name}"
 
-    def state(self, report_file: str) -> str:
-        """``done`` (report evaluation written), ``trained`` (summary.json only) or ``todo``."""
-        if (self.run_dir / report_file).is_file():
+    def records_dir(self, records: Path | None) -> Path | None:
+        """Where this job's records go under the study's records folder (``None``: none)."""
+        return None if records is None else records / self.task / self.run_dir.name
+
+    def state(self, report_file: str, records: Path | None = None) -> str:
+        """``done`` (report evaluation written, in the run or in its records), ``trained``
+        (summary.json only: the weights are in the run) or ``todo``."""
+        saved = self.records_dir(records)
+        if (self.run_dir / report_file).is_file() or (saved and (saved / report_file).is_file()):
             return "done"
         if (self.run_dir / "summary.json").is_file():
             return "trained"
@@ -204,17 +221,29 @@ def _union(old: list, new: list) -> list:
     return old + [item for item in new if item not in old]
 
 
+def read_study(args: argparse.Namespace) -> dict:
+    """The study's ``study.json``: the records folder's if it has one (it outlives ``--out``
+    on a fresh machine), else ``--out``'s, else ``{}``."""
+    for folder in (args.records, args.out):
+        if folder is not None and (folder / STUDY_FILE).is_file():
+            return json.loads((folder / STUDY_FILE).read_text())
+    return {}
+
+
 def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> None:
     """``<out>/study.json``: which env seed selects and which reports, the rule, the
     datasets' content hashes, and every start's command and commit. A later start with
     other tasks, nets or seeds adds them (the table's rows are the union).
 
+    Written into ``--out`` and, with ``--records``, into the records folder.
+
     Raises:
-        SystemExit: the folder's study used other seeds, episodes or scale (its runs and
-            these would not be comparable).
+        SystemExit: the folder's study used other seeds, episodes or scale, or a dataset
+            whose content hash is not the one found now (its runs and these would not be
+            comparable).
     """
     path = args.out / STUDY_FILE
-    study = json.loads(path.read_text()) if path.is_file() else {}
+    study = read_study(args)
     fixed = {
         "selection_seed": args.selection_seed, "report_seed": args.report_seed,
         "report_episodes": args.report_episodes, "scale": args.scale,
@@ -227,6 +256,14 @@ def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> N
     for task in args.tasks:
         dataset = dataset_path(args.data_root, task, args.data_scale)
         content_hash = json.loads((dataset / "manifest.json").read_text()).get("content_hash")
+        before = study.get("datasets", {}).get(task, {}).get("content_hash")
+        if before is not None and before != content_hash:
+            sys.exit(
+                f"capacity: {dataset / 'manifest.json'} has content hash {content_hash}, but the "
+                f"study's {task} runs used {before}: regenerate the dataset as the study did "
+                f"(srl-generate task={task} obs=features scale={args.data_scale}, same seed and "
+                "code) or start another study (another --out and --records)"
+            )
         study.setdefault("datasets", {})[task] = {
             "path": str(dataset),
             "content_hash": content_hash,
@@ -251,8 +288,23 @@ def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> N
         {job.name: {"train": shlex.join(job.train), "evaluate": shlex.join(job.evaluate)}
          for job in jobs}
     )  # fmt: skip
-    args.out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(study, indent=1))
+    text = json.dumps(study, indent=1)
+    for folder in (args.out, args.records):
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / STUDY_FILE).write_text(text)
+
+
+def keep_records(job: Job, records: Path | None) -> None:
+    """Copies the job's records into the study's records folder (a no-op without one); a
+    record that cannot be saved is said, not fatal: the run itself is intact."""
+    saved = job.records_dir(records)
+    if saved is None or not job.run_dir.is_dir():
+        return
+    try:
+        save_records(job.run_dir, saved)
+    except RecordError as error:
+        print(f"records: {job.name}: {error}", file=sys.stderr, flush=True)
 
 
 def _run(command: list[str], log: Path, env: dict[str, str]) -> int:
@@ -262,12 +314,19 @@ def _run(command: list[str], log: Path, env: dict[str, str]) -> int:
         return subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env=env).returncode
 
 
-def run_job(job: Job, report_file: str) -> str:
+def run_job(job: Job, report_file: str, records: Path | None = None) -> str:
     """Trains (unless ``summary.json`` is there) and evaluates on the report seed; returns
-    ``done``, ``skipped`` or ``failed`` (then ``failed.json`` names the stage)."""
-    state = job.state(report_file)
+    ``done``, ``skipped`` or ``failed`` (then ``failed.json`` names the stage). Either way
+    its records then go into ``records`` (if given)."""
+    state = job.state(report_file, records)
     if state == "done":
         return "skipped"
+    outcome = _train_and_evaluate(job, state, report_file)
+    keep_records(job, records)
+    return outcome
+
+
+def _train_and_evaluate(job: Job, state: str, report_file: str) -> str:
     job.run_dir.mkdir(parents=True, exist_ok=True)
     (job.run_dir / FAILED).unlink(missing_ok=True)
     env = {**os.environ, **dict.fromkeys(THREAD_VARIABLES, "1")}
@@ -309,6 +368,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--override", action="append", default=[], metavar="KEY=VALUE",
         help="an srl-train override for every run (repeatable), e.g. train.steps=200",
     )  # fmt: skip
+    parser.add_argument(
+        "--records", type=Path, default=None, metavar="DIR",
+        help="keep each job's records (no weights) in DIR and skip the jobs they say are "
+        "finished, e.g. results/capacity (a folder git keeps)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--save-records", action="store_true",
+        help="copy the records of every run in --out into --records, then exit",
+    )  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args(argv)
     for net in args.nets:
@@ -322,6 +390,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         )
     if args.jobs < 1:
         parser.error("--jobs must be >= 1")
+    if args.save_records and args.records is None:
+        parser.error("--save-records needs --records DIR")
     return args
 
 
@@ -330,9 +400,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     jobs = build_jobs(args)
     report_file = report_eval_name(args.report_episodes, args.report_seed)
+    if args.save_records:
+        found = [job for job in jobs if job.run_dir.is_dir()]
+        for job in found:
+            keep_records(job, args.records)
+        study = args.out / STUDY_FILE
+        if study.is_file():
+            args.records.mkdir(parents=True, exist_ok=True)
+            (args.records / STUDY_FILE).write_bytes(study.read_bytes())
+        print(f"records of {len(found)} runs of {args.out} in {args.records}")
+        return 0
     if args.dry_run:
         for job in jobs:
-            state = job.state(report_file)
+            state = job.state(report_file, args.records)
             print(f"# {job.name}: {state}")
             if state == "todo":
                 print(shlex.join(job.train))
@@ -344,7 +424,7 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         print(f"capacity: no dataset at {', '.join(missing)} (srl-generate one)", file=sys.stderr)
         return 2
-    todo = [job for job in jobs if job.state(report_file) != "done"]
+    todo = [job for job in jobs if job.state(report_file, args.records) != "done"]
     write_study(jobs, args, argv)
     problems = prepare_inputs(todo, args)
     finished = len(jobs) - len(todo)
@@ -353,12 +433,13 @@ def main(argv: list[str] | None = None) -> int:
     for job in todo:
         if job.name in problems:
             record_failure(job, "prepare", problems[job.name])
+            keep_records(job, args.records)
             outcomes["failed"].append(job.name)
             print(f"failed: {job.name}: {problems[job.name]}", flush=True)
     todo = [job for job in todo if job.name not in problems]
 
     def one(job: Job) -> None:
-        outcome = run_job(job, report_file)
+        outcome = run_job(job, report_file, args.records)
         outcomes[outcome].append(job.name)
         print(f"{outcome}: {job.name}", flush=True)
 

@@ -401,3 +401,65 @@ def test_stack_banana_s_goal_is_the_top_of_its_box():
         assert top[2] > centre[2]
     finally:
         env.close()
+
+
+def _records_study(tmp_path, monkeypatch, content_hash="aaa"):
+    """A one-job study whose fake job writes its summary and report, with --records."""
+    data = tmp_path / "data" / "lift-features-cpu-seed0"
+    data.mkdir(parents=True, exist_ok=True)
+    (data / "manifest.json").write_text(json.dumps({"content_hash": content_hash}))
+    job = _fake_job(tmp_path, "crr_gt-8x1-s0", train_code=0)
+    monkeypatch.setattr(study, "build_jobs", lambda args: [job])
+    monkeypatch.setattr(study, "prepare_inputs", lambda todo, args: {})
+    argv = ["--tasks", "lift", "--nets", "8x1", "--seeds", "0", "--data-root",
+            str(tmp_path / "data"), "--out", str(tmp_path / "cap"), "--records",
+            str(tmp_path / "records")]  # fmt: skip
+    return job, argv
+
+
+def test_records_outlive_the_run_folder_and_a_changed_dataset_is_refused(
+    tmp_path, monkeypatch, capsys
+):
+    import shutil
+
+    job, argv = _records_study(tmp_path, monkeypatch)
+    assert study.main(argv) == 0
+    saved = tmp_path / "records" / "lift" / "crr_gt-8x1-s0"
+    assert (saved / "summary.json").is_file() and (saved / report_eval_name()).is_file()
+    assert (
+        json.loads((tmp_path / "records" / "study.json").read_text())["datasets"]["lift"][
+            "content_hash"
+        ]
+        == "aaa"
+    )
+    # a fresh machine: --out is gone, the records say the job finished, nothing runs
+    shutil.rmtree(tmp_path / "cap")
+    job.train = [sys.executable, "-c", "raise SystemExit(9)"]
+    assert study.main(argv) == 0
+    assert "1 jobs, 1 finished, 0 to run" in capsys.readouterr().out
+    assert not job.run_dir.exists()
+    assert len(json.loads((tmp_path / "records" / "study.json").read_text())["starts"]) == 2
+    # the records alone make the report
+    assert report_main(["--capacity", str(tmp_path / "records")]) == 0
+    # the same study on a dataset with another content hash is refused, naming the manifest
+    (tmp_path / "data" / "lift-features-cpu-seed0" / "manifest.json").write_text(
+        json.dumps({"content_hash": "bbb"})
+    )
+    with pytest.raises(SystemExit, match=r"manifest.json has content hash bbb.*used aaa"):
+        study.main(argv)
+
+
+def test_save_records_copies_what_out_holds_and_needs_a_records_folder(
+    tmp_path, monkeypatch, capsys
+):
+    job, argv = _records_study(tmp_path, monkeypatch)
+    no_records = argv[: argv.index("--records")]
+    assert study.main(no_records) == 0  # trained without records
+    (job.run_dir / failure_modes_name()).write_text("{}")  # e.g. studies/failure_modes.py
+    assert study.main([*argv, "--save-records"]) == 0
+    saved = tmp_path / "records" / "lift" / "crr_gt-8x1-s0"
+    assert (saved / failure_modes_name()).is_file() and (saved / report_eval_name()).is_file()
+    assert (tmp_path / "records" / "study.json").is_file()
+    with pytest.raises(SystemExit):
+        study.parse_args([*no_records, "--save-records"])
+    assert "--save-records needs --records" in capsys.readouterr().err

@@ -1,0 +1,95 @@
+"""A run's records: the small files that say what it ran and what it scored, without its
+weights, checkpoints or data, copied into a folder that version control keeps.
+
+A study on this project's machines spans sittings, and a sitting may start on a fresh machine
+whose ``runs/`` is empty: what a finished cell measured survives only in its records.
+``studies/capacity.py --records results/capacity`` saves each finished job's records there,
+skips a job whose records say it finished, and ``srl-report --capacity results/capacity``
+makes the tables from them alone.
+
+    from srl.records import save_records
+    save_records("runs/capacity/box/crr_gt-256x2-s0", "results/capacity/box/crr_gt-256x2-s0")
+
+A record is a file of :data:`RECORD_PATTERNS`, at most :data:`MAX_RECORD_BYTES`: a larger
+one is refused (:class:`RecordError`, naming it), since it is not what a record is for.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["MAX_RECORD_BYTES", "RECORD_PATTERNS", "RecordError", "record_files", "save_records"]
+
+RECORD_PATTERNS = (
+    "config.yaml",  # the run's resolved config (srl-train)
+    ".hydra/overrides.yaml",  # its command line
+    "summary.json",  # provenance, evaluations during training
+    "eval.jsonl",
+    "eval_final_*.json",  # srl-eval of the final weights
+    "failure_modes_*.json",  # studies/failure_modes.py
+    "advantage_filter.json",  # studies/advantage_filter.py
+    "failed.json",  # why a study job failed
+)
+MAX_RECORD_BYTES = 1 << 20
+
+
+class RecordError(ValueError):
+    """A run's record cannot be saved (too large, or its folder is not a run's)."""
+
+
+def record_files(run_dir: str | Path) -> list[Path]:
+    """The records in ``run_dir``, as paths relative to it, sorted."""
+    run_dir = Path(run_dir)
+    found = {path for pattern in RECORD_PATTERNS for path in run_dir.glob(pattern)}
+    return sorted(path.relative_to(run_dir) for path in found if path.is_file())
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "wb") as out:
+            out.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_records(run_dir: str | Path, dest: str | Path) -> list[Path]:
+    """Copies ``run_dir``'s records into ``dest`` (same relative paths); returns the ones
+    written (a record already there with the same bytes is left as it is).
+
+    ``dest`` then mirrors the run: a ``failed.json`` there that the run no longer has (the
+    job was retried and finished) is removed. Nothing else in ``dest`` is touched.
+
+    Raises:
+        RecordError: ``run_dir`` holds no record, or a record is over
+            :data:`MAX_RECORD_BYTES` (nothing is written then).
+    """
+    run_dir, dest = Path(run_dir), Path(dest)
+    files = record_files(run_dir)
+    if not files:
+        raise RecordError(
+            f"{run_dir} holds no run record ({', '.join(RECORD_PATTERNS)}): is it a run folder?"
+        )
+    for relative in files:
+        size = (run_dir / relative).stat().st_size
+        if size > MAX_RECORD_BYTES:
+            raise RecordError(
+                f"{run_dir / relative} is {size:,} bytes, over the {MAX_RECORD_BYTES:,} a record "
+                "may be: records are a run's small files, not its data"
+            )
+    written = []
+    for relative in files:
+        data = (run_dir / relative).read_bytes()
+        target = dest / relative
+        if target.is_file() and target.read_bytes() == data:
+            continue
+        _write_atomically(target, data)
+        written.append(relative)
+    if not (run_dir / "failed.json").exists():
+        (dest / "failed.json").unlink(missing_ok=True)
+    return written

@@ -1,0 +1,59 @@
+"""srl.records: a run's small files copied where version control keeps them."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from srl.records import MAX_RECORD_BYTES, RecordError, record_files, save_records
+
+
+def _run(tmp_path):
+    run = tmp_path / "runs" / "box" / "crr_gt-256x2-s0"
+    (run / ".hydra").mkdir(parents=True)
+    (run / "checkpoints").mkdir()
+    (run / "summary.json").write_text(json.dumps({"evaluations": [{"success_rate": 0.5}]}))
+    (run / "config.yaml").write_text("seed: 0\n")
+    (run / ".hydra" / "overrides.yaml").write_text("- seed=0\n")
+    (run / "eval_final_50ep_seed1000.json").write_text("{}")
+    (run / "final.pt").write_bytes(b"weights")
+    (run / "checkpoints" / "last.pt").write_bytes(b"state")
+    (run / "train.log").write_text("log\n")
+    return run
+
+
+def test_only_the_records_are_copied_and_an_unchanged_one_is_not_rewritten(tmp_path):
+    run, dest = _run(tmp_path), tmp_path / "results" / "box" / "crr_gt-256x2-s0"
+    expected = [".hydra/overrides.yaml", "config.yaml", "eval_final_50ep_seed1000.json",
+                "summary.json"]  # fmt: skip
+    assert [str(p) for p in record_files(run)] == expected
+    assert [str(p) for p in save_records(run, dest)] == expected
+    assert sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file()) == expected
+    assert save_records(run, dest) == []  # nothing changed, nothing written
+    (run / "summary.json").write_text("{}")
+    assert [str(p) for p in save_records(run, dest)] == ["summary.json"]
+    assert (dest / "summary.json").read_text() == "{}"
+
+
+def test_a_stale_failure_record_goes_once_the_run_has_none(tmp_path):
+    run, dest = _run(tmp_path), tmp_path / "results" / "run"
+    (run / "failed.json").write_text(json.dumps({"stage": "train"}))
+    save_records(run, dest)
+    assert (dest / "failed.json").is_file()
+    (run / "failed.json").unlink()
+    (dest / "notes.md").write_text("mine")  # not a record: never touched
+    save_records(run, dest)
+    assert not (dest / "failed.json").exists() and (dest / "notes.md").read_text() == "mine"
+
+
+def test_a_folder_without_records_and_an_oversized_record_are_refused(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(RecordError, match="holds no run record"):
+        save_records(empty, tmp_path / "dest")
+    run = _run(tmp_path)
+    (run / "eval.jsonl").write_bytes(b"x" * (MAX_RECORD_BYTES + 1))
+    with pytest.raises(RecordError, match="eval.jsonl is .* bytes"):
+        save_records(run, tmp_path / "dest")
+    assert not (tmp_path / "dest").exists()  # nothing written
