@@ -53,7 +53,7 @@ train:
   progress: true        # tqdm bar
   threads: 1            # torch threads
   compile: ${scale.train_compile}   # torch.compile the whole update (the cpu scale: on)
-  precision: ${scale.train_precision}  # the agent's nets: fp32 | bf16 autocast (the cpu scale: bf16)
+  precision: ${scale.train_precision}  # the agent's nets: fp32 | bf16 autocast | auto (bf16 where native; the cpu scale)
 resume: false           # srl-train: continue from the run directory's last checkpoint
 
 # `srl-demo` (what `make run` runs until the full pipeline exists): the scripted expert

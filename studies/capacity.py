@@ -43,8 +43,9 @@ folder version control keeps) copies each job's records (:mod:`srl.records`: its
 ``DIR`` is skipped even where ``--out`` is empty (a fresh machine), and
 ``srl-report --capacity DIR`` makes the table from the records alone. ``--save-records`` only
 copies what ``--out`` holds into ``DIR`` (e.g. after ``studies/failure_modes.py``) and exits.
-A later start on a dataset whose content hash is not the one ``study.json`` recorded is
-refused: regenerate it as the study did, or start another study. A failed command writes ``failed.json`` (the
+A later start on a dataset made with other generator settings than the study's is refused;
+one with the same settings but another content hash (regenerated on another machine: MuJoCo's
+floating point differs across CPUs) is said and recorded (:func:`check_dataset`). A failed command writes ``failed.json`` (the
 stage, its exit status, the command) beside its log (``train.log``, ``eval.log``) and the
 others go on; running the study again retries it (``resume=true`` continues its training).
 Reads the hidden ground truth (``gt_solved``) on purpose, as BC-solved needs it.
@@ -221,6 +222,46 @@ def _union(old: list, new: list) -> list:
     return old + [item for item in new if item not in old]
 
 
+def check_dataset(dataset: Path, before: dict | None, task: str, data_scale: str) -> dict:
+    """``study.json``'s entry for ``task``'s dataset, after checking it against the study's.
+
+    The same generator settings (the manifest's ``generator``: task, episodes, seed,
+    behaviour mix...) are the same dataset for the study. Its content hash may still differ
+    from the one recorded, when it was regenerated on another machine: MuJoCo's floating
+    point differs across CPUs (an AVX2 and an AMX machine gave box 291,866 and 291,647
+    steps). That is said and every hash is kept (``content_hashes``; each run's
+    ``summary.json`` has its own ``dataset_hash``).
+
+    Raises:
+        SystemExit: other generator settings than the study's, naming the manifest.
+    """
+    manifest_path = dataset / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    content_hash, generator = manifest.get("content_hash"), manifest.get("generator")
+    entry = dict(before or {})
+    if before and before.get("generator") not in (None, generator):
+        sys.exit(
+            f"capacity: {manifest_path} was generated with other settings than the study's "
+            f"{task} dataset (its manifest's generator: {generator}; the study's: "
+            f"{before['generator']}): generate it as the study did (srl-generate task={task} "
+            f"obs=features scale={data_scale}) or start another study (another --out and "
+            "--records)"
+        )
+    hashes = entry.get("content_hashes") or [h for h in [entry.get("content_hash")] if h]
+    if hashes and content_hash not in hashes:
+        print(
+            f"capacity: {manifest_path} has content hash {content_hash[:12]}, not the "
+            f"{', '.join(h[:12] for h in hashes)} of the study's earlier {task} runs: the "
+            "same generator settings, regenerated (on another machine?); both are recorded",
+            file=sys.stderr, flush=True,
+        )  # fmt: skip
+    entry.update(
+        path=str(dataset), content_hash=content_hash, generator=generator,
+        content_hashes=[*hashes, content_hash] if content_hash not in hashes else hashes,
+    )  # fmt: skip
+    return entry
+
+
 def read_study(args: argparse.Namespace) -> dict:
     """The study's ``study.json``: the records folder's if it has one (it outlives ``--out``
     on a fresh machine), else ``--out``'s, else ``{}``."""
@@ -239,7 +280,7 @@ def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> N
 
     Raises:
         SystemExit: the folder's study used other seeds, episodes or scale, or a dataset
-            whose content hash is not the one found now (its runs and these would not be
+            made with other generator settings (its runs and these would not be
             comparable).
     """
     path = args.out / STUDY_FILE
@@ -255,19 +296,9 @@ def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> N
         sys.exit(f"capacity: {path} is a study with other settings ({shown}); use another --out")
     for task in args.tasks:
         dataset = dataset_path(args.data_root, task, args.data_scale)
-        content_hash = json.loads((dataset / "manifest.json").read_text()).get("content_hash")
-        before = study.get("datasets", {}).get(task, {}).get("content_hash")
-        if before is not None and before != content_hash:
-            sys.exit(
-                f"capacity: {dataset / 'manifest.json'} has content hash {content_hash}, but the "
-                f"study's {task} runs used {before}: regenerate the dataset as the study did "
-                f"(srl-generate task={task} obs=features scale={args.data_scale}, same seed and "
-                "code) or start another study (another --out and --records)"
-            )
-        study.setdefault("datasets", {})[task] = {
-            "path": str(dataset),
-            "content_hash": content_hash,
-        }
+        study.setdefault("datasets", {})[task] = check_dataset(
+            dataset, study.get("datasets", {}).get(task), task, args.data_scale
+        )
     study.update(fixed)
     study["selection"] = (
         "train.eval_seed of every run: summary.json's evaluations (the rule reads them)"

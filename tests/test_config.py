@@ -95,7 +95,9 @@ def test_top_level_and_plain_nodes_are_validated_naming_the_key(override, match)
         validate(make([override]))
 
 
-@pytest.mark.parametrize("scale, precision", [("tiny", "fp32"), ("quick", "fp32"), ("cpu", "bf16")])
+@pytest.mark.parametrize(
+    "scale, precision", [("tiny", "fp32"), ("quick", "fp32"), ("cpu", "auto"), ("paper", "auto")]
+)
 def test_each_scale_says_the_agents_precision(scale, precision):
     assert validate(make([f"scale={scale}"]))["train"].precision == precision
 

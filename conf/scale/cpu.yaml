@@ -13,7 +13,7 @@ train_eval_every: 5000
 train_eval_episodes: 20
 train_checkpoint_every: 1000
 train_compile: true      # 1.2-1.6x the updates/s of eager (docs/results/speed.md), 7-60 s to compile
-train_precision: bf16     # AMX: the nets' matmuls in bfloat16 (docs/results/speed.md)
+train_precision: auto     # bf16 where the CPU has it natively (AMX, AVX512-BF16), else fp32 (docs/results/speed.md)
 reward_steps: 3000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256
 reward_pixel_steps: 1500   # pixel reward nets (conv, ~100x a feature MLP per row): less

@@ -13,6 +13,6 @@ train_eval_every: 50000
 train_eval_episodes: 50
 train_checkpoint_every: 10000
 train_compile: false     # untested on a GPU (no GPU here)
-train_precision: bf16     # a GPU's tensor cores (untested here)
+train_precision: auto     # bf16 on a GPU that has it (untested here)
 reward_steps: 20000   # srl-reward: gradient steps per reward model (at most)
 reward_batch: 1024

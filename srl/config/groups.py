@@ -10,7 +10,7 @@ from typing import Optional
 from srl.config.choices import check_choice, check_positive, choice
 from srl.envs.jaco_env import OBS_TYPES
 from srl.envs.tasks import TASKS
-from srl.nets.precision import PRECISIONS
+from srl.nets.precision import PRECISION_CHOICES
 
 __all__ = [
     "Backend",
@@ -35,8 +35,9 @@ NetInput = choice("NetInput", ("pixels", "features"))
 #: embedding of the cameras (``obs.encoder``), with ``proprio``.
 PolicyInput = choice("PolicyInput", ("pixels", "features", "embedding"))
 ScaleName = choice("ScaleName", ("tiny", "quick", "cpu", "paper"))
-#: The arithmetic of the agent's nets (:mod:`srl.nets.precision`).
-Precision = choice("Precision", PRECISIONS)
+#: The arithmetic of the agent's nets (:mod:`srl.nets.precision`); ``auto``: bfloat16 where
+#: the device runs it natively, else float32 (:func:`~srl.nets.precision.resolve_precision`).
+Precision = choice("Precision", PRECISION_CHOICES)
 #: Where ``srl-generate``'s workers run: processes here, or TorchRL's Ray collector.
 Backend = choice("Backend", ("local", "ray"))
 
@@ -110,7 +111,7 @@ class ScaleConfig:
     train_eval_episodes: int = 20  # srl-train: env episodes per evaluation
     train_checkpoint_every: int = 1000  # srl-train: updates between checkpoints
     train_compile: bool = False  # srl-train: torch.compile the whole update (train.compile)
-    train_precision: Precision = Precision.fp32  # srl-train: fp32 | bf16 nets (train.precision)
+    train_precision: Precision = Precision.fp32  # srl-train: fp32 | bf16 | auto nets (train.precision)
     reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
     reward_batch: int = 256  # srl-reward: rows per step
     # srl-reward with pixel reward nets (null: reward_steps / reward_batch): a conv net

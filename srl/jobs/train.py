@@ -38,6 +38,7 @@ from srl.envs import (
 )
 from srl.jobs.embeddings import embedding_cache, frozen_encoder
 from srl.jobs.paths import writable_problem
+from srl.nets.precision import native_bf16, resolve_precision
 from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
     DatasetNotReadyError,
@@ -261,10 +262,16 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
         features_dim = dataset.embedding_dim
         keys = (PIXEL_EMBEDDING_KEY, PROPRIO_KEY)
         normalization = feature_normalization(dataset, root.seed, keys=keys)
+    precision = resolve_precision(train_cfg.precision, device)
+    if precision == "bf16" and not native_bf16(device):
+        log.warning(
+            "train.precision=bf16 on %s, which has no native bfloat16 (no AMX or AVX512-BF16): "
+            "it is emulated, several times slower than fp32; train.precision=auto chooses", device,
+        )  # fmt: skip
     agent = make_agent(
         agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=root.gamma,
         features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,
-        normalization=normalization, precision=train_cfg.precision,
+        normalization=normalization, precision=precision,
     )  # fmt: skip
     agent.loss.to(device)
     batch_transform = None
@@ -362,7 +369,8 @@ def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
         trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
     dataset = trainer.dataset
-    provenance = {"dataset": str(dataset.root), "dataset_hash": dataset.manifest.content_hash}
+    provenance = {"dataset": str(dataset.root), "dataset_hash": dataset.manifest.content_hash,
+                  "precision": agent.precision}  # what train.precision resolved to
     if isinstance(dataset, EmbeddedDataset):  # which encoder's embeddings the policy read
         provenance.update(encoder=str(cfg.obs.encoder), encoder_hash=dataset.encoder_hash)
     return write_summary(trainer, run_dir / "summary.json", agent=cfg.agent.name, **provenance)

@@ -5,7 +5,10 @@ critic): :func:`autocast` is the context a net's forward runs under, and the net
 it returns back to float32, so that log-probabilities, softmaxes, the losses' reductions,
 the weights (the optimiser's master copy) and their gradients all stay float32. Only the
 matmuls and convs (and what autocast's CPU policy lowers with them) run in bfloat16: on a
-CPU with AMX its peak is about 7x the float32 peak (docs/results/speed.md).
+CPU with AMX its peak is about 7x the float32 peak (docs/results/speed.md). On a CPU without
+native bfloat16 arithmetic (no AMX, no AVX512-BF16: e.g. an AVX2-only x86) it is emulated and
+many times slower than float32: ``"auto"`` (:func:`resolve_precision`, the ``cpu`` scale's
+``train.precision``) takes bfloat16 only where the device has it.
 """
 
 from __future__ import annotations
@@ -20,14 +23,21 @@ from torch import Tensor, nn
 #: ``fp32``: float32 throughout; ``bf16``: the net's body under ``torch.autocast`` in bfloat16.
 Precision = Literal["fp32", "bf16"]
 PRECISIONS: tuple[str, ...] = get_args(Precision)
+#: What a run's config may ask for: a precision, or ``auto`` (:func:`resolve_precision`).
+PrecisionChoice = Literal["fp32", "bf16", "auto"]
+PRECISION_CHOICES: tuple[str, ...] = get_args(PrecisionChoice)
 
 __all__ = [
     "PRECISIONS",
+    "PRECISION_CHOICES",
     "Precision",
+    "PrecisionChoice",
     "PrecisionMLP",
     "autocast",
     "check_precision",
+    "native_bf16",
     "precision_of",
+    "resolve_precision",
 ]
 
 
@@ -36,6 +46,37 @@ def check_precision(precision: str) -> str:
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}.")
     return precision
+
+
+def native_bf16(device: str | torch.device = "cpu") -> bool:
+    """Whether ``device`` runs bfloat16 matmuls natively: a CUDA GPU that supports bfloat16,
+    or a CPU with AMX tiles or AVX512-BF16 (elsewhere oneDNN emulates them, slower than
+    float32)."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    if device.type == "cpu":
+        return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
+    return False
+
+
+def resolve_precision(precision: str, device: str | torch.device = "cpu") -> Precision:
+    """``precision`` as the nets run it on ``device``: ``"auto"`` is ``"bf16"`` where the
+    device has native bfloat16 (:func:`native_bf16`), else ``"fp32"``; ``"fp32"`` and
+    ``"bf16"`` are kept as asked.
+
+    Raises:
+        ValueError: ``precision`` is none of :data:`PRECISION_CHOICES`.
+
+    Examples:
+        >>> resolve_precision("fp32"), resolve_precision("bf16")
+        ('fp32', 'bf16')
+        >>> resolve_precision("auto") == ("bf16" if native_bf16("cpu") else "fp32")
+        True
+    """
+    if precision == "auto":
+        return "bf16" if native_bf16(device) else "fp32"
+    return check_precision(precision)
 
 
 def autocast(precision: str, device_type: str) -> contextlib.AbstractContextManager:

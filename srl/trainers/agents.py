@@ -35,11 +35,13 @@ class Agent:
         loss: the TorchRL loss module (its parameters are what the optimiser trains).
         updater: the target-network updater, ``None`` for BC.
         policy: what acts in evaluation.
+        precision: the arithmetic its nets run in (``fp32`` or ``bf16``).
     """
 
     loss: LossModule
     updater: TargetNetUpdater | None
     policy: torch.nn.Module
+    precision: Precision = "fp32"
 
 
 def make_agent(
@@ -82,7 +84,7 @@ def make_agent(
             :meth:`~srl.nets.FeatureEncoder.inputs`, set before the loss copies the
             targets (:func:`srl.jobs.train.feature_normalization` computes them).
         precision: every net's arithmetic, ``fp32`` or ``bf16`` (:mod:`srl.nets.precision`;
-            ``train.precision``).
+            ``train.precision`` as :func:`~srl.nets.precision.resolve_precision` resolves it).
 
     Returns:
         An :class:`Agent`.
@@ -112,7 +114,7 @@ def make_agent(
     options = getattr(cfg, "loss", None)
     if options is None:  # BC: no critic, no loss options
         loss = BCLoss(actor, encoder_network=encoder)
-        return Agent(loss, None, ActorPolicy(loss))
+        return Agent(loss, None, ActorPolicy(loss), precision)
     kwargs = (
         {"num_atoms": model.num_atoms, "v_min": model.v_min, "v_max": model.v_max}
         if model.critic == "categorical"
@@ -133,4 +135,4 @@ def make_agent(
         policy = CriticWeightedPolicy(loss, num_samples=cfg.cwp_samples, selection="argmax")
     else:
         policy = ActorPolicy(loss)
-    return Agent(loss, updater, policy)
+    return Agent(loss, updater, policy, precision)

@@ -25,7 +25,7 @@ from torchrl.trainers import Trainer
 from tqdm import tqdm
 
 from srl.data import TrajectoryDataset
-from srl.nets.precision import Precision, check_precision
+from srl.nets.precision import PRECISION_CHOICES, PrecisionChoice
 from srl.optim import adam
 from srl.trainers.agents import Agent
 from srl.trainers.collector import OfflineCollector
@@ -96,7 +96,9 @@ class TrainConfig:
             another).
         precision: the arithmetic of every net of the agent (encoder, actor, critic):
             ``fp32``, or ``bf16`` autocast with float32 weights, optimiser and losses
-            (:mod:`srl.nets.precision`); the policy acts in it too.
+            (:mod:`srl.nets.precision`), or ``auto``: ``bf16`` where the device runs it
+            natively (AMX, AVX512-BF16, a CUDA GPU), else ``fp32``
+            (:func:`~srl.nets.precision.resolve_precision`); the policy acts in it too.
     """
 
     dataset: str = ""
@@ -116,7 +118,7 @@ class TrainConfig:
     progress: bool = True
     threads: int = 1
     compile: bool = False
-    precision: Precision = "fp32"
+    precision: PrecisionChoice = "fp32"
 
     def __post_init__(self) -> None:
         if self.logger not in LOGGERS:
@@ -133,7 +135,10 @@ class TrainConfig:
                 raise ValueError(f"train.{key} must be >= 1, got {getattr(self, key)}.")
         if self.eval_every < 0:
             raise ValueError(f"train.eval_every must be >= 0, got {self.eval_every}.")
-        check_precision(self.precision)
+        if self.precision not in PRECISION_CHOICES:
+            raise ValueError(
+                f"train.precision must be one of {PRECISION_CHOICES}, got {self.precision!r}."
+            )
 
 
 def check_dataset(

@@ -70,3 +70,19 @@ def test_the_policy_acts_in_fp32_and_training_stays_bf16():
     assert seen == [torch.float32]
     mlps = [m for m in actor.modules() if isinstance(m, PrecisionMLP)]
     assert all(m.precision == "bf16" for m in mlps)  # restored for training
+
+
+@pytest.mark.parametrize("amx, avx512_bf16, expected", [
+    (True, False, "bf16"), (False, True, "bf16"), (False, False, "fp32"),
+])  # fmt: skip
+def test_auto_takes_bf16_only_where_the_cpu_has_it(monkeypatch, amx, avx512_bf16, expected):
+    from srl.nets.precision import native_bf16, resolve_precision
+
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: amx)
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: avx512_bf16)
+    assert native_bf16("cpu") is (expected == "bf16")
+    assert resolve_precision("auto", "cpu") == expected
+    assert resolve_precision("bf16", "cpu") == "bf16"  # asked for: kept (srl-train warns)
+    assert resolve_precision("fp32", "cpu") == "fp32"
+    with pytest.raises(ValueError, match="precision must be one of"):
+        resolve_precision("fp16", "cpu")

@@ -403,11 +403,18 @@ def test_stack_banana_s_goal_is_the_top_of_its_box():
         env.close()
 
 
-def _records_study(tmp_path, monkeypatch, content_hash="aaa"):
-    """A one-job study whose fake job writes its summary and report, with --records."""
+def _manifest(tmp_path, content_hash="aaa", episodes=1000):
     data = tmp_path / "data" / "lift-features-cpu-seed0"
     data.mkdir(parents=True, exist_ok=True)
-    (data / "manifest.json").write_text(json.dumps({"content_hash": content_hash}))
+    generator = {"task": "lift", "episodes": episodes, "seed": 0}
+    (data / "manifest.json").write_text(
+        json.dumps({"content_hash": content_hash, "generator": generator})
+    )
+
+
+def _records_study(tmp_path, monkeypatch):
+    """A one-job study whose fake job writes its summary and report, with --records."""
+    _manifest(tmp_path)
     job = _fake_job(tmp_path, "crr_gt-8x1-s0", train_code=0)
     monkeypatch.setattr(study, "build_jobs", lambda args: [job])
     monkeypatch.setattr(study, "prepare_inputs", lambda todo, args: {})
@@ -417,7 +424,7 @@ def _records_study(tmp_path, monkeypatch, content_hash="aaa"):
     return job, argv
 
 
-def test_records_outlive_the_run_folder_and_a_changed_dataset_is_refused(
+def test_records_outlive_the_run_folder_and_a_regenerated_dataset_is_said(
     tmp_path, monkeypatch, capsys
 ):
     import shutil
@@ -441,11 +448,15 @@ def test_records_outlive_the_run_folder_and_a_changed_dataset_is_refused(
     assert len(json.loads((tmp_path / "records" / "study.json").read_text())["starts"]) == 2
     # the records alone make the report
     assert report_main(["--capacity", str(tmp_path / "records")]) == 0
-    # the same study on a dataset with another content hash is refused, naming the manifest
-    (tmp_path / "data" / "lift-features-cpu-seed0" / "manifest.json").write_text(
-        json.dumps({"content_hash": "bbb"})
-    )
-    with pytest.raises(SystemExit, match=r"manifest.json has content hash bbb.*used aaa"):
+    # regenerated with the same settings (another machine): said, and both hashes kept
+    _manifest(tmp_path, content_hash="bbb")
+    assert study.main(argv) == 0
+    assert "has content hash bbb, not the aaa" in capsys.readouterr().err
+    recorded = json.loads((tmp_path / "records" / "study.json").read_text())["datasets"]["lift"]
+    assert recorded["content_hashes"] == ["aaa", "bbb"] and recorded["content_hash"] == "bbb"
+    # other generator settings are another dataset: refused, naming the manifest
+    _manifest(tmp_path, content_hash="ccc", episodes=300)
+    with pytest.raises(SystemExit, match=r"manifest.json was generated with other settings"):
         study.main(argv)
 
 

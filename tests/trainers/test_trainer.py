@@ -384,3 +384,23 @@ def test_cosine_lr_schedule_decays_to_zero_and_resumes_on_its_curve(tmp_path, re
     assert resumed.optimizer.param_groups[0]["lr"] == pytest.approx(0.0, abs=1e-12)
     for a, b in zip(straight.loss_module.state_dict().values(), agent.loss.state_dict().values()):
         assert torch.equal(a, b)
+
+
+def test_precision_auto_resolves_for_the_device_and_the_summary_says_which(
+    tmp_path, solved_unlabelled_dir, monkeypatch
+):
+    import srl.jobs.train as train_job
+    from srl.nets.precision import PrecisionMLP
+
+    monkeypatch.setattr(train_job, "native_bf16", lambda device: False)
+    monkeypatch.setattr("srl.nets.precision.native_bf16", lambda device: False)
+    source = tmp_path / "data" / "lift-unlabelled"
+    shutil.copytree(solved_unlabelled_dir, source)
+    cfg = make_cfg(source, "reward=gt", "train.steps=2", "train.eval_every=0",
+                   "train.precision=auto")  # fmt: skip
+    assert run_train(cfg, tmp_path / "run")["precision"] == "fp32"
+    monkeypatch.setattr("srl.nets.precision.native_bf16", lambda device: True)
+    trainer, agent = build(cfg, tmp_path / "run2")
+    assert agent.precision == "bf16"
+    nets = [*agent.loss.actor_network.modules(), *agent.loss.qvalue_network.modules()]
+    assert {m.precision for m in nets if isinstance(m, PrecisionMLP)} == {"bf16"}
