@@ -111,7 +111,7 @@ class ScaleConfig:
     train_eval_episodes: int = 20  # srl-train: env episodes per evaluation
     train_checkpoint_every: int = 1000  # srl-train: updates between checkpoints
     train_compile: bool = False  # srl-train: torch.compile the whole update (train.compile)
-    train_precision: Precision = Precision.fp32  # srl-train: fp32 | bf16 | auto nets (train.precision)
+    train_precision: Precision = Precision.fp32  # srl-train: fp32 | bf16 | auto (train.precision)
     reward_steps: int = 3000  # srl-reward: gradient steps per reward model (at most)
     reward_batch: int = 256  # srl-reward: rows per step
     # srl-reward with pixel reward nets (null: reward_steps / reward_batch): a conv net

@@ -369,8 +369,11 @@ def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
         trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
     dataset = trainer.dataset
-    provenance = {"dataset": str(dataset.root), "dataset_hash": dataset.manifest.content_hash,
-                  "precision": agent.precision}  # what train.precision resolved to
+    provenance = {
+        "dataset": str(dataset.root),
+        "dataset_hash": dataset.manifest.content_hash,
+        "precision": agent.precision,
+    }  # what train.precision resolved to
     if isinstance(dataset, EmbeddedDataset):  # which encoder's embeddings the policy read
         provenance.update(encoder=str(cfg.obs.encoder), encoder_hash=dataset.encoder_hash)
     return write_summary(trainer, run_dir / "summary.json", agent=cfg.agent.name, **provenance)
