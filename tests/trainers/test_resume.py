@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 WORKER = Path(__file__).with_name("resume_worker.py")
@@ -27,19 +28,25 @@ def srl_train(run_dir: Path, dataset: Path, *extra: str, kill_at: int = 0) -> in
     ).returncode
 
 
-def test_sigkill_then_resume_gives_the_uninterrupted_weights(tmp_path, relabelled_dir):
-    straight, killed = tmp_path / "straight", tmp_path / "killed"
-    assert srl_train(straight, relabelled_dir) == 0
+CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 
-    code = srl_train(killed, relabelled_dir, kill_at=KILL_AT)
+
+@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda", marks=CUDA)])
+def test_sigkill_then_resume_gives_the_uninterrupted_weights(tmp_path, relabelled_dir, device):
+    """On the CPU here; on a GPU machine ``pytest tests/trainers/test_resume.py`` also runs
+    it with ``device=cuda`` (the GPU check of issue 18)."""
+    straight, killed = tmp_path / "straight", tmp_path / "killed"
+    assert srl_train(straight, relabelled_dir, f"device={device}") == 0
+
+    code = srl_train(killed, relabelled_dir, f"device={device}", kill_at=KILL_AT)
     assert code == -9  # SIGKILL, mid-run
     assert not (killed / "final.pt").exists()
-    saved = torch.load(killed / "checkpoints" / "last.pt", weights_only=False)
+    saved = torch.load(killed / "checkpoints" / "last.pt", weights_only=False, map_location="cpu")
     assert saved["step"] == (KILL_AT // EVERY) * EVERY  # the last checkpoint before the kill
 
-    assert srl_train(killed, relabelled_dir, "resume=true") == 0
-    expected = torch.load(straight / "final.pt")
-    got = torch.load(killed / "final.pt")
+    assert srl_train(killed, relabelled_dir, f"device={device}", "resume=true") == 0
+    expected = torch.load(straight / "final.pt", map_location="cpu")
+    got = torch.load(killed / "final.pt", map_location="cpu")
     assert expected.keys() == got.keys()
     for key in expected:
         assert torch.equal(expected[key], got[key]), key
