@@ -20,12 +20,17 @@ update under the same autocast (d3rlpy has no precision option; the wrapper is o
 against d3rlpy in fp32, with GFLOP/s against a bf16 ``torch.mm`` peak.
 
     python benchmarks/crr_updates.py [--seconds 8] [--rounds 3] [--threads 1] [--no-compile] [--obs pixels]
+    python benchmarks/crr_updates.py --device cuda --obs pixels --batch 256   # on a GPU machine
+
+``--device cuda`` runs both libraries' updates on the GPU (batches sampled on the CPU and
+moved, as srl-train does; every timed block ends with a synchronise), the peaks with
+4096x4096 products there, and names the GPU in the JSON.
 
 Without a lift features dataset (a fresh clone), it first generates a small one
 (``GENERATED_EPISODES`` episodes, ground-truth rewards) into ``data/``, says so, and
 records it in the JSON; later runs reuse it.
 
-CPU only on this machine (no GPU). Writes ``benchmarks/results/crr_updates.json``.
+Writes ``benchmarks/results/crr_updates.json``.
 """
 
 from __future__ import annotations
@@ -57,6 +62,13 @@ FEATURES_FALLBACK = Path("data/lift-features-cpu-seed0")
 GENERATED = Path("data/lift-features-bench60-seed0")  # made here when neither exists
 GENERATED_EPISODES = 60
 HIDDEN = (256, 256)
+DEVICE = torch.device("cpu")  # --device
+
+
+def sync() -> None:
+    """Waits for the device's queued work (a no-op on the CPU)."""
+    if DEVICE.type == "cuda":
+        torch.cuda.synchronize(DEVICE)
 
 
 def pixel_dataset(dest: Path, episodes: int = 8, length: int = 100) -> Path:
@@ -108,6 +120,7 @@ def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precisio
     critic = make_critic(dim, 9, hidden_dims=HIDDEN, precision=precision)
     loss = CRRLoss(actor, critic, encoder_network=encoder, config=CRRConfig())
     loss.make_value_estimator(gamma=0.99)
+    loss.to(DEVICE)
     ds.storage.sample_only(loss.in_keys)  # as srl-train: only the keys the loss reads
     update = UpdateStep(
         loss, adam(loss.parameters(), lr=3e-4), updater=SoftUpdate(loss, tau=0.005),
@@ -115,7 +128,7 @@ def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precisio
     )  # fmt: skip
 
     def step() -> None:
-        update(ds.sample())
+        update(ds.sample().to(DEVICE))
 
     step.sample = ds.sample
     step.loss = loss
@@ -133,7 +146,7 @@ def study_update(path: Path, eager: bool = False):
     cfg = compose([
         "task=lift", "obs=features", "agent=crr_mc", "scale=cpu", "reward=gt",
         f"train.dataset={path}", "train.progress=false", "train.logger=none",
-        f"train.gt_dir={tempfile.mkdtemp(prefix='crr_bench_gt_')}",
+        f"train.gt_dir={tempfile.mkdtemp(prefix='crr_bench_gt_')}", f"device={DEVICE}",
         *(["train.compile=false"] if eager else []),
     ])  # fmt: skip
     trainer, _ = build(cfg, Path(tempfile.mkdtemp(prefix="crr_bench_run_")))
@@ -178,7 +191,7 @@ def d3rlpy_update(path: Path, obs: str, batch: int):
         batch_size=batch, actor_encoder_factory=encoder, critic_encoder_factory=critic_encoder,
         weight_type="exp", advantage_type="mean", n_action_samples=4,
         target_update_type="soft", tau=0.005,
-    ).create(device=False)  # fmt: skip
+    ).create(device=f"cuda:{DEVICE.index or 0}" if DEVICE.type == "cuda" else False)  # fmt: skip
     crr.build_with_dataset(dataset)
 
     def step() -> None:
@@ -215,10 +228,12 @@ def flops_of(step) -> float:
 
 def rate(step, seconds: float, min_iters: int = 3) -> float:
     step()  # warm-up
+    sync()
     n, start = 0, time.perf_counter()
     while n < min_iters or time.perf_counter() - start < seconds:
         step()
         n += 1
+    sync()
     return n / (time.perf_counter() - start)
 
 
@@ -234,17 +249,20 @@ def median(values: list[float] | None) -> float | None:
 
 
 def autocast_bf16(step):
-    """``step`` under ``torch.autocast("cpu", bfloat16)`` (d3rlpy's whole update)."""
+    """``step`` under ``torch.autocast(<device>, bfloat16)`` (d3rlpy's whole update)."""
 
     def wrapped() -> None:
-        with torch.autocast("cpu", dtype=torch.bfloat16):
+        with torch.autocast(DEVICE.type, dtype=torch.bfloat16):
             step()
 
     return wrapped
 
 
-def mm_peak(seconds: float = 2.0, n: int = 1024, dtype: torch.dtype = torch.float32) -> float:
-    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
+def mm_peak(
+    seconds: float = 2.0, n: int | None = None, dtype: torch.dtype = torch.float32
+) -> float:
+    n = n or (4096 if DEVICE.type == "cuda" else 1024)
+    a, b = (torch.randn(n, n, dtype=dtype, device=DEVICE) for _ in range(2))
     return rate(lambda: torch.mm(a, b), seconds) * 2 * n**3 / 1e9
 
 
@@ -276,12 +294,12 @@ def conv_rate(batch: int, seconds: float) -> dict:
     """The pixel encoder's conv trunk alone, in bf16 autocast as the update runs it: forward
     and backward on a batch's images (s, both cameras), forward only on s' (the target);
     GFLOP counted at dispatch, over the time of one such pass."""
-    encoder = PixelEncoder(precision="bf16")
-    images = torch.randint(0, 256, (batch * 2, 64, 64, 3), dtype=torch.uint8)
+    encoder = PixelEncoder(precision="bf16").to(DEVICE)
+    images = torch.randint(0, 256, (batch * 2, 64, 64, 3), dtype=torch.uint8, device=DEVICE)
 
     def trunk(x: torch.Tensor) -> torch.Tensor:
         x = encoder.shift(x.permute(0, 3, 1, 2))
-        with autocast("bf16", "cpu"):
+        with autocast("bf16", DEVICE.type):
             return encoder.trunk(x.float().div_(255.0))
 
     def step() -> None:
@@ -318,8 +336,15 @@ def main() -> None:
     p.add_argument("--no-compile", action="store_true", help="skip the compiled srl rows")
     p.add_argument("--obs", choices=("features", "pixels", "study"), action="append",
                    help="only these cases (repeatable; default: all)")  # fmt: skip
+    p.add_argument("--batch", type=int, action="append",
+                   help="only these batch sizes of the features and pixels cases (repeatable)")  # fmt: skip
+    p.add_argument("--device", default="cpu", help="cpu or cuda[:N] (default: cpu)")
     p.add_argument("--out", default="benchmarks/results/crr_updates.json")
     args = p.parse_args()
+    global DEVICE
+    DEVICE = torch.device(args.device)
+    if DEVICE.type == "cuda" and not torch.cuda.is_available():
+        p.error(f"--device {args.device}: no CUDA device here")
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     logging.getLogger("d3rlpy").setLevel(logging.ERROR)
@@ -334,6 +359,9 @@ def main() -> None:
     pixels = pixel_dataset(tmp / "pixels")
     cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256), ("study", 0)]
     cases = [case for case in cases if args.obs is None or case[0] in args.obs]
+    cases = [
+        case for case in cases if args.batch is None or case[0] == "study" or case[1] in args.batch
+    ]
     features, generated = (None, False)
     if any(obs in ("features", "study") for obs, _ in cases):
         features, generated = features_dataset()
@@ -406,19 +434,23 @@ def main() -> None:
                   f"{row['conv_bf16_gflop_per_s']:.0f} GFLOP/s, "
                   f"{row['conv_fraction_of_bf16_mm_peak']:.0%} of the bf16 peak")  # fmt: skip
     print(
-        f"torch.mm peak (1024x1024, {args.threads} thread(s)): fp32 {peak:.1f} GFLOP/s, "
+        f"torch.mm peak ({DEVICE}, {args.threads} thread(s)): fp32 {peak:.1f} GFLOP/s, "
         f"bf16 {bf16_peak:.1f} GFLOP/s"
     )
     write_result(
         {
-            "benchmark": "crr_updates", "device": "cpu", "threads": args.threads,
+            "benchmark": "crr_updates", "device": str(DEVICE), "threads": args.threads,
+            "device_name": torch.cuda.get_device_name(DEVICE) if DEVICE.type == "cuda" else None,
             "mm_peak_gflop_per_s": peak, "bf16_mm_peak_gflop_per_s": bf16_peak, "cases": results,
             "load_average_1min": [load_before, os.getloadavg()[0]],  # at start and end
             "features_dataset": str(features) if features else None,
             "features_dataset_generated": (
                 f"{GENERATED_EPISODES} lift episodes generated by this run" if generated else None
             ),
-            "note": "CPU only (no GPU on this machine); the 2 cores are shared with other jobs",
+            "note": (
+                f"on {DEVICE}" if DEVICE.type == "cuda"
+                else "CPU only; the 2 cores are shared with other jobs"
+            ),
         },
         args.out,
     )  # fmt: skip

@@ -11,7 +11,7 @@ from typing import Literal, Optional, get_args
 
 from srl.metrics import METRICS
 from srl.metrics.reward_quality import Metric
-from srl.nets.encoders import ConvPrecision
+from srl.nets.precision import PrecisionChoice
 
 Method = Literal["tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt"]
 Regularizer = Literal["best", "none", "pu", "nnpu", "trail"]
@@ -72,7 +72,9 @@ class RewardConfig:
         augment: random shifts of the images while training (pixels).
         pixel_channels: the conv encoder's width (pixels).
         pixel_precision: the conv encoder's arithmetic, ``fp32`` or ``bf16`` (autocast;
-            about 2x faster on CPUs with AMX, docs/results/speed.md).
+            about 2x faster on CPUs with AMX, docs/results/speed.md; emulated, many times
+            slower, on CPUs without native bfloat16), or ``auto``: ``bf16`` where the device
+            has it natively (:func:`~srl.nets.precision.resolve_precision`).
         threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
         relabel: ``srl-reward`` also writes a relabelled copy of the whole dataset D'.
         progress: tqdm bars.
@@ -104,7 +106,7 @@ class RewardConfig:
     hidden_dims: list[int] = field(default_factory=lambda: [256, 256])
     augment: bool = True
     pixel_channels: int = 32
-    pixel_precision: ConvPrecision = "fp32"
+    pixel_precision: PrecisionChoice = "fp32"
     threshold: Optional[float] = None  # noqa: UP045
     relabel: bool = True
     progress: bool = True
@@ -126,7 +128,7 @@ class RewardConfig:
         _choice("t0_mode", self.t0_mode, T0_MODES)
         _choice("combine", self.combine, COMBINES)
         _choice("metric", self.metric, METRICS)
-        _choice("pixel_precision", self.pixel_precision, get_args(ConvPrecision))
+        _choice("pixel_precision", self.pixel_precision, get_args(PrecisionChoice))
         if self.t0 is None and self.method in ("tgr", "tgr_i"):
             raise ValueError(
                 f"reward.t0 is null for reward.method={self.method!r}: give one, or validate "

@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 
 from srl.data.annotate import Annotations
 from srl.metrics import reward_quality
+from srl.nets.precision import resolve_precision
 from srl.optim import adam
 from srl.rewards.config import RewardConfig
 from srl.rewards.losses import LossFn, pooled_bce
@@ -354,7 +355,7 @@ class HeadTrainer:
         if self.obs == "pixels":
             kwargs["augment"] = self.config.augment
             kwargs["channels"] = self.config.pixel_channels
-            kwargs["precision"] = self.config.pixel_precision
+            kwargs["precision"] = resolve_precision(self.config.pixel_precision, self.device)
             image_size = specs["pixels_front"].shape[0] if "pixels_front" in specs else 64
         else:
             image_size = 64

@@ -54,3 +54,25 @@ def test_a_pixel_reward_fits_a_toy_pixel_dataset(tmp_path):
     assert [h["step"] for h in result.history] == [10, 20, 30]
     # Success states are 150 levels brighter; a constant reward scores 4/12 on V.
     assert result.best_value >= 0.75
+
+
+def test_pixel_precision_auto_builds_the_conv_trunk_in_what_the_cpu_runs_natively(
+    tmp_path, monkeypatch
+):
+    import pytest
+
+    from srl.nets import PixelEncoder
+
+    root = write_toy_dataset(tmp_path / "pix", EPISODES, pixels=True)
+    a = annotate(root, supervision="timestep", probability=1.0, reward_fraction=1.0,
+                 validation_fraction=1 / 16, seed=SEED)  # fmt: skip
+    for native, expected in ((False, "fp32"), (True, "bf16")):
+        monkeypatch.setattr("srl.nets.precision.native_bf16", lambda device, n=native: n)
+        cfg = RewardConfig(method="sup_and_flat", hidden_dims=[8], pixel_channels=8,
+                           pixel_precision="auto")  # fmt: skip
+        model = make_reward_method(cfg, obs="pixels", steps=1, batch_size=4, progress=False)
+        net = model.trainer.new_model(a)
+        found = {m.precision for m in net.modules() if isinstance(m, PixelEncoder)}
+        assert found == {expected}, (native, found)
+    with pytest.raises(ValueError, match="pixel_precision"):
+        RewardConfig(pixel_precision="fp16")
