@@ -16,6 +16,7 @@ import dataclasses
 import functools
 import json
 import logging
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -363,8 +364,10 @@ def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
     """
     if validate(cfg)["root"].resume:
         check_resumable(cfg, run_dir)
+    started = time.perf_counter()
     trainer, agent = build(cfg, run_dir, extra_hooks=extra_hooks)
     save_run_config(cfg, run_dir)
+    first_step = trainer._optim_count  # a resumed run starts at its checkpoint's
     with logging_redirect_tqdm():  # log lines above the bar, not inside it
         trainer.train()
     torch.save(agent.loss.state_dict(), run_dir / "final.pt")
@@ -372,8 +375,15 @@ def run_train(cfg: DictConfig, run_dir: Path, *, extra_hooks=()) -> dict:
     provenance = {
         "dataset": str(dataset.root),
         "dataset_hash": dataset.manifest.content_hash,
-        "precision": agent.precision,
-    }  # what train.precision resolved to
+        "precision": agent.precision,  # what train.precision resolved to
+        # this process's share of the run (a resumed run: since its checkpoint): build,
+        # updates and evaluations, for a study's compute account
+        "timing": {
+            "seconds": round(time.perf_counter() - started, 1),
+            "updates": trainer._optim_count - first_step,
+            "threads": torch.get_num_threads(),
+        },
+    }
     if isinstance(dataset, EmbeddedDataset):  # which encoder's embeddings the policy read
         provenance.update(encoder=str(cfg.obs.encoder), encoder_hash=dataset.encoder_hash)
     return write_summary(trainer, run_dir / "summary.json", agent=cfg.agent.name, **provenance)

@@ -398,7 +398,9 @@ def test_precision_auto_resolves_for_the_device_and_the_summary_says_which(
     shutil.copytree(solved_unlabelled_dir, source)
     cfg = make_cfg(source, "reward=gt", "train.steps=2", "train.eval_every=0",
                    "train.precision=auto")  # fmt: skip
-    assert run_train(cfg, tmp_path / "run")["precision"] == "fp32"
+    summary = run_train(cfg, tmp_path / "run")
+    assert summary["precision"] == "fp32"
+    assert summary["timing"]["updates"] == 2 and summary["timing"]["seconds"] > 0
     monkeypatch.setattr("srl.nets.precision.native_bf16", lambda device: True)
     trainer, agent = build(cfg, tmp_path / "run2")
     assert agent.precision == "bf16"
