@@ -44,8 +44,8 @@ folder version control keeps) copies each job's records (:mod:`srl.records`: its
 ``srl-report --capacity DIR`` makes the table from the records alone. ``--save-records`` only
 copies what ``--out`` holds into ``DIR`` (e.g. after ``studies/failure_modes.py``) and exits.
 A later start on a dataset made with other generator settings than the study's is refused;
-one with the same settings but another content hash (regenerated on another machine: MuJoCo's
-floating point differs across CPUs) is said and recorded (:func:`check_dataset`). A failed command writes ``failed.json`` (the
+one with the same settings but another content hash (regenerated on another machine, or
+after a code change that moves the floating point) is said and recorded (:func:`check_dataset`). A failed command writes ``failed.json`` (the
 stage, its exit status, the command) beside its log (``train.log``, ``eval.log``) and the
 others go on; running the study again retries it (``resume=true`` continues its training).
 Reads the hidden ground truth (``gt_solved``) on purpose, as BC-solved needs it.
@@ -227,9 +227,10 @@ def check_dataset(dataset: Path, before: dict | None, task: str, data_scale: str
 
     The same generator settings (the manifest's ``generator``: task, episodes, seed,
     behaviour mix...) are the same dataset for the study. Its content hash may still differ
-    from the one recorded, when it was regenerated on another machine: MuJoCo's floating
-    point differs across CPUs (an AVX2 and an AMX machine gave box 291,866 and 291,647
-    steps). That is said and every hash is kept (``content_hashes``; each run's
+    from the one recorded when it was regenerated on another machine or after a code change
+    that moves the floating point (box regenerated on an AVX2 machine at ``f88768d`` has
+    291,866 steps; the table of docs/results/datasets.md, older code on an AMX machine,
+    291,647). That is said and every hash is kept (``content_hashes``; each run's
     ``summary.json`` has its own ``dataset_hash``).
 
     Raises:
