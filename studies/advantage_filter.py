@@ -25,7 +25,7 @@ from pathlib import Path
 import torch
 
 from srl.data import TrajectoryDataset
-from srl.jobs.evaluate import load_agent, run_config
+from srl.jobs.evaluate import load_weights, run_config
 from srl.jobs.train import build
 
 OUTPUT = "advantage_filter.json"
@@ -34,10 +34,9 @@ OUTPUT = "advantage_filter.json"
 @torch.no_grad()
 def probe(run_dir: Path, batches: int, weights: str = "final.pt") -> dict:
     cfg = run_config(run_dir)
-    with tempfile.TemporaryDirectory() as scratch:
-        trainer, _ = build(cfg, Path(scratch))
-    _, agent = load_agent(run_dir, weights)
-    loss = agent.loss
+    with tempfile.TemporaryDirectory() as scratch:  # one build: sampling hooks and agent
+        trainer, agent = build(cfg, Path(scratch))
+    loss = load_weights(agent, run_dir / weights, run_dir).loss
     if not hasattr(loss, "_advantage"):
         raise SystemExit(f"{run_dir}: a {cfg.agent.name} run has no CRR advantage")
     trainer.dataset.storage.sample_only(None)  # every key: the batches' episode ids too

@@ -23,7 +23,7 @@ from srl.evaluation import evaluate
 from srl.jobs.train import RUN_CONFIG, build, make_policy_env
 from srl.trainers import Agent
 
-__all__ = ["evaluate_run", "load_agent", "run_config"]
+__all__ = ["evaluate_run", "load_agent", "load_weights", "run_config"]
 
 log = logging.getLogger(__name__)
 
@@ -56,20 +56,15 @@ def run_config(run_dir: str | Path, overrides: Sequence[str] = ()) -> DictConfig
     return compose([*own, *overrides])
 
 
-def load_agent(
-    run_dir: str | Path, weights: str | Path = "final.pt", overrides: Sequence[str] = ()
-) -> tuple[dict, Agent]:
-    """A training run's agent, rebuilt from its config (:func:`run_config`) with ``weights``
-    (relative to ``run_dir``, or absolute) loaded; and the config's validated schemas.
+def load_weights(agent: Agent, weights_path: str | Path, run_dir: str | Path = "") -> Agent:
+    """Loads a run's ``weights_path`` (``final.pt``, ``checkpoints/eval_step_<N>.pt``: a
+    loss state dict, read weights-only) into ``agent``, built from the run's config.
 
     Raises:
-        FileNotFoundError: no run config or no weights file.
-        ValueError: ``weights`` that are not a state dict (a trainer checkpoint), or that do
-            not fit the agent the config builds now.
+        FileNotFoundError: no weights file.
+        ValueError: not a state dict (a trainer checkpoint), or weights that do not fit.
     """
-    run_dir, weights = Path(run_dir), Path(weights)
-    cfg = run_config(run_dir, overrides)
-    weights_path = weights if weights.is_absolute() else run_dir / weights
+    weights_path = Path(weights_path)
     if not weights_path.is_file():
         raise FileNotFoundError(f"{weights_path}: no such weights file.")
     try:
@@ -81,17 +76,37 @@ def load_agent(
             f"{weights_path} is not a loss state dict (a trainer checkpoint?); give final.pt "
             "or checkpoints/eval_step_<N>.pt."
         )
-    schemas = validate(cfg)
-    with tempfile.TemporaryDirectory() as scratch:  # the trainer's logs and checkpoints
-        _, agent = build(cfg, Path(scratch))
     try:
         agent.loss.load_state_dict(state)
     except (RuntimeError, ValueError) as error:  # torch's key or tensordict's shape mismatch
         raise ValueError(
-            f"{weights_path} does not fit the agent that {run_dir}'s config builds now (trained "
-            f"with other options, or configs whose defaults changed since):\n{error}"
+            f"{weights_path} does not fit the agent that {run_dir or 'the run'}'s config builds "
+            f"now (trained with other options, or configs whose defaults changed since):\n{error}"
         ) from None
-    return schemas, agent
+    return agent
+
+
+def load_agent(
+    run_dir: str | Path, weights: str | Path = "final.pt", overrides: Sequence[str] = ()
+) -> tuple[dict, Agent]:
+    """A training run's agent, rebuilt from its config (:func:`run_config`) with ``weights``
+    (relative to ``run_dir``, or absolute) loaded (:func:`load_weights`); and the config's
+    validated schemas.
+
+    Raises:
+        FileNotFoundError: no run config or no weights file.
+        ValueError: ``weights`` that are not a state dict (a trainer checkpoint), or that do
+            not fit the agent the config builds now.
+    """
+    run_dir, weights = Path(run_dir), Path(weights)
+    cfg = run_config(run_dir, overrides)
+    weights_path = weights if weights.is_absolute() else run_dir / weights
+    if not weights_path.is_file():  # before the build: it takes seconds
+        raise FileNotFoundError(f"{weights_path}: no such weights file.")
+    schemas = validate(cfg)
+    with tempfile.TemporaryDirectory() as scratch:  # the trainer's logs and checkpoints
+        _, agent = build(cfg, Path(scratch))
+    return schemas, load_weights(agent, weights_path, run_dir)
 
 
 def evaluate_run(
