@@ -52,6 +52,7 @@ def _write_atomically(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(handle, "wb") as out:
             out.write(data)
+        os.chmod(tmp, 0o644)  # mkstemp's 0600 would keep a shared checkout's records private
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -31,6 +31,7 @@ def test_only_the_records_are_copied_and_an_unchanged_one_is_not_rewritten(tmp_p
     assert [str(p) for p in save_records(run, dest)] == expected
     assert sorted(str(p.relative_to(dest)) for p in dest.rglob("*") if p.is_file()) == expected
     assert save_records(run, dest) == []  # nothing changed, nothing written
+    assert (dest / "summary.json").stat().st_mode & 0o777 == 0o644
     (run / "summary.json").write_text("{}")
     assert [str(p) for p in save_records(run, dest)] == ["summary.json"]
     assert (dest / "summary.json").read_text() == "{}"
