@@ -45,10 +45,13 @@ folder version control keeps) copies each job's records (:mod:`srl.records`: its
 copies what ``--out`` holds into ``DIR`` (e.g. after ``studies/failure_modes.py``) and exits.
 A later start on a dataset made with other generator settings than the study's is refused;
 one with the same settings but another content hash (regenerated on another machine, or
-after a code change that moves the floating point) is said and recorded (:func:`check_dataset`). A failed command writes ``failed.json`` (the
-stage, its exit status, the command) beside its log (``train.log``, ``eval.log``) and the
-others go on; running the study again retries it (``resume=true`` continues its training).
-Reads the hidden ground truth (``gt_solved``) on purpose, as BC-solved needs it.
+after a code change that moves the floating point) is said and recorded
+(:func:`check_dataset`).
+
+A failed command writes ``failed.json`` (the stage, its exit status, the command) beside its
+log (``train.log``, ``eval.log``) and the others go on; running the study again retries it
+(``resume=true`` continues its training). Reads the hidden ground truth (``gt_solved``) on
+purpose, as BC-solved needs it.
 """
 
 from __future__ import annotations
@@ -437,7 +440,7 @@ def main(argv: list[str] | None = None) -> int:
         for job in found:
             keep_records(job, args.records)
         study = args.out / STUDY_FILE
-        if study.is_file():
+        if study.is_file() and not (args.records / STUDY_FILE).is_file():  # never over one
             args.records.mkdir(parents=True, exist_ok=True)
             (args.records / STUDY_FILE).write_bytes(study.read_bytes())
         print(f"records of {len(found)} runs of {args.out} in {args.records}")
