@@ -4,6 +4,7 @@ per task, net size and seed; starts the study or continues it where it stopped.
     python studies/capacity.py                       # the whole study, two jobs at a time
     python studies/capacity.py --dry-run             # print the commands, run nothing
     python studies/capacity.py --tasks lift --nets 256x2,512x3 --seeds 0 1 2
+    python studies/capacity.py --generate --nets 256x2 --records results/capacity  # a fresh machine
     srl-report --capacity runs/capacity              # the table (srl.report.capacity)
 
 For each task, net size (``WIDTHxDEPTH``: ``512x3`` is ``agent.model.hidden_dims=[512,512,512]``
@@ -41,7 +42,9 @@ folder version control keeps) copies each job's records (:mod:`srl.records`: its
 ``summary.json``, evaluations and failure; never weights or data) into
 ``DIR/<task>/<run>/`` as it ends, and ``DIR/study.json``; a job whose report evaluation is in
 ``DIR`` is skipped even where ``--out`` is empty (a fresh machine), and
-``srl-report --capacity DIR`` makes the table from the records alone. ``--save-records`` only
+``srl-report --capacity DIR`` makes the table from the records alone; ``--generate`` first
+makes the datasets that are missing (``srl-generate task=<task> obs=features
+scale=<data-scale>``, about 10 minutes each on both cores here). ``--save-records`` only
 copies what ``--out`` holds into ``DIR`` (e.g. after ``studies/failure_modes.py``) and exits.
 A later start on a dataset made with other generator settings than the study's is refused;
 one with the same settings but another content hash (regenerated on another machine, or
@@ -412,6 +415,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--save-records", action="store_true",
         help="copy the records of every run in --out into --records, then exit",
     )  # fmt: skip
+    parser.add_argument(
+        "--generate", action="store_true",
+        help="generate the missing datasets first (srl-generate, obs=features, --data-scale)",
+    )  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args(argv)
     for net in args.nets:
@@ -454,10 +461,18 @@ def main(argv: list[str] | None = None) -> int:
             if state != "done":
                 print(shlex.join(job.evaluate))
         return 0
-    datasets = [dataset_path(args.data_root, task, args.data_scale) for task in args.tasks]
-    missing = [str(path) for path in datasets if not (path / "manifest.json").is_file()]
+    datasets = {task: dataset_path(args.data_root, task, args.data_scale) for task in args.tasks}
+    missing = {t: path for t, path in datasets.items() if not (path / "manifest.json").is_file()}
+    if missing and args.generate:
+        from srl.jobs import generate_dataset
+
+        for task, path in missing.items():
+            print(f"generating {path}", flush=True)
+            generate_dataset(task, obs="features", scale=args.data_scale, root=args.data_root)
+        missing = {}
     if missing:
-        print(f"capacity: no dataset at {', '.join(missing)} (srl-generate one)", file=sys.stderr)
+        shown = ", ".join(map(str, missing.values()))
+        print(f"capacity: no dataset at {shown} (srl-generate one, or --generate)", file=sys.stderr)
         return 2
     todo = [job for job in jobs if job.state(report_file, args.records) != "done"]
     write_study(jobs, args, argv)

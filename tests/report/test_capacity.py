@@ -474,3 +474,21 @@ def test_save_records_copies_what_out_holds_and_needs_a_records_folder(
     with pytest.raises(SystemExit):
         study.parse_args([*no_records, "--save-records"])
     assert "--save-records needs --records" in capsys.readouterr().err
+
+
+def test_generate_makes_the_missing_datasets_first(tmp_path, monkeypatch, capsys):
+    import srl.jobs
+
+    made = []
+
+    def fake_generate(task, *, obs, scale, root):
+        made.append((task, obs, scale))
+        _manifest(tmp_path)
+
+    monkeypatch.setattr(srl.jobs, "generate_dataset", fake_generate)
+    job, argv = _records_study(tmp_path, monkeypatch)
+    (tmp_path / "data" / "lift-features-cpu-seed0" / "manifest.json").unlink()
+    assert study.main(argv) == 2  # without --generate: refused, naming the folder
+    assert "no dataset at" in capsys.readouterr().err and made == []
+    assert study.main([*argv, "--generate"]) == 0
+    assert made == [("lift", "features", "cpu")]
