@@ -18,6 +18,7 @@ SRL = Path(__file__).resolve().parents[1] / "srl"
 ALLOWED = {
     "envs": set(),
     "optim": set(),
+    "records": set(),  # a run's small files: the standard library only
     "metrics": {"envs", "data"},
     "data": {"envs"},
     "nets": {"envs"},

@@ -33,9 +33,9 @@ def choice(name: str, values: Iterable[str]) -> type[Choice]:
     holding its members pickle: Hydra's launchers send composed configs to their workers.
 
     Examples:
-        >>> Precision = choice("Precision", ("fp32", "bf16"))
+        >>> Precision = choice("Precision", ("fp32", "bf16", "auto"))
         >>> Precision("bf16") == "bf16", f"{Precision.fp32}", [str(p) for p in Precision]
-        (True, 'fp32', ['fp32', 'bf16'])
+        (True, 'fp32', ['fp32', 'bf16', 'auto'])
         >>> import pickle
         >>> pickle.loads(pickle.dumps(Precision.bf16)) is Precision.bf16
         True
