@@ -31,6 +31,8 @@ RECORD_PATTERNS = (
     "failure_modes_*.json",  # studies/failure_modes.py
     "advantage_filter.json",  # studies/advantage_filter.py
     "failed.json",  # why a study job failed
+    "metrics.json",  # srl-reward: V's scores, the counts, each model's history
+    "reward_config.json",  # srl-reward: what decides its outputs
 )
 MAX_RECORD_BYTES = 1 << 20
 

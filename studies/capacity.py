@@ -20,6 +20,16 @@ for the actor and the critic) and seed, three ``srl-train`` runs (``scale=cpu``,
   (:func:`srl.data.annotate` with the default episode-level supervision and the run's seed,
   as srl-pipeline's BC does; ``<out>/<task>/annotations-s<seed>.json``).
 
+With ``--methods crr_gt_embedding`` (not in the default), the pixel policy beside them:
+
+- ``crr_gt_embedding``: CRR-GT with ``obs=embedding obs.env=both`` on the ground-truth copy
+  of the task's ``both`` dataset (the same episodes with both cameras,
+  ``<out>/<task>/gt-both-dataset``), reading the cameras through a frozen encoder made once
+  per task in ``<out>/<task>/encoder/`` (srl-reward's learned ground truth on pixels,
+  :data:`ENCODER_REWARD`, seed :data:`ENCODER_SEED`), whose embedding cache is computed
+  before any run (:func:`prepare_encoder`). The report's pixel table sets it against
+  ``crr_gt`` on features (issue 18's 0.8x).
+
 **Selection and report seeds.** Every evaluation during training (``summary.json``,
 ``eval.jsonl``) runs on the selection env seed (``train.eval_seed=2000``): only these may
 choose a net size. The reported figure is the final weights on ``--report-episodes`` (50)
@@ -75,8 +85,10 @@ from srl.data.annotate import SupervisionConfig
 from srl.pipeline.cache import git_revision
 from srl.records import RecordError, save_records
 from srl.report.capacity import (
+    ALL_METHODS,
     FAILED,
     METHODS,
+    PIXEL_METHOD,
     REPORT_SEED,
     STUDY_FILE,
     WIDTH_RULE,
@@ -89,6 +101,13 @@ TASKS = ("box", "insertion", "slide", "stack_banana", "lift")
 NETS = ("256x2", "512x3")
 SELECTION_SEED = 2000
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+#: The frozen encoder of ``crr_gt_embedding``, one per task: srl-reward's learned ground
+#: truth (a pixel classifier of success trained on the true labels of D minus V: the same
+#: supervision as CRR-GT's), on the task's ``both`` dataset, with this seed.
+ENCODER_REWARD = ("reward=gt", "reward.learned=true", "reward.relabel=false")
+ENCODER_SEED = 0
+#: The folder srl-reward writes the encoder's run into (srl.jobs.reward.reward_dir_name).
+ENCODER_RUN = "reward=gt,supervision=episode,budget=1"
 
 
 @dataclass
@@ -123,9 +142,30 @@ class Job:
         return "todo"
 
 
-def dataset_path(data_root: Path, task: str, data_scale: str) -> Path:
-    """The study's dataset of ``task``: ``<data_root>/<task>-features-<data_scale>-seed0``."""
-    return data_root / f"{task}-features-{data_scale}-seed0"
+def dataset_path(data_root: Path, task: str, data_scale: str, obs: str = "features") -> Path:
+    """The study's dataset of ``task``: ``<data_root>/<task>-<obs>-<data_scale>-seed0``
+    (``obs="both"``: the same episodes with both cameras, for ``crr_gt_embedding``)."""
+    return data_root / f"{task}-{obs}-{data_scale}-seed0"
+
+
+def job_obs(method: str) -> str:
+    """The dataset a method's runs read: ``both`` for the pixel policy, else ``features``."""
+    return "both" if method == PIXEL_METHOD else "features"
+
+
+def encoder_run(task_dir: Path) -> Path:
+    """Where a task's frozen encoder (an srl-reward run) goes: ``<task_dir>/encoder``."""
+    return task_dir / "encoder"
+
+
+def encoder_command(task: str, args: argparse.Namespace) -> list[str]:
+    """The srl-reward run that makes ``task``'s frozen encoder."""
+    dataset = dataset_path(args.data_root, task, args.data_scale, "both")
+    return [
+        "srl-reward", f"task={task}", "obs=both", f"scale={args.scale}", f"seed={ENCODER_SEED}",
+        f"data.root={dataset.parent}", f"data.name={dataset.name}", *ENCODER_REWARD,
+        "reward.progress=false", f"hydra.run.dir={encoder_run(args.out / task)}",
+    ]  # fmt: skip
 
 
 def hidden_dims(net: str) -> str:
@@ -138,13 +178,14 @@ def build_jobs(args: argparse.Namespace) -> list[Job]:
     jobs = []
     for seed in args.seeds:
         for task in args.tasks:
-            dataset = dataset_path(args.data_root, task, args.data_scale)
             task_dir = args.out / task
             for net in args.nets:
                 for method in args.methods:
                     run_dir = task_dir / run_name(method, net, seed)
+                    dataset = dataset_path(args.data_root, task, args.data_scale, job_obs(method))
+                    obs = "embedding" if method == PIXEL_METHOD else "features"
                     common = [
-                        f"task={task}", "obs=features", f"scale={args.scale}", f"seed={seed}",
+                        f"task={task}", f"obs={obs}", f"scale={args.scale}", f"seed={seed}",
                         f"train.dataset={dataset}", f"agent.model.hidden_dims={hidden_dims(net)}",
                         f"train.eval_seed={args.selection_seed}", "train.threads=1",
                         "train.progress=false", "resume=true",
@@ -154,6 +195,15 @@ def build_jobs(args: argparse.Namespace) -> list[Job]:
                         gt_dir = task_dir / "gt-dataset"
                         specific = ["agent=crr_mc", "reward=gt", f"train.gt_dir={gt_dir}"]
                         inputs["gt"] = gt_dir
+                    elif method == PIXEL_METHOD:
+                        gt_dir = task_dir / "gt-both-dataset"
+                        encoder = encoder_run(task_dir) / ENCODER_RUN
+                        inputs |= {"gt": gt_dir, "encoder": encoder}
+                        specific = [
+                            "agent=crr_mc", "reward=gt", f"train.gt_dir={gt_dir}",
+                            f"obs.encoder='{encoder}'",  # quoted: the folder's name has , and =
+                            "obs.env=both",  # the both dataset: the feature study's episodes
+                        ]  # fmt: skip
                     elif method == "bc_solved":
                         inputs["episodes"] = task_dir / "solved.json"
                         specific = ["agent=bc", f"train.episodes={inputs['episodes']}"]
@@ -183,12 +233,16 @@ def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> dict[str, str]:
     from srl.rewards.relabel import ground_truth_relabelled
 
     problems = {}
+    encoders: set[Path] = set()  # made (or checked) once per task
     for job in jobs:
-        dataset = dataset_path(args.data_root, job.task, args.data_scale)
+        dataset = dataset_path(args.data_root, job.task, args.data_scale, job_obs(job.method))
         try:
             if "gt" in job.inputs and not (job.inputs["gt"] / "manifest.json").is_file():
                 print(f"ground-truth copy of {dataset} -> {job.inputs['gt']}", flush=True)
                 ground_truth_relabelled(dataset, job.inputs["gt"])
+            if "encoder" in job.inputs and job.inputs["encoder"] not in encoders:
+                prepare_encoder(job, args)
+                encoders.add(job.inputs["encoder"])
             target = job.inputs.get("episodes")
             if target is None or target.is_file():
                 continue
@@ -203,6 +257,39 @@ def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> dict[str, str]:
         except (OSError, ValueError) as error:  # AnnotationError is a ValueError
             problems[job.name] = f"{type(error).__name__}: {error}"
     return problems
+
+
+class EncoderError(ValueError):
+    """A task's frozen encoder could not be made (its srl-reward run failed)."""
+
+
+def prepare_encoder(job: Job, args: argparse.Namespace) -> None:
+    """Makes the task's frozen encoder once (its srl-reward run, on one thread, logged in
+    ``<task>/encoder/reward.log``), then the embedding cache of the ground-truth copy the
+    runs train on: computed here, before any run, since two runs at a time must not both
+    write it. Reused on a later start (the cache is checked, not recomputed).
+
+    Raises:
+        EncoderError: the srl-reward run failed (naming its log).
+    """
+    from srl.jobs.embeddings import embedding_cache
+
+    encoder = job.inputs["encoder"]
+    if not (encoder / "reward_model.pt").is_file():
+        command = encoder_command(job.task, args)
+        log = encoder_run(args.out / job.task) / "reward.log"
+        log.parent.mkdir(parents=True, exist_ok=True)
+        print(f"{job.task}: frozen encoder: {shlex.join(command)}", flush=True)
+        env = {**os.environ, **dict.fromkeys(THREAD_VARIABLES, "1")}
+        code = _run(command, log, env)
+        if code != 0 or not (encoder / "reward_model.pt").is_file():
+            raise EncoderError(f"the encoder's srl-reward run failed (exit status {code}; {log})")
+    if args.records is not None:  # the encoder's scores and config, not its weights
+        try:
+            save_records(encoder, args.records / job.task / encoder.parent.name / encoder.name)
+        except RecordError as error:
+            print(f"records: {job.task} encoder: {error}", file=sys.stderr, flush=True)
+    embedding_cache(job.inputs["gt"], encoder)
 
 
 def record_failure(
@@ -228,7 +315,16 @@ def _union(old: list, new: list) -> list:
     return old + [item for item in new if item not in old]
 
 
-def check_dataset(dataset: Path, before: dict | None, task: str, data_scale: str) -> dict:
+def study_datasets(args: argparse.Namespace) -> list[tuple[str, str, Path]]:
+    """``(task, obs, path)`` of every dataset the study's methods read."""
+    kinds = sorted({job_obs(method) for method in args.methods}, reverse=True)  # features first
+    return [(task, obs, dataset_path(args.data_root, task, args.data_scale, obs))
+            for task in args.tasks for obs in kinds]  # fmt: skip
+
+
+def check_dataset(
+    dataset: Path, before: dict | None, task: str, data_scale: str, obs: str = "features"
+) -> dict:
     """``study.json``'s entry for ``task``'s dataset, after checking it against the study's.
 
     The same generator settings (the manifest's ``generator``: task, episodes, seed,
@@ -251,7 +347,7 @@ def check_dataset(dataset: Path, before: dict | None, task: str, data_scale: str
             f"capacity: {manifest_path} was generated with other settings than the study's "
             f"{task} dataset (its manifest's generator: {generator}; the study's: "
             f"{before['generator']}): generate it as the study did (srl-generate task={task} "
-            f"obs=features scale={data_scale}) or start another study (another --out and "
+            f"obs={obs} scale={data_scale}) or start another study (another --out and "
             "--records)"
         )
     hashes = entry.get("content_hashes") or [h for h in [entry.get("content_hash")] if h]
@@ -301,11 +397,20 @@ def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> N
     if clash:
         shown = "; ".join(f"{k}: {old!r} there, {new!r} now" for k, (old, new) in clash.items())
         sys.exit(f"capacity: {path} is a study with other settings ({shown}); use another --out")
-    for task in args.tasks:
-        dataset = dataset_path(args.data_root, task, args.data_scale)
-        study.setdefault("datasets", {})[task] = check_dataset(
-            dataset, study.get("datasets", {}).get(task), task, args.data_scale
+    for task, obs, dataset in study_datasets(args):
+        key = task if obs == "features" else f"{task}-{obs}"
+        study.setdefault("datasets", {})[key] = check_dataset(
+            dataset, study.get("datasets", {}).get(key), task, args.data_scale, obs
         )
+    if PIXEL_METHOD in args.methods:
+        study["encoder"] = {
+            "description": (
+                "srl-reward's learned ground truth on pixels (`reward=gt reward.learned=true`: "
+                "a success classifier on the true labels of D minus V, the supervision "
+                f"CRR-GT has), seed {ENCODER_SEED}, one per task, `<task>/encoder/`"
+            ),
+            "command": shlex.join(encoder_command("<task>", args)),
+        }
     study.update(fixed)
     study["selection"] = (
         "train.eval_seed of every run: summary.json's evaluations (the rule reads them)"
@@ -391,7 +496,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="WIDTHxDEPTH sizes, comma-separated (default: 256x2,512x3)",
     )  # fmt: skip
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument(
+        "--methods", nargs="+", default=list(METHODS), choices=ALL_METHODS,
+        help=f"default: {' '.join(METHODS)}; {PIXEL_METHOD}: CRR-GT on a frozen pixel "
+        "encoder's embedding (obs=embedding), on the task's both dataset",
+    )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (default: 2)")
     parser.add_argument("--data-root", type=Path, default=Path("data"))
     parser.add_argument(
@@ -417,7 +526,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )  # fmt: skip
     parser.add_argument(
         "--generate", action="store_true",
-        help="generate the missing datasets first (srl-generate, obs=features, --data-scale)",
+        help="generate the missing datasets first (srl-generate, obs=features, or obs=both "
+        f"for {PIXEL_METHOD}; --data-scale)",
     )  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args(argv)
@@ -461,17 +571,17 @@ def main(argv: list[str] | None = None) -> int:
             if state != "done":
                 print(shlex.join(job.evaluate))
         return 0
-    datasets = {task: dataset_path(args.data_root, task, args.data_scale) for task in args.tasks}
-    missing = {t: path for t, path in datasets.items() if not (path / "manifest.json").is_file()}
+    missing = [(task, obs, path) for task, obs, path in study_datasets(args)
+               if not (path / "manifest.json").is_file()]  # fmt: skip
     if missing and args.generate:
         from srl.jobs import generate_dataset
 
-        for task, path in missing.items():
+        for task, obs, path in missing:
             print(f"generating {path}", flush=True)
-            generate_dataset(task, obs="features", scale=args.data_scale, root=args.data_root)
-        missing = {}
+            generate_dataset(task, obs=obs, scale=args.data_scale, root=args.data_root)
+        missing = []
     if missing:
-        shown = ", ".join(map(str, missing.values()))
+        shown = ", ".join(str(path) for _, _, path in missing)
         print(f"capacity: no dataset at {shown} (srl-generate one, or --generate)", file=sys.stderr)
         return 2
     todo = [job for job in jobs if job.state(report_file, args.records) != "done"]

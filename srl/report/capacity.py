@@ -25,8 +25,11 @@ from srl.report.results import ResultError
 from srl.report.stats import Interval, mean_ci
 
 __all__ = [
+    "ALL_METHODS",
     "BAR",
     "METHODS",
+    "PIXEL_BAR",
+    "PIXEL_METHOD",
     "WIDTH_RULE",
     "CapacityRun",
     "CapacityTable",
@@ -41,8 +44,15 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+#: The capacity table's methods, its columns.
 METHODS: tuple[str, ...] = ("crr_gt", "bc_solved", "bc_de")
-METHOD_LABELS = {"crr_gt": "CRR-GT", "bc_solved": "BC-solved", "bc_de": "BC-D_E"}
+#: CRR-GT on the frozen pixel encoder's embedding (``obs=embedding``): the pixel-policy table.
+PIXEL_METHOD = "crr_gt_embedding"
+ALL_METHODS: tuple[str, ...] = (*METHODS, PIXEL_METHOD)
+METHOD_LABELS = {
+    "crr_gt": "CRR-GT", "bc_solved": "BC-solved", "bc_de": "BC-D_E",
+    PIXEL_METHOD: "CRR-GT, pixels (frozen encoder)",
+}  # fmt: skip
 #: srl's default ``train.eval_seed``: the env seed of the reported figures.
 REPORT_SEED = 1000
 REPORT_EPISODES = 50
@@ -51,6 +61,9 @@ STUDY_FILE = "study.json"
 FAILED = "failed.json"
 #: The issue's bar: CRR-GT at least this fraction of BC on all solved episodes.
 BAR = 0.9
+#: The pixel policy counts when CRR-GT on the embedding reaches this fraction of CRR-GT on
+#: features (the same task, nets and seeds).
+PIXEL_BAR = 0.8
 WIDTH_RULE = (
     "the net size with the highest mean selection-seed success of CRR-GT over all tasks "
     "(per task the mean over seeds of the final training evaluation, on the selection env "
@@ -61,7 +74,7 @@ WIDTH_RULE = (
     "go to the smaller net (fewer hidden-layer weights, then the narrower)"
 )
 _NET = re.compile(r"^([1-9]\d*)x([1-9]\d*)$")
-_RUN = re.compile(r"^(" + "|".join(METHODS) + r")-(\d+x\d+)-s(\d+)$")
+_RUN = re.compile(r"^(" + "|".join(ALL_METHODS) + r")-(\d+x\d+)-s(\d+)$")
 
 
 def parse_net(net: str) -> list[int]:
@@ -126,7 +139,7 @@ def failure_table(runs: Sequence[CapacityRun]) -> str:
         return ""
     header = ["task", "net", "method", "seeds", "episodes", *FAILURE_STAGES, "touched the prop"]
     lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
-    order = {m: i for i, m in enumerate(METHODS)}
+    order = {m: i for i, m in enumerate(ALL_METHODS)}
     for (task, net, method), cell in sorted(
         cells.items(), key=lambda kv: (kv[0][0], _net_order(kv[0][1]), order[kv[0][2]])
     ):
@@ -313,6 +326,14 @@ class CapacityTable:
             return None
         return crr.mean / bc.mean
 
+    def pixel_ratio(self, task: str, net: str) -> float | None:
+        """CRR-GT on the pixel embedding over CRR-GT on features (``None``: either missing)."""
+        cells = self.rows[task, net]
+        pixels, features = cells.get(PIXEL_METHOD), cells["crr_gt"].success
+        if pixels is None or pixels.success is None or features is None or features.mean == 0:
+            return None
+        return pixels.success.mean / features.mean
+
     def records(self) -> list[dict]:
         """One record per (task, net, method), for the CSV and the JSON."""
         out = []
@@ -327,6 +348,9 @@ class CapacityTable:
                     "pending": " ".join(map(str, cell.pending)),
                     "not_run": " ".join(map(str, cell.not_run)),
                     "ratio_to_bc_solved": self.ratio(task, net) if method == "crr_gt" else None,
+                    "ratio_to_crr_gt_features": (
+                        self.pixel_ratio(task, net) if method == PIXEL_METHOD else None
+                    ),
                 })  # fmt: skip
         return out
 
@@ -360,6 +384,26 @@ class CapacityTable:
             )
         return "\n".join(lines) + "\n"
 
+    def pixel_markdown(self) -> str:
+        """The pixel-policy table: CRR-GT on the frozen encoder's embedding against CRR-GT
+        on features, per task and net size that has embedding runs (``""``: none)."""
+        lines = [
+            "| task | net | CRR-GT, features | CRR-GT, pixels (frozen encoder) | "
+            f"pixels / features | ≥ {PIXEL_BAR}× |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        rows = [(key, cells) for key, cells in self.rows.items() if PIXEL_METHOD in cells]
+        if not rows:
+            return ""
+        for (task, net), cells in rows:
+            ratio = self.pixel_ratio(task, net)
+            lines.append(
+                f"| {task} | {net} | {cells['crr_gt'].text()} | {cells[PIXEL_METHOD].text()} | "
+                f"{'–' if ratio is None else f'{ratio:.2f}'} | "
+                f"{'–' if ratio is None else ('yes' if ratio >= PIXEL_BAR else 'no')} |"
+            )
+        return "\n".join(lines) + "\n"
+
 
 def _with_found(listed: list, found: list) -> list:
     """The study's list, then what was found beyond it (a folder the study no longer names)."""
@@ -384,7 +428,8 @@ def capacity_table(root: str | Path) -> CapacityTable:
     for task in tasks:
         for net in nets:
             cells = {}
-            for method in METHODS:
+            pixel_runs = any((r.task, r.net, r.method) == (task, net, PIXEL_METHOD) for r in runs)
+            for method in ALL_METHODS if pixel_runs else METHODS:
                 mine = {r.seed: r for r in runs if (r.task, r.net, r.method) == (task, net, method)}
                 done = sorted(s for s, r in mine.items() if r.status == "done")
                 cells[method] = Cell(
@@ -427,6 +472,17 @@ def _page(table: CapacityTable, root: Path, note: str | None) -> str:
         "",
         table.markdown(),
     ]
+    pixels = table.pixel_markdown()
+    if pixels:
+        encoder = study.get("encoder", {}).get("description", "(unrecorded)")
+        lines += [
+            "## Pixel policies: CRR-GT on a frozen encoder's embedding", "",
+            "CRR-GT with `obs=embedding` (the cameras through a frozen pixel encoder whose "
+            "embeddings of the dataset are cached once, with proprio) against CRR-GT on "
+            f"features, the same task, nets and report episodes. The encoder: {encoder}. It "
+            f"counts at {PIXEL_BAR}× the features figure or more.", "",
+            pixels,
+        ]  # fmt: skip
     failures = failure_table(table.runs)
     if failures:
         episodes, seed = FAILURE_MODES["episodes"], FAILURE_MODES["seed"]

@@ -492,3 +492,109 @@ def test_generate_makes_the_missing_datasets_first(tmp_path, monkeypatch, capsys
     assert "no dataset at" in capsys.readouterr().err and made == []
     assert study.main([*argv, "--generate"]) == 0
     assert made == [("lift", "features", "cpu")]
+
+
+# --- the pixel policy: CRR-GT on a frozen encoder's embedding (crr_gt_embedding) ---
+
+
+def test_the_pixel_policy_commands_read_the_both_dataset_through_the_encoder(tmp_path):
+    args = _args(tmp_path, "--tasks", "box", "--nets", "256x2", "--seeds", "2",
+                 "--methods", "crr_gt", "crr_gt_embedding")  # fmt: skip
+    jobs = {job.method: job for job in study.build_jobs(args)}
+    cap, data = tmp_path / "cap", tmp_path / "data"
+    pixels = jobs["crr_gt_embedding"]
+    encoder = cap / "box" / "encoder" / "reward=gt,supervision=episode,budget=1"
+    assert pixels.run_dir == cap / "box" / "crr_gt_embedding-256x2-s2"
+    assert pixels.inputs == {"gt": cap / "box" / "gt-both-dataset", "encoder": encoder}
+    assert pixels.train[:7] == [
+        "srl-train", "agent=crr_mc", "reward=gt", f"train.gt_dir={cap}/box/gt-both-dataset",
+        f"obs.encoder='{encoder}'", "obs.env=both", "task=box",
+    ]  # fmt: skip
+    assert "obs=embedding" in pixels.train
+    assert f"train.dataset={data}/box-both-cpu-seed0" in pixels.train
+    assert "obs=features" in jobs["crr_gt"].train  # the features twin is unchanged
+    # both datasets are the study's, each checked and recorded under its own key
+    assert [(t, o) for t, o, _ in study.study_datasets(args)] == [
+        ("box", "features"),
+        ("box", "both"),
+    ]
+    command = study.encoder_command("box", args)
+    assert command[:3] == ["srl-reward", "task=box", "obs=both"]
+    assert {"reward=gt", "reward.learned=true", "reward.relabel=false", "seed=0",
+            f"data.root={data}", "data.name=box-both-cpu-seed0",
+            f"hydra.run.dir={cap}/box/encoder"} <= set(command)  # fmt: skip
+
+
+def test_a_failed_encoder_fails_the_pixel_jobs_only_and_is_tried_once(tmp_path, monkeypatch):
+    args = _args(tmp_path, "--tasks", "lift", "--nets", "8x1", "--seeds", "0", "1",
+                 "--methods", "crr_gt", "crr_gt_embedding")  # fmt: skip
+    jobs = study.build_jobs(args)
+    for job in jobs:  # the ground-truth copies exist: only the encoder is made here
+        job.inputs["gt"].mkdir(parents=True, exist_ok=True)
+        (job.inputs["gt"] / "manifest.json").write_text("{}")
+    calls = []
+
+    def failing_run(command, log, env):
+        calls.append(command)
+        assert env["OMP_NUM_THREADS"] == "1"
+        return 3
+
+    monkeypatch.setattr(study, "_run", failing_run)
+    problems = study.prepare_inputs(jobs, args)
+    assert sorted(problems) == ["lift/crr_gt_embedding-8x1-s0", "lift/crr_gt_embedding-8x1-s1"]
+    assert "exit status 3" in problems["lift/crr_gt_embedding-8x1-s0"]
+    assert "encoder/reward.log" in problems["lift/crr_gt_embedding-8x1-s0"]
+    assert len(calls) == 2 and calls[0][0] == "srl-reward"  # tried for each job: not cached as made
+
+
+def test_the_pixel_table_compares_the_embedding_with_features(tmp_path):
+    _study_json(tmp_path, tasks=["lift", "box"], nets=["256x2"], seeds=[0, 1],
+                encoder={"description": "the learned gt"})  # fmt: skip
+    for seed, (features, pixels) in enumerate([(0.8, 0.6), (0.6, 0.6)]):
+        fake_run(tmp_path, "lift", "crr_gt", "256x2", seed, report=features, selection=0.5)
+        fake_run(tmp_path, "lift", "crr_gt_embedding", "256x2", seed, report=pixels)
+    fake_run(tmp_path, "box", "crr_gt", "256x2", 0, report=0.3, selection=0.3)
+    table = capacity_table(tmp_path)
+    assert table.pixel_ratio("lift", "256x2") == pytest.approx(0.6 / 0.7)
+    assert "crr_gt_embedding" not in table.rows["box", "256x2"]  # no pixel run, no pixel cell
+    assert table.pixel_ratio("box", "256x2") is None
+    lines = table.pixel_markdown().splitlines()
+    assert len(lines) == 3  # the header, its rule and lift's row only
+    assert lines[2] == "| lift | 256x2 | 70% ± 127 (n=2) | 60% ± 0 (n=2) | 0.86 | yes |"
+    assert table.scores == {"256x2": None}  # the rule reads CRR-GT and BC on features only
+    assert "CRR-GT, pixels" not in table.markdown()  # the capacity table keeps its columns
+    record = next(r for r in table.records() if r["method"] == "crr_gt_embedding")
+    assert record["ratio_to_crr_gt_features"] == pytest.approx(0.6 / 0.7)
+    assert report_main(["--capacity", str(tmp_path)]) == 0
+    page = (tmp_path / "capacity.md").read_text()
+    assert "## Pixel policies" in page and "The encoder: the learned gt." in page
+
+
+def test_no_pixel_run_no_pixel_table(tmp_path):
+    fake_run(tmp_path, "lift", "crr_gt", "256x2", 0, report=0.5, selection=0.5)
+    assert capacity_table(tmp_path).pixel_markdown() == ""
+
+
+@pytest.mark.slow
+def test_a_tiny_pixel_policy_study_end_to_end(tmp_path):
+    import os
+
+    data, out, records = tmp_path / "data", tmp_path / "cap", tmp_path / "records"
+    argv = ["--tasks", "lift", "--nets", "8x1", "--seeds", "0", "--methods", "crr_gt",
+            "crr_gt_embedding", "--data-root", str(data), "--data-scale", "tiny", "--scale",
+            "tiny", "--out", str(out), "--records", str(records), "--report-episodes", "1",
+            "--override", "train.steps=10", "--generate"]  # fmt: skip
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    assert study.main(argv) == 0
+    assert (data / "lift-both-tiny-seed0" / "manifest.json").is_file()  # --generate made both
+    run = out / "lift" / "crr_gt_embedding-8x1-s0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["encoder_hash"] and "gt-both-dataset" in summary["dataset"]
+    assert (out / "lift" / "embeddings").is_dir()  # the cache beside the ground-truth copy
+    encoder_records = records / "lift" / "encoder" / "reward=gt,supervision=episode,budget=1"
+    assert (encoder_records / "metrics.json").is_file()
+    assert not (encoder_records / "reward_model.pt").exists()  # records, never weights
+    saved = json.loads((records / "study.json").read_text())
+    assert {"lift", "lift-both"} <= set(saved["datasets"]) and "encoder" in saved
+    assert capacity_table(records).pixel_ratio("lift", "8x1") is None  # 0% on features: no ratio
+    assert "| lift | 8x1 |" in capacity_table(records).pixel_markdown()
