@@ -70,6 +70,7 @@ purpose, as BC-solved needs it.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import shlex
@@ -106,8 +107,6 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"
 #: supervision as CRR-GT's), on the task's ``both`` dataset, with this seed.
 ENCODER_REWARD = ("reward=gt", "reward.learned=true", "reward.relabel=false")
 ENCODER_SEED = 0
-#: The folder srl-reward writes the encoder's run into (srl.jobs.reward.reward_dir_name).
-ENCODER_RUN = "reward=gt,supervision=episode,budget=1"
 
 
 @dataclass
@@ -148,14 +147,30 @@ def dataset_path(data_root: Path, task: str, data_scale: str, obs: str = "featur
     return data_root / f"{task}-{obs}-{data_scale}-seed0"
 
 
-def job_obs(method: str) -> str:
-    """The dataset a method's runs read: ``both`` for the pixel policy, else ``features``."""
-    return "both" if method == PIXEL_METHOD else "features"
+def job_obs(method: str) -> tuple[str, str]:
+    """``(dataset, obs)``: the dataset a method's runs read (``both`` for the pixel policy,
+    else ``features``) and their ``obs=`` group (``embedding`` for the pixel policy)."""
+    return ("both", "embedding") if method == PIXEL_METHOD else ("features", "features")
 
 
 def encoder_run(task_dir: Path) -> Path:
     """Where a task's frozen encoder (an srl-reward run) goes: ``<task_dir>/encoder``."""
     return task_dir / "encoder"
+
+
+@functools.cache
+def encoder_run_name() -> str:
+    """The folder srl-reward writes the encoder's model into, inside :func:`encoder_run`:
+    ``reward_dir_name`` of the encoder's config, as srl-reward names it."""
+    from srl.config import compose
+    from srl.jobs.reward import reward_dir_name
+
+    return reward_dir_name(compose(list(ENCODER_REWARD)))
+
+
+def encoder_model_dir(task_dir: Path) -> Path:
+    """The frozen encoder's model folder of the task whose study folder is ``task_dir``."""
+    return encoder_run(task_dir) / encoder_run_name()
 
 
 def encoder_command(task: str, args: argparse.Namespace) -> list[str]:
@@ -182,8 +197,8 @@ def build_jobs(args: argparse.Namespace) -> list[Job]:
             for net in args.nets:
                 for method in args.methods:
                     run_dir = task_dir / run_name(method, net, seed)
-                    dataset = dataset_path(args.data_root, task, args.data_scale, job_obs(method))
-                    obs = "embedding" if method == PIXEL_METHOD else "features"
+                    kind, obs = job_obs(method)
+                    dataset = dataset_path(args.data_root, task, args.data_scale, kind)
                     common = [
                         f"task={task}", f"obs={obs}", f"scale={args.scale}", f"seed={seed}",
                         f"train.dataset={dataset}", f"agent.model.hidden_dims={hidden_dims(net)}",
@@ -197,7 +212,7 @@ def build_jobs(args: argparse.Namespace) -> list[Job]:
                         inputs["gt"] = gt_dir
                     elif method == PIXEL_METHOD:
                         gt_dir = task_dir / "gt-both-dataset"
-                        encoder = encoder_run(task_dir) / ENCODER_RUN
+                        encoder = encoder_model_dir(task_dir)
                         inputs |= {"gt": gt_dir, "encoder": encoder}
                         specific = [
                             "agent=crr_mc", "reward=gt", f"train.gt_dir={gt_dir}",
@@ -233,16 +248,23 @@ def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> dict[str, str]:
     from srl.rewards.relabel import ground_truth_relabelled
 
     problems = {}
-    encoders: set[Path] = set()  # made (or checked) once per task
+    encoders: dict[Path, EncoderError | None] = {}  # made, checked or failed: once a task
     for job in jobs:
-        dataset = dataset_path(args.data_root, job.task, args.data_scale, job_obs(job.method))
+        dataset = dataset_path(args.data_root, job.task, args.data_scale, job_obs(job.method)[0])
         try:
             if "gt" in job.inputs and not (job.inputs["gt"] / "manifest.json").is_file():
                 print(f"ground-truth copy of {dataset} -> {job.inputs['gt']}", flush=True)
                 ground_truth_relabelled(dataset, job.inputs["gt"])
-            if "encoder" in job.inputs and job.inputs["encoder"] not in encoders:
-                prepare_encoder(job, args)
-                encoders.add(job.inputs["encoder"])
+            if "encoder" in job.inputs:
+                encoder = job.inputs["encoder"]
+                if encoder not in encoders:
+                    try:
+                        prepare_encoder(job, args)
+                        encoders[encoder] = None
+                    except EncoderError as error:
+                        encoders[encoder] = error
+                if encoders[encoder] is not None:  # failed for an earlier seed: not retried
+                    raise encoders[encoder]
             target = job.inputs.get("episodes")
             if target is None or target.is_file():
                 continue
@@ -317,7 +339,7 @@ def _union(old: list, new: list) -> list:
 
 def study_datasets(args: argparse.Namespace) -> list[tuple[str, str, Path]]:
     """``(task, obs, path)`` of every dataset the study's methods read."""
-    kinds = sorted({job_obs(method) for method in args.methods}, reverse=True)  # features first
+    kinds = sorted({job_obs(method)[0] for method in args.methods}, reverse=True)  # features first
     return [(task, obs, dataset_path(args.data_root, task, args.data_scale, obs))
             for task in args.tasks for obs in kinds]  # fmt: skip
 

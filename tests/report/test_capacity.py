@@ -544,7 +544,9 @@ def test_a_failed_encoder_fails_the_pixel_jobs_only_and_is_tried_once(tmp_path, 
     assert sorted(problems) == ["lift/crr_gt_embedding-8x1-s0", "lift/crr_gt_embedding-8x1-s1"]
     assert "exit status 3" in problems["lift/crr_gt_embedding-8x1-s0"]
     assert "encoder/reward.log" in problems["lift/crr_gt_embedding-8x1-s0"]
-    assert len(calls) == 2 and calls[0][0] == "srl-reward"  # tried for each job: not cached as made
+    assert len(calls) == 1 and calls[0][0] == "srl-reward"  # once a task: the failure is kept
+    study.prepare_inputs(jobs, args)  # the next start tries it again
+    assert len(calls) == 2
 
 
 def test_the_pixel_table_compares_the_embedding_with_features(tmp_path):
