@@ -33,6 +33,7 @@ RECORD_PATTERNS = (
     "failed.json",  # why a study job failed
     "metrics.json",  # srl-reward: V's scores, the counts, each model's history
     "reward_config.json",  # srl-reward: what decides its outputs
+    "encoder.json",  # srl-encoder: what made the encoder, its loss curve
 )
 MAX_RECORD_BYTES = 1 << 20
 

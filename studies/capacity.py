@@ -20,15 +20,20 @@ for the actor and the critic) and seed, three ``srl-train`` runs (``scale=cpu``,
   (:func:`srl.data.annotate` with the default episode-level supervision and the run's seed,
   as srl-pipeline's BC does; ``<out>/<task>/annotations-s<seed>.json``).
 
-With ``--methods crr_gt_embedding`` (not in the default), the pixel policy beside them:
+With ``--methods crr_gt_embedding crr_gt_keypoints`` (not in the default), pixel policies
+beside them: CRR-GT with ``obs=embedding obs.env=both`` on the ground-truth copy of the
+task's ``both`` dataset (the same episodes with both cameras,
+``<out>/<task>/gt-both-dataset``), reading the cameras through a frozen encoder made once
+per task (:data:`ENCODERS`), whose embedding cache is computed before any run
+(:func:`prepare_encoder`):
 
-- ``crr_gt_embedding``: CRR-GT with ``obs=embedding obs.env=both`` on the ground-truth copy
-  of the task's ``both`` dataset (the same episodes with both cameras,
-  ``<out>/<task>/gt-both-dataset``), reading the cameras through a frozen encoder made once
-  per task in ``<out>/<task>/encoder/`` (srl-reward's learned ground truth on pixels,
-  :data:`ENCODER_REWARD`, seed :data:`ENCODER_SEED`), whose embedding cache is computed
-  before any run (:func:`prepare_encoder`). The report's pixel table sets it against
-  ``crr_gt`` on features (issue 18's 0.8x).
+- ``crr_gt_embedding``: the encoder is srl-reward's learned ground truth on pixels
+  (:data:`ENCODER_REWARD`, seed :data:`ENCODER_SEED`; ``<out>/<task>/encoder/``), the trunk
+  of a success classifier;
+- ``crr_gt_keypoints``: the encoder is srl-encoder's label-free keypoints, trained on the
+  dataset's frames alone (``<out>/<task>/encoder-keypoints/``).
+
+The report's pixel table sets each against ``crr_gt`` on features (issue 18's 0.8x).
 
 **Selection and report seeds.** Every evaluation during training (``summary.json``,
 ``eval.jsonl``) runs on the selection env seed (``train.eval_seed=2000``): only these may
@@ -89,7 +94,7 @@ from srl.report.capacity import (
     ALL_METHODS,
     FAILED,
     METHODS,
-    PIXEL_METHOD,
+    PIXEL_METHODS,
     REPORT_SEED,
     STUDY_FILE,
     WIDTH_RULE,
@@ -150,37 +155,76 @@ def dataset_path(data_root: Path, task: str, data_scale: str, obs: str = "featur
 def job_obs(method: str) -> tuple[str, str]:
     """``(dataset, obs)``: the dataset a method's runs read (``both`` for the pixel policy,
     else ``features``) and their ``obs=`` group (``embedding`` for the pixel policy)."""
-    return ("both", "embedding") if method == PIXEL_METHOD else ("features", "features")
-
-
-def encoder_run(task_dir: Path) -> Path:
-    """Where a task's frozen encoder (an srl-reward run) goes: ``<task_dir>/encoder``."""
-    return task_dir / "encoder"
+    return ("both", "embedding") if method in PIXEL_METHODS else ("features", "features")
 
 
 @functools.cache
 def encoder_run_name() -> str:
-    """The folder srl-reward writes the encoder's model into, inside :func:`encoder_run`:
-    ``reward_dir_name`` of the encoder's config, as srl-reward names it."""
+    """The folder srl-reward writes the reward-net encoder's model into, inside
+    ``<task>/encoder``: ``reward_dir_name`` of its config, as srl-reward names it."""
     from srl.config import compose
     from srl.jobs.reward import reward_dir_name
 
     return reward_dir_name(compose(list(ENCODER_REWARD)))
 
 
-def encoder_model_dir(task_dir: Path) -> Path:
-    """The frozen encoder's model folder of the task whose study folder is ``task_dir``."""
-    return encoder_run(task_dir) / encoder_run_name()
+class RewardNetEncoder:
+    """``crr_gt_embedding``'s encoder: srl-reward's learned ground truth on pixels (the
+    trunk of a success classifier trained on the true labels of D minus V: the supervision
+    CRR-GT has), run into ``<task>/encoder``."""
+
+    model_file = "reward_model.pt"
+    description = (
+        "srl-reward's learned ground truth on pixels (`reward=gt reward.learned=true`: a "
+        "success classifier on the true labels of D minus V, the supervision CRR-GT has), "
+        f"seed {ENCODER_SEED}, `<task>/encoder/`"
+    )
+
+    def model_dir(self, task_dir: Path) -> Path:
+        return task_dir / "encoder" / encoder_run_name()
+
+    def log(self, task_dir: Path) -> Path:
+        return task_dir / "encoder" / "reward.log"
+
+    def command(self, task: str, args: argparse.Namespace) -> list[str]:
+        dataset = dataset_path(args.data_root, task, args.data_scale, "both")
+        return [
+            "srl-reward", f"task={task}", "obs=both", f"scale={args.scale}",
+            f"seed={ENCODER_SEED}", f"data.root={dataset.parent}", f"data.name={dataset.name}",
+            *ENCODER_REWARD, "reward.progress=false",
+            f"hydra.run.dir={args.out / task / 'encoder'}",
+        ]  # fmt: skip
 
 
-def encoder_command(task: str, args: argparse.Namespace) -> list[str]:
-    """The srl-reward run that makes ``task``'s frozen encoder."""
-    dataset = dataset_path(args.data_root, task, args.data_scale, "both")
-    return [
-        "srl-reward", f"task={task}", "obs=both", f"scale={args.scale}", f"seed={ENCODER_SEED}",
-        f"data.root={dataset.parent}", f"data.name={dataset.name}", *ENCODER_REWARD,
-        "reward.progress=false", f"hydra.run.dir={encoder_run(args.out / task)}",
-    ]  # fmt: skip
+class KeypointEncoder:
+    """``crr_gt_keypoints``'s encoder: srl-encoder's feature points (the deep spatial
+    autoencoder), trained on the ``both`` dataset's frames without labels, seed
+    :data:`ENCODER_SEED`, into ``<task>/encoder-keypoints``."""
+
+    model_file = "encoder.pt"
+    description = (
+        "srl-encoder's label-free keypoints (16 image points per camera, learned by "
+        f"reconstructing the frames; no labels), its defaults, seed {ENCODER_SEED}, "
+        "`<task>/encoder-keypoints/`"
+    )
+
+    def model_dir(self, task_dir: Path) -> Path:
+        return task_dir / "encoder-keypoints"
+
+    def log(self, task_dir: Path) -> Path:
+        return self.model_dir(task_dir) / "encoder.log"
+
+    def command(self, task: str, args: argparse.Namespace) -> list[str]:
+        dataset = dataset_path(args.data_root, task, args.data_scale, "both")
+        steps = [] if args.encoder_steps is None else ["--steps", str(args.encoder_steps)]
+        return [
+            "srl-encoder", str(dataset), "--out", str(self.model_dir(args.out / task)),
+            "--seed", str(ENCODER_SEED), "--threads", "1", *steps,
+        ]  # fmt: skip
+
+
+#: Each pixel method's frozen encoder, made once per task.
+ENCODERS = {"crr_gt_embedding": RewardNetEncoder(), "crr_gt_keypoints": KeypointEncoder()}
 
 
 def hidden_dims(net: str) -> str:
@@ -210,9 +254,9 @@ def build_jobs(args: argparse.Namespace) -> list[Job]:
                         gt_dir = task_dir / "gt-dataset"
                         specific = ["agent=crr_mc", "reward=gt", f"train.gt_dir={gt_dir}"]
                         inputs["gt"] = gt_dir
-                    elif method == PIXEL_METHOD:
+                    elif method in PIXEL_METHODS:
                         gt_dir = task_dir / "gt-both-dataset"
-                        encoder = encoder_model_dir(task_dir)
+                        encoder = ENCODERS[method].model_dir(task_dir)
                         inputs |= {"gt": gt_dir, "encoder": encoder}
                         specific = [
                             "agent=crr_mc", "reward=gt", f"train.gt_dir={gt_dir}",
@@ -282,33 +326,35 @@ def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> dict[str, str]:
 
 
 class EncoderError(ValueError):
-    """A task's frozen encoder could not be made (its srl-reward run failed)."""
+    """A task's frozen encoder could not be made (its srl-reward or srl-encoder run failed)."""
 
 
 def prepare_encoder(job: Job, args: argparse.Namespace) -> None:
-    """Makes the task's frozen encoder once (its srl-reward run, on one thread, logged in
-    ``<task>/encoder/reward.log``), then the embedding cache of the ground-truth copy the
-    runs train on: computed here, before any run, since two runs at a time must not both
-    write it. Reused on a later start (the cache is checked, not recomputed).
+    """Makes the task's frozen encoder of the job's method once (:data:`ENCODERS`: its
+    srl-reward or srl-encoder run, on one thread, logged beside it), then the embedding
+    cache of the ground-truth copy the runs train on: computed here, before any run, since
+    two runs at a time must not both write it. Reused on a later start (the cache is
+    checked, not recomputed).
 
     Raises:
-        EncoderError: the srl-reward run failed (naming its log).
+        EncoderError: the encoder's run failed (naming its log).
     """
     from srl.jobs.embeddings import embedding_cache
 
+    maker, task_dir = ENCODERS[job.method], args.out / job.task
     encoder = job.inputs["encoder"]
-    if not (encoder / "reward_model.pt").is_file():
-        command = encoder_command(job.task, args)
-        log = encoder_run(args.out / job.task) / "reward.log"
+    if not (encoder / maker.model_file).is_file():
+        command = maker.command(job.task, args)
+        log = maker.log(task_dir)
         log.parent.mkdir(parents=True, exist_ok=True)
         print(f"{job.task}: frozen encoder: {shlex.join(command)}", flush=True)
         env = {**os.environ, **dict.fromkeys(THREAD_VARIABLES, "1")}
         code = _run(command, log, env)
-        if code != 0 or not (encoder / "reward_model.pt").is_file():
-            raise EncoderError(f"the encoder's srl-reward run failed (exit status {code}; {log})")
+        if code != 0 or not (encoder / maker.model_file).is_file():
+            raise EncoderError(f"the encoder's {command[0]} run failed (exit status {code}; {log})")
     if args.records is not None:  # the encoder's scores and config, not its weights
         try:
-            save_records(encoder, args.records / job.task / encoder.parent.name / encoder.name)
+            save_records(encoder, args.records / job.task / encoder.relative_to(task_dir))
         except RecordError as error:
             print(f"records: {job.task} encoder: {error}", file=sys.stderr, flush=True)
     embedding_cache(job.inputs["gt"], encoder)
@@ -424,15 +470,13 @@ def write_study(jobs: list[Job], args: argparse.Namespace, argv: list[str]) -> N
         study.setdefault("datasets", {})[key] = check_dataset(
             dataset, study.get("datasets", {}).get(key), task, args.data_scale, obs
         )
-    if PIXEL_METHOD in args.methods:
-        study["encoder"] = {
-            "description": (
-                "srl-reward's learned ground truth on pixels (`reward=gt reward.learned=true`: "
-                "a success classifier on the true labels of D minus V, the supervision "
-                f"CRR-GT has), seed {ENCODER_SEED}, one per task, `<task>/encoder/`"
-            ),
-            "command": shlex.join(encoder_command("<task>", args)),
-        }
+    pixel = [m for m in PIXEL_METHODS if m in args.methods]
+    if pixel:
+        study.setdefault("encoders", {}).update({
+            m: {"description": ENCODERS[m].description,
+                "command": shlex.join(ENCODERS[m].command("<task>", args))}
+            for m in pixel
+        })  # fmt: skip
     study.update(fixed)
     study["selection"] = (
         "train.eval_seed of every run: summary.json's evaluations (the rule reads them)"
@@ -520,8 +564,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument(
         "--methods", nargs="+", default=list(METHODS), choices=ALL_METHODS,
-        help=f"default: {' '.join(METHODS)}; {PIXEL_METHOD}: CRR-GT on a frozen pixel "
-        "encoder's embedding (obs=embedding), on the task's both dataset",
+        help=f"default: {' '.join(METHODS)}; {', '.join(PIXEL_METHODS)}: CRR-GT on a frozen "
+        "pixel encoder's embedding (obs=embedding; a reward net's trunk, or label-free "
+        "keypoints), on the task's both dataset",
     )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (default: 2)")
     parser.add_argument("--data-root", type=Path, default=Path("data"))
@@ -549,7 +594,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument(
         "--generate", action="store_true",
         help="generate the missing datasets first (srl-generate, obs=features, or obs=both "
-        f"for {PIXEL_METHOD}; --data-scale)",
+        "for the pixel methods; --data-scale)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--encoder-steps", type=int, default=None,
+        help="crr_gt_keypoints: srl-encoder's --steps (default: its own)",
     )  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args(argv)

@@ -75,7 +75,8 @@ class ObsConfig:
     policy: PolicyInput = PolicyInput.pixels  # what the policy and critic read
     image_size: int = 64  # camera height and width
     # policy=embedding: the frozen pixel encoder, an srl-reward run's reward_model.pt
-    # (obs.reward=pixels) or its folder; its embeddings are cached beside the dataset
+    # (obs.reward=pixels), an srl-encoder run's encoder.pt, or the folder of either; its
+    # embeddings are cached beside the dataset
     encoder: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
 
     def __post_init__(self) -> None:
@@ -92,7 +93,8 @@ class ObsConfig:
             raise ValueError(
                 "obs.policy='embedding' needs obs.encoder: the reward_model.pt of an "
                 "srl-reward run with obs.reward=pixels, e.g. obs.encoder=runs/srl-reward/"
-                "<run>/reward=tgr_i,supervision=episode,budget=1/reward_model.pt."
+                "<run>/reward=tgr_i,supervision=episode,budget=1/reward_model.pt, or the "
+                "encoder.pt of an srl-encoder run (label-free keypoints)."
             )
         check_positive("obs.image_size", self.image_size)
 

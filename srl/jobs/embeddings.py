@@ -1,9 +1,11 @@
-"""The frozen pixel encoder of ``obs.policy=embedding``: a learned reward net's conv trunk,
-and the dataset's cache of its embeddings, computed when it is missing.
+"""The frozen pixel encoder of ``obs.policy=embedding``: a learned reward net's conv trunk
+or srl-encoder's label-free keypoint encoder, and the dataset's cache of its embeddings,
+computed when it is missing.
 
-:func:`frozen_encoder` loads an ``srl-reward`` run's ``reward_model.pt`` (weights only)
-as an :class:`ImageEmbedding`; :func:`embedding_cache` finds, checks or computes the cache
-of a dataset under it (:mod:`srl.data.embeddings`). The env side runs the same module in
+:func:`frozen_encoder` loads an ``srl-reward`` run's ``reward_model.pt`` or an
+``srl-encoder`` run's ``encoder.pt`` (weights only) as an :class:`ImageEmbedding`;
+:func:`embedding_cache` finds, checks or computes the cache of a dataset under it
+(:mod:`srl.data.embeddings`). The env side runs the same module in
 :class:`srl.envs.FrozenEmbedding`.
 """
 
@@ -25,8 +27,10 @@ from srl.data.embeddings import (
     open_embeddings,
     write_embeddings,
 )
+from srl.jobs.encoder import ENCODER_FILE, EncoderRunError, load_keypoint_encoder
 from srl.jobs.paths import writable_problem
 from srl.nets import PixelEncoder
+from srl.nets.keypoints import KeypointEncoder
 from srl.rewards.models import MeanReward, NetReward, RewardModel, load_reward_model
 
 __all__ = ["REWARD_MODEL", "ImageEmbedding", "embedding_cache", "frozen_encoder"]
@@ -38,12 +42,14 @@ REWARD_MODEL = "reward_model.pt"
 
 
 class ImageEmbedding(nn.Module):
-    """The image features of one or more :class:`~srl.nets.PixelEncoder`, frozen.
+    """The image features of one or more pixel encoders, frozen.
 
-    Each encoder's conv trunk and projection map both cameras to its ``feature_dim``
-    image features (its proprio half is dropped: the policy reads ``proprio`` itself);
-    several encoders' features are concatenated (TGR-i's two co-trained nets). Always in
-    eval mode (no random shifts), under ``torch.no_grad``.
+    Each encoder maps both cameras to its ``image_dim`` image features: a
+    :class:`~srl.nets.PixelEncoder`'s conv trunk and projection (its proprio half is
+    dropped: the policy reads ``proprio`` itself), or a
+    :class:`~srl.nets.keypoints.KeypointEncoder`'s feature points. Several encoders'
+    features are concatenated (TGR-i's two co-trained nets). Always in eval mode (no
+    random shifts), under ``torch.no_grad``.
 
     Args:
         encoders: the pixel encoders, in order.
@@ -58,12 +64,12 @@ class ImageEmbedding(nn.Module):
         torch.Size([3, 6])
     """
 
-    def __init__(self, encoders: list[PixelEncoder]) -> None:
+    def __init__(self, encoders: list[PixelEncoder | KeypointEncoder]) -> None:
         super().__init__()
         if not encoders:
             raise ValueError("ImageEmbedding needs at least one PixelEncoder.")
         self.encoders = nn.ModuleList(encoders)
-        self.out_dim = sum(e.out_dim - e.proprio_embed_dim for e in encoders)
+        self.out_dim = sum(e.image_dim for e in encoders)
         self.requires_grad_(False)
         self.eval()
 
@@ -92,47 +98,56 @@ def _pixel_encoders(model: RewardModel, path: Path) -> list[PixelEncoder]:
 def _model_file(path: str | Path) -> Path:
     path = Path(path)
     if path.is_dir():
-        path = path / REWARD_MODEL
+        path = path / (REWARD_MODEL if (path / REWARD_MODEL).is_file() else ENCODER_FILE)
     if not path.is_file():
         raise FileNotFoundError(
             f"obs.encoder={path}: no such file; give an srl-reward run's {REWARD_MODEL} "
-            "(obs.reward=pixels), or the folder that holds it."
+            f"(obs.reward=pixels), an srl-encoder run's {ENCODER_FILE}, or the folder that "
+            "holds it."
         )
     return path
 
 
 @functools.lru_cache(maxsize=4)
 def _load(path: Path, stamp: tuple[int, int]) -> ImageEmbedding:
+    if path.name == ENCODER_FILE:
+        try:
+            return ImageEmbedding([load_keypoint_encoder(path)])
+        except EncoderRunError as error:
+            raise ValueError(f"obs.encoder={error}") from None
     try:
         model = load_reward_model(path)
     except pickle.UnpicklingError as error:
         raise ValueError(
             f"obs.encoder={path}: refused, it holds more than tensors and plain settings "
             f"(torch.load(weights_only=True): {str(error).splitlines()[0]}); only an "
-            f"srl-reward run's {REWARD_MODEL} is loaded."
+            f"srl-reward run's {REWARD_MODEL} or an srl-encoder run's {ENCODER_FILE} is loaded."
         ) from None
     except (RuntimeError, KeyError, TypeError, ValueError) as error:
         raise ValueError(
             f"obs.encoder={path}: not an srl reward model ({error}); give an srl-reward "
-            f"run's {REWARD_MODEL}."
+            f"run's {REWARD_MODEL} or an srl-encoder run's {ENCODER_FILE}."
         ) from None
     return ImageEmbedding(_pixel_encoders(model, path))
 
 
 def frozen_encoder(path: str | Path) -> ImageEmbedding:
-    """The frozen image encoder of an srl-reward run's model: ``path`` is its
-    ``reward_model.pt`` (or the folder holding it), loaded with
-    ``torch.load(weights_only=True)``; the file is read once per process while unchanged.
+    """The frozen image encoder of an srl-reward run's model or of an srl-encoder run:
+    ``path`` is its ``reward_model.pt`` or ``encoder.pt`` (or the folder holding it),
+    loaded with ``torch.load(weights_only=True)``; the file is read once per process
+    while unchanged.
 
     Raises:
         FileNotFoundError: no such file.
-        ValueError: a file that holds pickled objects, that is no srl reward model, or a
-            reward model without a pixel encoder (``obs.reward=features``), naming it.
+        ValueError: a file that holds pickled objects, that is no srl reward model or
+            keypoint encoder, or a reward model without a pixel encoder
+            (``obs.reward=features``), naming it.
 
     Examples:
-        From an srl-reward run on pixels::
+        From an srl-reward run on pixels, or from srl-encoder::
 
             encoder = frozen_encoder("runs/srl-reward/<run>/reward=gt,supervision=episode,budget=1")
+            encoder = frozen_encoder("runs/srl-encoder/lift")  # its encoder.pt
             encoder(front, hand).shape  # (*batch, encoder.out_dim)
     """
     path = _model_file(path).resolve()
@@ -153,7 +168,8 @@ def embedding_cache(
 
     Args:
         dataset: a pixel (or ``both``) dataset, or its folder.
-        encoder: an srl-reward run's ``reward_model.pt`` (:func:`frozen_encoder`).
+        encoder: an srl-reward run's ``reward_model.pt`` or an srl-encoder run's ``encoder.pt``
+            (:func:`frozen_encoder`).
         batch_size: rows per forward pass when computing.
         device: where the encoder runs when computing.
         verify: check the dataset's and the cache's files against their sha256.

@@ -103,6 +103,7 @@ class PixelEncoder(nn.Module):
 
     Attributes:
         out_dim: ``feature_dim + proprio_embed_dim``.
+        image_dim: ``feature_dim``, the size of :meth:`image_features`.
 
     Examples:
         >>> enc = PixelEncoder()
@@ -150,6 +151,7 @@ class PixelEncoder(nn.Module):
             precision=precision,
         )  # fmt: skip
         self.proprio_embed_dim = proprio_embed_dim
+        self.image_dim = feature_dim
         self.out_dim = feature_dim + proprio_embed_dim
 
     def _check(self, images: Sequence[Tensor], proprio: Tensor) -> None:

@@ -29,7 +29,7 @@ __all__ = [
     "BAR",
     "METHODS",
     "PIXEL_BAR",
-    "PIXEL_METHOD",
+    "PIXEL_METHODS",
     "WIDTH_RULE",
     "CapacityRun",
     "CapacityTable",
@@ -46,12 +46,15 @@ log = logging.getLogger(__name__)
 
 #: The capacity table's methods, its columns.
 METHODS: tuple[str, ...] = ("crr_gt", "bc_solved", "bc_de")
-#: CRR-GT on the frozen pixel encoder's embedding (``obs=embedding``): the pixel-policy table.
-PIXEL_METHOD = "crr_gt_embedding"
-ALL_METHODS: tuple[str, ...] = (*METHODS, PIXEL_METHOD)
+#: CRR-GT on a frozen pixel encoder's embedding (``obs=embedding``), the pixel-policy
+#: table: the encoder a reward net's trunk (``crr_gt_embedding``) or srl-encoder's
+#: label-free keypoints (``crr_gt_keypoints``).
+PIXEL_METHODS: tuple[str, ...] = ("crr_gt_embedding", "crr_gt_keypoints")
+ALL_METHODS: tuple[str, ...] = (*METHODS, *PIXEL_METHODS)
 METHOD_LABELS = {
     "crr_gt": "CRR-GT", "bc_solved": "BC-solved", "bc_de": "BC-D_E",
-    PIXEL_METHOD: "CRR-GT, pixels (frozen encoder)",
+    "crr_gt_embedding": "CRR-GT, pixels (reward-net encoder)",
+    "crr_gt_keypoints": "CRR-GT, pixels (keypoint encoder)",
 }  # fmt: skip
 #: srl's default ``train.eval_seed``: the env seed of the reported figures.
 REPORT_SEED = 1000
@@ -326,10 +329,11 @@ class CapacityTable:
             return None
         return crr.mean / bc.mean
 
-    def pixel_ratio(self, task: str, net: str) -> float | None:
-        """CRR-GT on the pixel embedding over CRR-GT on features (``None``: either missing)."""
+    def pixel_ratio(self, task: str, net: str, method: str) -> float | None:
+        """CRR-GT on the pixel method's embedding over CRR-GT on features (``None``:
+        either missing)."""
         cells = self.rows[task, net]
-        pixels, features = cells.get(PIXEL_METHOD), cells["crr_gt"].success
+        pixels, features = cells.get(method), cells["crr_gt"].success
         if pixels is None or pixels.success is None or features is None or features.mean == 0:
             return None
         return pixels.success.mean / features.mean
@@ -349,7 +353,7 @@ class CapacityTable:
                     "not_run": " ".join(map(str, cell.not_run)),
                     "ratio_to_bc_solved": self.ratio(task, net) if method == "crr_gt" else None,
                     "ratio_to_crr_gt_features": (
-                        self.pixel_ratio(task, net) if method == PIXEL_METHOD else None
+                        self.pixel_ratio(task, net, method) if method in PIXEL_METHODS else None
                     ),
                 })  # fmt: skip
         return out
@@ -385,21 +389,23 @@ class CapacityTable:
         return "\n".join(lines) + "\n"
 
     def pixel_markdown(self) -> str:
-        """The pixel-policy table: CRR-GT on the frozen encoder's embedding against CRR-GT
-        on features, per task and net size that has embedding runs (``""``: none)."""
+        """The pixel-policy table: CRR-GT on each frozen encoder's embedding against CRR-GT
+        on features, a line per task, net size and pixel method with runs (``""``: none)."""
         lines = [
-            "| task | net | CRR-GT, features | CRR-GT, pixels (frozen encoder) | "
-            f"pixels / features | ≥ {PIXEL_BAR}× |",
-            "| --- | --- | --- | --- | --- | --- |",
+            "| task | net | encoder | CRR-GT, features | CRR-GT, pixels | pixels / features | "
+            f"≥ {PIXEL_BAR}× |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
         ]
-        rows = [(key, cells) for key, cells in self.rows.items() if PIXEL_METHOD in cells]
+        rows = [(key, method, cells) for key, cells in self.rows.items()
+                for method in PIXEL_METHODS if method in cells]  # fmt: skip
         if not rows:
             return ""
-        for (task, net), cells in rows:
-            ratio = self.pixel_ratio(task, net)
+        for (task, net), method, cells in rows:
+            ratio = self.pixel_ratio(task, net, method)
+            encoder = METHOD_LABELS[method].split("(")[-1].rstrip(")")
             lines.append(
-                f"| {task} | {net} | {cells['crr_gt'].text()} | {cells[PIXEL_METHOD].text()} | "
-                f"{'–' if ratio is None else f'{ratio:.2f}'} | "
+                f"| {task} | {net} | {encoder} | {cells['crr_gt'].text()} | "
+                f"{cells[method].text()} | {'–' if ratio is None else f'{ratio:.2f}'} | "
                 f"{'–' if ratio is None else ('yes' if ratio >= PIXEL_BAR else 'no')} |"
             )
         return "\n".join(lines) + "\n"
@@ -428,8 +434,9 @@ def capacity_table(root: str | Path) -> CapacityTable:
     for task in tasks:
         for net in nets:
             cells = {}
-            pixel_runs = any((r.task, r.net, r.method) == (task, net, PIXEL_METHOD) for r in runs)
-            for method in ALL_METHODS if pixel_runs else METHODS:
+            pixel = [m for m in PIXEL_METHODS
+                     if any((r.task, r.net, r.method) == (task, net, m) for r in runs)]  # fmt: skip
+            for method in (*METHODS, *pixel):
                 mine = {r.seed: r for r in runs if (r.task, r.net, r.method) == (task, net, method)}
                 done = sorted(s for s, r in mine.items() if r.status == "done")
                 cells[method] = Cell(
@@ -474,13 +481,19 @@ def _page(table: CapacityTable, root: Path, note: str | None) -> str:
     ]
     pixels = table.pixel_markdown()
     if pixels:
-        encoder = study.get("encoder", {}).get("description", "(unrecorded)")
+        encoders = study.get("encoders", {})
+        described = [
+            f"*{METHOD_LABELS[m].split('(')[-1].rstrip(')')}* (`{m}`): "
+            + encoders.get(m, {}).get("description", "(unrecorded)")
+            for m in PIXEL_METHODS if any(r.method == m for r in table.runs)
+        ]  # fmt: skip
         lines += [
             "## Pixel policies: CRR-GT on a frozen encoder's embedding", "",
             "CRR-GT with `obs=embedding` (the cameras through a frozen pixel encoder whose "
             "embeddings of the dataset are cached once, with proprio) against CRR-GT on "
-            f"features, the same task, nets and report episodes. The encoder: {encoder}. It "
-            f"counts at {PIXEL_BAR}× the features figure or more.", "",
+            "features, the same task, nets and report episodes. It counts at "
+            f"{PIXEL_BAR}× the features figure or more. The encoders, one per task:", "",
+            *(f"- {line}." for line in described), "",
             pixels,
         ]  # fmt: skip
     failures = failure_table(table.runs)

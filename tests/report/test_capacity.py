@@ -494,12 +494,12 @@ def test_generate_makes_the_missing_datasets_first(tmp_path, monkeypatch, capsys
     assert made == [("lift", "features", "cpu")]
 
 
-# --- the pixel policy: CRR-GT on a frozen encoder's embedding (crr_gt_embedding) ---
+# --- pixel policies: CRR-GT on a frozen encoder's embedding (crr_gt_embedding, _keypoints) ---
 
 
 def test_the_pixel_policy_commands_read_the_both_dataset_through_the_encoder(tmp_path):
     args = _args(tmp_path, "--tasks", "box", "--nets", "256x2", "--seeds", "2",
-                 "--methods", "crr_gt", "crr_gt_embedding")  # fmt: skip
+                 "--methods", "crr_gt", "crr_gt_embedding", "crr_gt_keypoints")  # fmt: skip
     jobs = {job.method: job for job in study.build_jobs(args)}
     cap, data = tmp_path / "cap", tmp_path / "data"
     pixels = jobs["crr_gt_embedding"]
@@ -518,11 +518,20 @@ def test_the_pixel_policy_commands_read_the_both_dataset_through_the_encoder(tmp
         ("box", "features"),
         ("box", "both"),
     ]
-    command = study.encoder_command("box", args)
+    command = study.ENCODERS["crr_gt_embedding"].command("box", args)
     assert command[:3] == ["srl-reward", "task=box", "obs=both"]
     assert {"reward=gt", "reward.learned=true", "reward.relabel=false", "seed=0",
             f"data.root={data}", "data.name=box-both-cpu-seed0",
             f"hydra.run.dir={cap}/box/encoder"} <= set(command)  # fmt: skip
+    # the label-free encoder: srl-encoder on the same frames, its own folder and runs
+    keypoints = jobs["crr_gt_keypoints"]
+    assert keypoints.run_dir == cap / "box" / "crr_gt_keypoints-256x2-s2"
+    assert keypoints.inputs["encoder"] == cap / "box" / "encoder-keypoints"
+    assert f"obs.encoder='{cap}/box/encoder-keypoints'" in keypoints.train
+    assert study.ENCODERS["crr_gt_keypoints"].command("box", args) == [
+        "srl-encoder", f"{data}/box-both-cpu-seed0", "--out", f"{cap}/box/encoder-keypoints",
+        "--seed", "0", "--threads", "1",
+    ]  # fmt: skip
 
 
 def test_a_failed_encoder_fails_the_pixel_jobs_only_and_is_tried_once(tmp_path, monkeypatch):
@@ -551,25 +560,35 @@ def test_a_failed_encoder_fails_the_pixel_jobs_only_and_is_tried_once(tmp_path, 
 
 def test_the_pixel_table_compares_the_embedding_with_features(tmp_path):
     _study_json(tmp_path, tasks=["lift", "box"], nets=["256x2"], seeds=[0, 1],
-                encoder={"description": "the learned gt"})  # fmt: skip
+                encoders={"crr_gt_embedding": {"description": "the learned gt"},
+                          "crr_gt_keypoints": {"description": "the points"}})  # fmt: skip
     for seed, (features, pixels) in enumerate([(0.8, 0.6), (0.6, 0.6)]):
         fake_run(tmp_path, "lift", "crr_gt", "256x2", seed, report=features, selection=0.5)
         fake_run(tmp_path, "lift", "crr_gt_embedding", "256x2", seed, report=pixels)
+    fake_run(tmp_path, "lift", "crr_gt_keypoints", "256x2", 0, report=0.35)
     fake_run(tmp_path, "box", "crr_gt", "256x2", 0, report=0.3, selection=0.3)
     table = capacity_table(tmp_path)
-    assert table.pixel_ratio("lift", "256x2") == pytest.approx(0.6 / 0.7)
+    assert table.pixel_ratio("lift", "256x2", "crr_gt_embedding") == pytest.approx(0.6 / 0.7)
+    assert table.pixel_ratio("lift", "256x2", "crr_gt_keypoints") == pytest.approx(0.5)
     assert "crr_gt_embedding" not in table.rows["box", "256x2"]  # no pixel run, no pixel cell
-    assert table.pixel_ratio("box", "256x2") is None
+    assert table.pixel_ratio("box", "256x2", "crr_gt_embedding") is None
     lines = table.pixel_markdown().splitlines()
-    assert len(lines) == 3  # the header, its rule and lift's row only
-    assert lines[2] == "| lift | 256x2 | 70% ± 127 (n=2) | 60% ± 0 (n=2) | 0.86 | yes |"
+    assert len(lines) == 4  # the header, its rule and lift's two rows only
+    assert lines[2] == (
+        "| lift | 256x2 | reward-net encoder | 70% ± 127 (n=2) | 60% ± 0 (n=2) | 0.86 | yes |"
+    )
+    assert lines[3] == (
+        "| lift | 256x2 | keypoint encoder | 70% ± 127 (n=2) | 35% (n=1); not run s1 | 0.50 | no |"
+    )
     assert table.scores == {"256x2": None}  # the rule reads CRR-GT and BC on features only
     assert "CRR-GT, pixels" not in table.markdown()  # the capacity table keeps its columns
     record = next(r for r in table.records() if r["method"] == "crr_gt_embedding")
     assert record["ratio_to_crr_gt_features"] == pytest.approx(0.6 / 0.7)
     assert report_main(["--capacity", str(tmp_path)]) == 0
     page = (tmp_path / "capacity.md").read_text()
-    assert "## Pixel policies" in page and "The encoder: the learned gt." in page
+    assert "## Pixel policies" in page
+    assert "- *reward-net encoder* (`crr_gt_embedding`): the learned gt." in page
+    assert "- *keypoint encoder* (`crr_gt_keypoints`): the points." in page
 
 
 def test_no_pixel_run_no_pixel_table(tmp_path):
@@ -583,9 +602,10 @@ def test_a_tiny_pixel_policy_study_end_to_end(tmp_path):
 
     data, out, records = tmp_path / "data", tmp_path / "cap", tmp_path / "records"
     argv = ["--tasks", "lift", "--nets", "8x1", "--seeds", "0", "--methods", "crr_gt",
-            "crr_gt_embedding", "--data-root", str(data), "--data-scale", "tiny", "--scale",
-            "tiny", "--out", str(out), "--records", str(records), "--report-episodes", "1",
-            "--override", "train.steps=10", "--generate"]  # fmt: skip
+            "crr_gt_embedding", "crr_gt_keypoints", "--data-root", str(data), "--data-scale",
+            "tiny", "--scale", "tiny", "--out", str(out), "--records", str(records),
+            "--report-episodes", "1", "--override", "train.steps=10", "--generate",
+            "--encoder-steps", "3"]  # fmt: skip
     os.environ.setdefault("MUJOCO_GL", "egl")
     assert study.main(argv) == 0
     assert (data / "lift-both-tiny-seed0" / "manifest.json").is_file()  # --generate made both
@@ -597,6 +617,12 @@ def test_a_tiny_pixel_policy_study_end_to_end(tmp_path):
     assert (encoder_records / "metrics.json").is_file()
     assert not (encoder_records / "reward_model.pt").exists()  # records, never weights
     saved = json.loads((records / "study.json").read_text())
-    assert {"lift", "lift-both"} <= set(saved["datasets"]) and "encoder" in saved
-    assert capacity_table(records).pixel_ratio("lift", "8x1") is None  # 0% on features: no ratio
+    assert {"lift", "lift-both"} <= set(saved["datasets"])
+    assert {"crr_gt_embedding", "crr_gt_keypoints"} <= set(saved["encoders"])
+    keypoints = json.loads((out / "lift" / "crr_gt_keypoints-8x1-s0" / "summary.json").read_text())
+    assert keypoints["encoder_hash"] != summary["encoder_hash"]  # its own encoder and cache
+    assert (records / "lift" / "encoder-keypoints" / "encoder.json").is_file()
+    assert not (records / "lift" / "encoder-keypoints" / "encoder.pt").exists()
+    ratio = capacity_table(records).pixel_ratio("lift", "8x1", "crr_gt_embedding")
+    assert ratio is None  # 0% on features: no ratio
     assert "| lift | 8x1 |" in capacity_table(records).pixel_markdown()
