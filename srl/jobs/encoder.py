@@ -163,6 +163,11 @@ def train_keypoint_encoder(
         if (out / ENCODER_FILE).is_file():
             log.info("keypoint encoder: %s is finished, reusing it", out)
             return record
+    elif (out / CHECKPOINT_FILE).is_file() or (out / ENCODER_FILE).is_file():
+        raise EncoderRunError(
+            f"{out}: holds an encoder or checkpoint without the {ENCODER_RECORD} that says "
+            "which run made it; it is left as it is: give another output folder."
+        )
     out.mkdir(parents=True, exist_ok=True)
     record_path.write_text(json.dumps({"run": run, "finished": False}, indent=1))
 

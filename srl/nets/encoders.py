@@ -77,6 +77,21 @@ class RandomShift(nn.Module):
         return crops.permute(0, 3, 1, 2)  # (N, H, W, C) -> (N, C, H, W)
 
 
+def check_images(
+    owner: str, images: Sequence[Tensor], num_cameras: int, size: int, what: str = "images"
+) -> None:
+    """Raises a ``ValueError`` naming ``owner`` unless ``images`` are ``num_cameras`` uint8
+    HWC ``(..., size, size, 3)`` tensors, the cameras as stored."""
+    if len(images) != num_cameras:
+        raise ValueError(f"{owner} expects {num_cameras} {what}, got {len(images)} images.")
+    for image in images:
+        if image.dtype != torch.uint8 or tuple(image.shape[-3:]) != (size, size, 3):
+            raise ValueError(
+                f"{owner} expects uint8 HWC images of shape (..., {size}, {size}, 3), "
+                f"got {image.dtype} {tuple(image.shape)}."
+            )
+
+
 class PixelEncoder(nn.Module):
     """Camera images and proprioception to one feature vector.
 
@@ -155,18 +170,9 @@ class PixelEncoder(nn.Module):
         self.out_dim = feature_dim + proprio_embed_dim
 
     def _check(self, images: Sequence[Tensor], proprio: Tensor) -> None:
-        if len(images) != self.num_cameras:
-            raise ValueError(
-                f"PixelEncoder expects {self.num_cameras} images then proprio, got "
-                f"{len(images)} images."
-            )
-        size = self.image_size
-        for image in images:
-            if image.dtype != torch.uint8 or tuple(image.shape[-3:]) != (size, size, 3):
-                raise ValueError(
-                    f"PixelEncoder expects uint8 HWC images of shape (..., {size}, {size}, 3), "
-                    f"got {image.dtype} {tuple(image.shape)}."
-                )
+        check_images(
+            "PixelEncoder", images, self.num_cameras, self.image_size, "images then proprio"
+        )
         if proprio.shape[-1] != self.proprio_dim:
             raise ValueError(
                 f"PixelEncoder expects proprio of shape (..., {self.proprio_dim}), "

@@ -15,6 +15,7 @@ from torch import Tensor, nn
 from torch.nn import functional as F
 
 from srl.envs.layout import IMAGE_SIZE, PIXEL_KEYS
+from srl.nets.encoders import check_images
 
 __all__ = [
     "KeypointDecoder",
@@ -106,17 +107,8 @@ class KeypointEncoder(nn.Module):
 
     def points(self, *images: Tensor) -> Tensor:
         """The cameras, uint8 ``(*batch, H, W, 3)`` each, to ``(*batch, cameras, K, 2)``."""
-        if len(images) != self.num_cameras:
-            raise ValueError(
-                f"KeypointEncoder expects {self.num_cameras} images, got {len(images)}."
-            )
         size = self.image_size
-        for image in images:
-            if image.dtype != torch.uint8 or tuple(image.shape[-3:]) != (size, size, 3):
-                raise ValueError(
-                    f"KeypointEncoder expects uint8 HWC images of shape (..., {size}, {size}, "
-                    f"3), got {image.dtype} {tuple(image.shape)}."
-                )
+        check_images("KeypointEncoder", images, self.num_cameras, size)
         batch = images[0].shape[:-3]
         x = torch.stack(images, dim=len(batch)).reshape(-1, size, size, 3)  # (N*cams, H, W, 3)
         x = x.permute(0, 3, 1, 2).float().div_(255.0)  # -> (N*cams, 3, H, W)

@@ -78,6 +78,10 @@ def test_a_folder_of_another_run_is_refused_and_left_as_it_is(tmp_path, pixel_di
     with pytest.raises(EncoderRunError, match="another run"):
         train_keypoint_encoder(pixel_dir, tmp_path / "enc", KeypointTrainConfig(steps=2, **TINY))
     assert (tmp_path / "enc" / ENCODER_FILE).read_bytes() == before
+    (tmp_path / "enc" / ENCODER_RECORD).unlink()  # whose weights these are is unknown now
+    with pytest.raises(EncoderRunError, match="without the encoder.json"):
+        train_keypoint_encoder(pixel_dir, tmp_path / "enc", KeypointTrainConfig(steps=1, **TINY))
+    assert (tmp_path / "enc" / ENCODER_FILE).read_bytes() == before
 
 
 def test_a_dataset_without_cameras_and_bad_settings_are_named(tmp_path):
