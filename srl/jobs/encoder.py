@@ -171,6 +171,9 @@ def train_keypoint_encoder(
     out.mkdir(parents=True, exist_ok=True)
     record_path.write_text(json.dumps({"run": run, "finished": False}, indent=1))
 
+    from srl.pipeline.cache import git_revision  # srl.pipeline imports the jobs
+
+    commit = git_revision()  # the code this start trains with
     torch.manual_seed(cfg.seed)
     encoder, decoder = _nets(cfg)
     params = [*encoder.parameters(), *decoder.parameters()]
@@ -212,8 +215,6 @@ def train_keypoint_encoder(
             }  # fmt: skip
             _save_atomically(state, checkpoint)
     seconds += time.perf_counter() - began
-    from srl.pipeline.cache import git_revision  # srl.pipeline imports the jobs
-
     encoder.eval()
     _save_atomically(
         {"format": FORMAT, "settings": encoder.settings(), "state_dict": encoder.state_dict()},
@@ -221,7 +222,7 @@ def train_keypoint_encoder(
     )
     record = {
         "run": run, "finished": True, "embedding_dim": encoder.image_dim,
-        "loss_history": history, "seconds": round(seconds, 1), "commit": git_revision(),
+        "loss_history": history, "seconds": round(seconds, 1), "commit": commit,
         "resumed_at": start or None,
     }  # fmt: skip
     record_path.write_text(json.dumps(record, indent=1))
