@@ -17,8 +17,9 @@ for the actor and the critic) and seed, three ``srl-train`` runs (``scale=cpu``,
 - ``bc_solved``: ``agent=bc`` on every solved episode (the hidden ``gt_solved``; the ids in
   ``<out>/<task>/solved.json``), what imitation alone can reach on the data;
 - ``bc_de``: ``agent=bc`` on D_E, the demonstrations the simulated annotators give
-  (:func:`srl.data.annotate` with the default episode-level supervision and the run's seed,
-  as srl-pipeline's BC does; ``<out>/<task>/annotations-s<seed>.json``).
+  (:func:`srl.data.annotate` with the run's seed and its defaults, the paper's p = 1/16 and
+  V of 2.5%, which the records were made with, not ``scale=cpu``'s raised amounts;
+  ``<out>/<task>/annotations-s<seed>.json``).
 
 With ``--methods crr_gt_embedding crr_gt_keypoints`` (not in the default), pixel policies
 beside them: CRR-GT with ``obs=embedding obs.env=both`` on the ground-truth copy of the
@@ -110,7 +111,12 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"
 #: The frozen encoder of ``crr_gt_embedding``, one per task: srl-reward's learned ground
 #: truth (a pixel classifier of success trained on the true labels of D minus V: the same
 #: supervision as CRR-GT's), on the task's ``both`` dataset, with this seed.
-ENCODER_REWARD = ("reward=gt", "reward.learned=true", "reward.relabel=false")
+#: The encoder's srl-reward settings; V pinned at the paper's 2.5% of D, the share the
+#: study's encoders were made with (scale=cpu's V is 10% since).
+ENCODER_REWARD = (
+    "reward=gt", "reward.learned=true", "reward.relabel=false",
+    "supervision.validation_fraction=0.025",
+)  # fmt: skip
 ENCODER_SEED = 0
 
 
@@ -317,7 +323,7 @@ def prepare_inputs(jobs: list[Job], args: argparse.Namespace) -> dict[str, str]:
                 gt = TrajectoryDataset(dataset, with_ground_truth=True, check_values=False)
                 solved = gt.episodes.get("gt_solved").reshape(-1).bool()
                 target.write_text(json.dumps(solved.nonzero().reshape(-1).tolist()))
-            else:  # srl-pipeline's BC: D_E of annotate() with the run's seed
+            else:  # D_E of annotate() with the run's seed at the paper's p and V
                 supervision = SupervisionConfig()
                 annotate(dataset, seed=job.seed, **supervision.kwargs()).save(target)
         except (OSError, ValueError) as error:  # AnnotationError is a ValueError

@@ -134,6 +134,35 @@ def test_reward_budget_takes_the_pixel_settings_for_pixel_nets_only():
         validate(make(["scale.reward_pixel_batch=0"]))
 
 
+@pytest.mark.parametrize(
+    "scale, episode, timestep, validation",
+    [("paper", 1 / 16, 1 / 128, 0.025), ("tiny", 1 / 16, 1 / 128, 0.025), ("cpu", 0.5, 0.125, 0.1)],
+)
+def test_the_supervision_draws_with_the_scales_annotation_amounts(
+    scale, episode, timestep, validation
+):
+    for kind, p in (("episode", episode), ("timestep", timestep)):
+        supervision = validate(make([f"scale={scale}", f"supervision={kind}"]))["supervision"]
+        assert (supervision.probability, supervision.validation_fraction) == (p, validation)
+    # an explicit supervision setting wins over the scale's
+    cfg = make(["scale=cpu", "supervision.probability=0.25", "supervision.validation_fraction=0.2"])
+    assert validate(cfg)["supervision"].kwargs()["probability"] == 0.25
+    assert validate(cfg)["supervision"].kwargs()["validation_fraction"] == 0.2
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ("scale.episode_probability=0", r"scale.episode_probability must lie in \(0, 1\], got 0"),
+        ("scale.timestep_probability=1.5", r"scale.timestep_probability must lie in \(0, 1\]"),
+        ("scale.validation_fraction=1.0", r"scale.validation_fraction must lie in \(0, 1\), got"),
+    ],
+)
+def test_bad_annotation_amounts_fail_naming_the_scale_key(override, match):
+    with pytest.raises(ValueError, match=match):
+        validate(make([override]))
+
+
 @pytest.mark.parametrize("method", ["tgr", "tgr_i"])
 def test_tgr_t0_defaults_to_the_tasks_and_an_override_wins(method):
     t0 = {

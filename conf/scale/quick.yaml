@@ -17,3 +17,6 @@ train_compile: false     # eager: the figures in docs/results/pipeline.md were m
 train_precision: fp32     # the figures in docs/results/pipeline.md were made so
 reward_steps: 1000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256
+episode_probability: 0.0625      # the annotators, the paper's: D_E p = 1/16,
+timestep_probability: 0.0078125  # D_0 p = 1/128,
+validation_fraction: 0.025       # V 2.5% of D

@@ -16,3 +16,6 @@ train_compile: false     # tests: compiling costs more than the run
 train_precision: fp32     # tests
 reward_steps: 40      # srl-reward: gradient steps per reward model (at most)
 reward_batch: 32
+episode_probability: 0.0625      # the annotators, the paper's: D_E p = 1/16,
+timestep_probability: 0.0078125  # D_0 p = 1/128,
+validation_fraction: 0.025       # V 2.5% of D

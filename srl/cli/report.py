@@ -4,6 +4,7 @@ srl-report multirun/2026-12-12/10-00-00            # writes report.md, report.cs
 srl-report runs/pipeline/box --out reports/box --metric precision
 srl-report --rewards runs/quality/pixels runs/quality/features   # srl-reward runs: V table
 srl-report --capacity runs/capacity   # studies/capacity.py's runs: capacity.md, .csv, .json
+srl-report --annotations data/box-features-cpu-seed0 --scale cpu --seeds 0 1 2   # D_E, D_0, V
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 from pathlib import Path
 
 from srl.report import ResultError, build_report, reward_table, write_capacity_report
+from srl.report.annotations import annotation_counts, annotation_table
 from srl.report.results import QUALITY_METRICS
 
 
@@ -42,6 +44,25 @@ def main(argv: list[str] | None = None) -> int:
         "folders of studies/capacity.py under this directory",
     )
     parser.add_argument(
+        "--annotations",
+        type=Path,
+        nargs="+",
+        metavar="DATASET",
+        help="instead: a markdown table of what the simulated annotators draw on these "
+        "datasets (D, D_E, D_0, V, D_U) with --scale's supervision settings, per --seeds, "
+        "beside the paper's counts",
+    )
+    parser.add_argument(
+        "--scale", default="cpu", help="with --annotations: the scale whose settings (default: cpu)"
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=[0, 1, 2],
+        help="with --annotations (default: 0 1 2)",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         help="output directory (default: MULTIRUN_DIR or STUDY_DIR); with --rewards, a "
@@ -62,17 +83,21 @@ def main(argv: list[str] | None = None) -> int:
         "--note", help='a line put first in report.md and every figure title, e.g. "SYNTHETIC DATA"'
     )
     args = parser.parse_args(argv)
-    if sum(x is not None for x in (args.root, args.rewards, args.capacity)) != 1:
+    modes = (args.root, args.rewards, args.capacity, args.annotations)
+    if sum(x is not None for x in modes) != 1:
         parser.error(
-            "give one of MULTIRUN_DIR, --rewards ROOT... and --capacity STUDY_DIR, not two"
+            "give one of MULTIRUN_DIR, --rewards ROOT..., --capacity STUDY_DIR and "
+            "--annotations DATASET..., not two"
         )
-    if (args.rewards or args.capacity) and args.skip_invalid:
-        parser.error("--skip-invalid reads result.json files, not --rewards' or --capacity's")
+    if (args.rewards or args.capacity or args.annotations) and args.skip_invalid:
+        parser.error("--skip-invalid reads result.json files, not the other modes'")
     logging.basicConfig(level=logging.WARNING, format="srl-report: %(levelname)s: %(message)s")
     if args.rewards:
         return _rewards(args)
     if args.capacity:
         return _capacity(args)
+    if args.annotations:
+        return _annotations(args)
     try:
         report = build_report(
             args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid, note=args.note
@@ -105,13 +130,30 @@ def _rewards(args: argparse.Namespace) -> int:
         return 2
     if args.note:
         table = f"**{args.note}**\n\n{table}"
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(table)
-        print(f"table:   {args.out}")
+    _write_or_print(table, args.out)
+    return 0
+
+
+def _annotations(args: argparse.Namespace) -> int:
+    try:
+        rows = annotation_counts(args.annotations, scale=args.scale, seeds=tuple(args.seeds))
+    except ValueError as error:  # DatasetError is one
+        print(f"srl-report: {error}", file=sys.stderr)
+        return 2
+    table = annotation_table(rows, scale=args.scale)
+    if args.note:
+        table = f"**{args.note}**\n\n{table}"
+    _write_or_print(table, args.out)
+    return 0
+
+
+def _write_or_print(table: str, out: Path | None) -> None:
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(table)
+        print(f"table:   {out}")
     else:
         print(table, end="")
-    return 0
 
 
 def _capacity(args: argparse.Namespace) -> int:

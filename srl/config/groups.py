@@ -120,8 +120,22 @@ class ScaleConfig:
     # costs ~100x a feature MLP per row, so CPU scales train it on less.
     reward_pixel_steps: Optional[int] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     reward_pixel_batch: Optional[int] = None  # noqa: UP045
+    # How much the simulated annotators give (the supervision group reads these; the
+    # paper's from a 4000-episode D; a smaller D needs more to approach its counts).
+    episode_probability: float = (
+        0.0625  # D_E: draw probability of a successful episode (paper: 1/16)
+    )
+    timestep_probability: float = 0.0078125  # D_0: the same at timestep level (paper: 1/128)
+    validation_fraction: float = 0.025  # V: the share of D annotated per step (paper: about 2.5%)
 
     def __post_init__(self) -> None:
+        for key in ("episode_probability", "timestep_probability"):
+            if not 0.0 < getattr(self, key) <= 1.0:
+                raise ValueError(f"scale.{key} must lie in (0, 1], got {getattr(self, key)}.")
+        if not 0.0 < self.validation_fraction < 1.0:
+            raise ValueError(
+                f"scale.validation_fraction must lie in (0, 1), got {self.validation_fraction}."
+            )
         for key in ("train_steps", "train_batch", "train_eval_episodes", "train_checkpoint_every"):
             check_positive(f"scale.{key}", getattr(self, key))
         check_positive("scale.train_eval_every", self.train_eval_every, 0)

@@ -58,9 +58,11 @@ class SupervisionConfig:
         kind: ``episode`` (D_E: successful episodes, p = 1/16) or ``timestep`` (D_0:
             successful episodes with per-step labels, p = 1/128).
         budget: the multiplier of p: 1, 2, 4 or 8 (the supplementary study).
-        probability: overrides p (``None``: the paper's).
+        probability: p; the supervision group sets the scale's (``scale.episode_probability``
+            or ``scale.timestep_probability``); ``None``: the paper's.
         reward_fraction: the share of D' that reward learning sees (D).
-        validation_fraction: the share of D annotated per step as V.
+        validation_fraction: the share of D annotated per step as V; the supervision group
+            sets the scale's (``scale.validation_fraction``).
     """
 
     kind: Supervision = "episode"
