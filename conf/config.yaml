@@ -10,7 +10,7 @@ defaults:
   - generate: local # local (worker processes here) | ray (TorchRL's RayCollector)
   - agent: crr      # crr (Wang et al.'s CRR) | crr_mc (our variant, what the presets use) | bc | d4pg
   - reward: tgr_i   # tgr_i | tgr | oril | sqil | sup_and_flat | sup_demo | gt (srl-reward) | compare (srl-pipeline)
-  - supervision: episode  # episode (D_E, p=1/16) | timestep (D_0, p=1/128, step labels)
+  - supervision: episode  # episode (D_E) | timestep (D_0, step labels); how many: the scale's
   - _self_
   # Pinned overrides for a paper figure (conf/experiment/): after _self_, so they win.
   # srl-pipeline composes conf/pipeline.yaml, whose default is experiment=quickstart.
@@ -71,6 +71,8 @@ pipeline:
   stages: [generate, annotate, reward, relabel, train, evaluate, report]
   skip: []            # e.g. [generate]: use the dataset at data.root/data.name as it is
   force: []           # stages to run again even when their done.json matches
+  report_episodes: ${scale.report_episodes}  # each policy's figure: final weights on this many episodes (0: the last training evaluation)
+  report_seed: 3000   # their env seed: never train.eval_seed (the training evaluations)
 
 # The methods a job runs, joined by "+" (srl.pipeline.job_methods), for run_name.
 run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${reward.method},${agent.name}}

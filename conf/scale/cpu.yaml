@@ -10,6 +10,7 @@ workers: 2
 train_steps: 30000       # srl-train updates (crr_mc on lift features: 30-40 min here at batch 512)
 train_batch: 512         # crr_mc-GT on lift: 78, 62, 74% at 512 against 74, 62, 58% at 256 (docs/results/training.md)
 train_eval_every: 5000
+report_episodes: 50  # srl-pipeline: final weights on 50 episodes of pipeline.report_seed, never used to select
 train_eval_episodes: 20
 train_checkpoint_every: 1000
 train_compile: true      # 1.2-1.6x the updates/s of eager (docs/results/speed.md), 7-60 s to compile

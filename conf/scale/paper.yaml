@@ -10,6 +10,7 @@ workers: 16
 train_steps: 1000000     # srl-train updates
 train_batch: 1024        # the paper's batch (its lr 1e-4: agent=crr has it; crr_mc: agent.optim.lr=1e-4)
 train_eval_every: 50000
+report_episodes: 50  # srl-pipeline: final weights on 50 episodes of pipeline.report_seed, never used to select
 train_eval_episodes: 50
 train_checkpoint_every: 10000
 train_compile: false     # untested on a GPU (no GPU here)

@@ -11,6 +11,7 @@ workers: 2
 train_steps: 10000       # srl-train updates per method (crr_mc, features: 4-9 min here)
 train_batch: 256
 train_eval_every: 2500
+report_episodes: 0  # srl-pipeline: the last training evaluation is the figure
 train_eval_episodes: 10
 train_checkpoint_every: 2500
 train_compile: false     # eager: the figures in docs/results/pipeline.md were made so

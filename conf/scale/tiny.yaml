@@ -10,6 +10,7 @@ workers: 2
 train_steps: 200         # srl-train: seconds
 train_batch: 32
 train_eval_every: 0       # final evaluation only
+report_episodes: 0  # the last training evaluation is the figure
 train_eval_episodes: 1
 train_checkpoint_every: 50
 train_compile: false     # tests: compiling costs more than the run

@@ -127,6 +127,9 @@ class ScaleConfig:
     )
     timestep_probability: float = 0.0078125  # D_0: the same at timestep level (paper: 1/128)
     validation_fraction: float = 0.025  # V: the share of D annotated per step (paper: about 2.5%)
+    # srl-pipeline: each policy's reported figure, its final weights on this many episodes
+    # of pipeline.report_seed (0: the last training evaluation is the figure).
+    report_episodes: int = 0
 
     def __post_init__(self) -> None:
         for key in ("episode_probability", "timestep_probability"):
@@ -139,6 +142,7 @@ class ScaleConfig:
         for key in ("train_steps", "train_batch", "train_eval_episodes", "train_checkpoint_every"):
             check_positive(f"scale.{key}", getattr(self, key))
         check_positive("scale.train_eval_every", self.train_eval_every, 0)
+        check_positive("scale.report_episodes", self.report_episodes, 0)
         for key in ("demo_episodes", "episodes", "workers", "reward_steps", "reward_batch"):
             check_positive(f"scale.{key}", getattr(self, key))
         for key in ("reward_pixel_steps", "reward_pixel_batch"):

@@ -46,14 +46,26 @@ class PipelineConfig:
         skip: stages not to run even when listed in ``stages`` (``generate`` skipped:
             use whatever dataset ``data.root/data.name`` holds).
         force: stages to run again even when their ``done.json`` matches.
+        report_episodes: the evaluate stage's report evaluation: each policy's final
+            weights on this many episodes of ``report_seed`` (``0``: none, the last
+            training evaluation is the figure); the scale's ``report_episodes``.
+        report_seed: the env seed of the report evaluation: start states that the
+            training evaluations (``train.eval_seed``, what a checkpoint choice may look
+            at) never use; the two must differ.
     """
 
     methods: Optional[list[str]] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     stages: list[str] = field(default_factory=lambda: list(STAGES))
     skip: list[str] = field(default_factory=list)
     force: list[str] = field(default_factory=list)
+    report_episodes: int = 0
+    report_seed: int = 3000
 
     def __post_init__(self) -> None:
+        if self.report_episodes < 0:
+            raise ValueError(f"pipeline.report_episodes must be >= 0, got {self.report_episodes}.")
+        if self.report_seed < 0:
+            raise ValueError(f"pipeline.report_seed must be >= 0, got {self.report_seed}.")
         if self.methods is not None:
             if not self.methods:
                 raise ValueError("pipeline.methods is empty; name at least one method, or null.")

@@ -199,6 +199,12 @@ def run_pipeline(
     """
     groups = validate(cfg)
     settings = groups["pipeline"]
+    if settings.report_episodes and settings.report_seed == groups["train"].eval_seed:
+        raise PipelineError(
+            f"pipeline.report_seed={settings.report_seed} is train.eval_seed too: the reported "
+            "episodes would start where the training evaluations (what a checkpoint choice "
+            "sees) did. Give them different seeds."
+        )
     _plain_start_method()
     methods = job_methods(settings.methods, groups["reward"].method, groups["agent"].name)
     log.info("methods: %s", ", ".join(methods))

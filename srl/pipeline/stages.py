@@ -260,21 +260,38 @@ class TrainStage(Stage):
 
 class EvaluateStage(Stage):
     """6. The method's scores into ``<method>/result.json`` (schema 1, what ``srl-report``
-    reads): the policy's evaluations in the env and the reward's quality on V."""
+    reads): the policy's evaluations in the env and the reward's quality on V. With
+    ``pipeline.report_episodes`` > 0 it first evaluates the final weights on that many
+    episodes of ``pipeline.report_seed`` (:func:`srl.jobs.evaluate.evaluate_run`, into the
+    train stage's folder), and that is the method's ``final`` figure."""
 
     name, upstream = "evaluate", "train"
 
     def config(self, run: MethodRun) -> dict:
-        return {}
+        settings = validate(run.cfg)["pipeline"]
+        if not settings.report_episodes:
+            return {}
+        return {"report_episodes": settings.report_episodes, "report_seed": settings.report_seed}
 
     def run(self, run: MethodRun) -> dict:
-        result = method_result(run)
+        from srl.jobs.evaluate import evaluate_run
+
+        settings = validate(run.cfg)["pipeline"]
+        report = None
+        if settings.report_episodes:
+            report = evaluate_run(
+                run.stage_dir("train"), episodes=settings.report_episodes,
+                seed=settings.report_seed,
+            )  # fmt: skip
+        result = method_result(run, report)
         (run.dir / "result.json").write_text(json.dumps(result, indent=1))
         return {"final": result["final"]}
 
 
-def method_result(run: MethodRun) -> dict:
-    """``result.json`` of one method (schema 1; see docs/pipeline.md)."""
+def method_result(run: MethodRun, report: dict | None = None) -> dict:
+    """``result.json`` of one method (schema 1; see docs/pipeline.md): ``final`` is
+    ``report``'s figure (:func:`srl.jobs.evaluate.evaluate_run`'s dict) when given, else the
+    last training evaluation's."""
     cfg = run.cfg
     train_dir = run.stage_dir("train")
     summary = json.loads((train_dir / "summary.json").read_text())
@@ -295,6 +312,7 @@ def method_result(run: MethodRun) -> dict:
         metrics = json.loads((reward_dir / "metrics.json").read_text())
         quality = {k: float(metrics["quality"][k]) for k in QUALITY_KEYS}
         iterations = metrics.get("iterations")  # TGR-i's own report (None for the others)
+    final = evaluations[-1] if report is None else report
     return {
         "schema": 1,
         "task": str(cfg.task.name),
@@ -309,7 +327,10 @@ def method_result(run: MethodRun) -> dict:
         "reward_quality": quality,
         "reward_iterations": iterations,
         "evaluations": evaluations,
-        "final": {k: evaluations[-1][k] for k in ("success_rate", "return")},
+        "final": {k: float(final[k]) for k in ("success_rate", "return")},
+        "report": None
+        if report is None
+        else {k: report[k] for k in ("episodes", "seed", "weights", "successes")},
         "train_dir": str(train_dir.resolve()),
         "reward_dir": str(reward_dir.resolve()) if reward_dir is not None else None,
         "code": code_version(),  # srl's version, git revision and source hash that ran it

@@ -63,6 +63,24 @@ def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult
     return runs, errors
 
 
+def final_source(runs: list[RunResult]) -> str:
+    """What the runs' ``final`` figures are, in words: their report evaluation, the last
+    training evaluation, or a mix (each run says which in its ``report``)."""
+    sources = {(r.report["episodes"], r.report["seed"]) if r.report else None for r in runs}
+    if sources == {None}:
+        return "the policy's last training evaluation"
+    if len(sources) == 1:
+        episodes, seed = next(iter(sources))
+        return (
+            f"the final weights' report evaluation ({episodes} episodes of env seed {seed}, "
+            "start states no training evaluation used)"
+        )
+    return (
+        "a mix: some runs' report evaluation (final weights, pipeline.report_episodes), others' "
+        "last training evaluation; compare rows of one kind only"
+    )
+
+
 def _relative(path: Path, start: Path) -> str:
     return path.relative_to(start).as_posix()
 
@@ -242,7 +260,7 @@ def _markdown(
         "",
         "Each cell is the mean over the row's runs (seeds) ± the half-width of a two-sided "
         "95% Student-t interval; a row with one seed shows its value and `(n=1)`. "
-        "Success rate and return are the policy's final evaluation; "
+        f"Success rate and return are {final_source(runs)}; "
         f"`{metric}` is the reward model's score on the validation set V (`-` for GT and BC, "
         "which learn no reward). GT and BC are the references. `report.csv` has every "
         "metric with its interval bounds.",

@@ -61,6 +61,9 @@ class RunResult:
     final: dict[str, float]
     train_dir: str
     reward_dir: str | None
+    #: the evaluation ``final`` is from: ``{"episodes", "seed"}`` of the pipeline's report
+    #: evaluation; ``None``: the last training evaluation (and in result files before it).
+    report: dict[str, int] | None = None
 
 
 class _Checker:
@@ -159,6 +162,11 @@ def parse_result(data: Any, path: Path) -> RunResult:
     final = c.mapping(c.get(data, "final", ""), "final")
     final = {k: c.number(final, k, "final.") for k in ("success_rate", "return")}
 
+    report = data.get("report")  # optional: result files before it have none
+    if report is not None:
+        report = c.mapping(report, "report")
+        report = {k: c.integer(report, k, "report.") for k in ("episodes", "seed")}
+
     reward_dir = c.get(data, "reward_dir", "")
     if reward_dir is not None and not isinstance(reward_dir, str):
         raise c.fail("reward_dir", f"must be a string or null, got {reward_dir!r}")
@@ -180,6 +188,7 @@ def parse_result(data: Any, path: Path) -> RunResult:
         final=final,
         train_dir=c.string(data, "train_dir"),
         reward_dir=reward_dir,
+        report=report,
     )
 
 

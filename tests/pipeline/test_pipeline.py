@@ -125,3 +125,29 @@ def test_an_unknown_method_fails_before_any_compute(tmp_path):
     with pytest.raises(ValueError, match="'gail' is not allowed"):
         run(overrides, tmp_path / "job")
     assert not (tmp_path / "data").exists() and not (tmp_path / "job").exists()
+
+
+def test_the_report_evaluation_is_the_figure_on_its_own_seed(data_root, tmp_path):
+    overrides = tiny(data_root) + ["pipeline.methods=[gt]"]
+    run(overrides, tmp_path)
+    plain = load_result(tmp_path / "gt" / "result.json")
+    assert plain.report is None and plain.final["return"] == plain.evaluations[-1]["return"]
+    # two report episodes of env seed 3000: evaluate runs again, train is kept
+    out = run(overrides + ["pipeline.report_episodes=2"], tmp_path)
+    assert out["ran"] == ["gt:evaluate", "report"]
+    reported = load_result(tmp_path / "gt" / "result.json")
+    assert reported.report == {"episodes": 2, "seed": 3000}
+    saved = json.loads((tmp_path / "gt" / "train" / "eval_final_2ep_seed3000.json").read_text())
+    assert reported.final == {"success_rate": saved["success_rate"], "return": saved["return"]}
+    assert reported.evaluations == plain.evaluations  # the training curve is unchanged
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "the final weights' report evaluation (2 episodes of env seed 3000" in text
+
+
+def test_report_episodes_on_the_training_evaluations_seed_are_refused(data_root, tmp_path):
+    overrides = tiny(data_root) + [
+        "pipeline.methods=[gt]", "pipeline.report_episodes=2", "pipeline.report_seed=1000",
+    ]  # fmt: skip
+    with pytest.raises(PipelineError, match="pipeline.report_seed=1000 is train.eval_seed too"):
+        run(overrides, tmp_path)
+    assert not (tmp_path / "gt").exists()  # before any compute
