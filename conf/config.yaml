@@ -73,6 +73,7 @@ pipeline:
   force: []           # stages to run again even when their done.json matches
   report_episodes: ${scale.report_episodes}  # each policy's figure: final weights on this many episodes (0: the last training evaluation)
   report_seed: 3000   # their env seed: never train.eval_seed (the training evaluations)
+  records: null       # e.g. results/study/fig3: keep each finished method's records there, skip recorded ones
 
 # The methods a job runs, joined by "+" (srl.pipeline.job_methods), for run_name.
 run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${reward.method},${agent.name}}
@@ -90,7 +91,8 @@ hydra:
       override_dirname:
         exclude_keys: [task, obs, reward, agent, supervision, supervision.budget, scale, seed,
                        experiment, generate, pipeline.methods, pipeline.stages, pipeline.skip,
-                       pipeline.force, data.root, train.progress, reward.progress, resume]
+                       pipeline.force, pipeline.records, data.root, train.progress, reward.progress,
+                       resume]
   run:
     dir: runs/${hydra:job.name}/${run_name}
   sweep:

@@ -16,11 +16,21 @@ one is refused (:class:`RecordError`, naming it), since it is not what a record 
 
 from __future__ import annotations
 
+import functools
 import os
+import subprocess
 import tempfile
 from pathlib import Path
 
-__all__ = ["MAX_RECORD_BYTES", "RECORD_PATTERNS", "RecordError", "record_files", "save_records"]
+__all__ = [
+    "MAX_RECORD_BYTES",
+    "RECORD_PATTERNS",
+    "RecordError",
+    "git_revision",
+    "record_files",
+    "save_records",
+    "write_record",
+]
 
 RECORD_PATTERNS = (
     "config.yaml",  # the run's resolved config (srl-train)
@@ -36,6 +46,21 @@ RECORD_PATTERNS = (
     "encoder.json",  # srl-encoder: what made the encoder, its loss curve
 )
 MAX_RECORD_BYTES = 1 << 20
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+@functools.cache
+def git_revision(package_dir: Path = _PACKAGE_DIR) -> str | None:
+    """``git describe --always --dirty`` of the checkout holding ``package_dir`` (srl's
+    sources by default): the commit a record names; ``None`` outside a checkout (a wheel)."""
+    try:
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--tags"], cwd=package_dir,
+            capture_output=True, text=True, timeout=10, check=True,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None
 
 
 class RecordError(ValueError):
@@ -60,6 +85,19 @@ def _write_atomically(path: Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_record(path: str | Path, data: bytes) -> None:
+    """Writes one record file atomically (readable by all: a shared checkout's records).
+
+    Raises:
+        RecordError: ``data`` over :data:`MAX_RECORD_BYTES`.
+    """
+    if len(data) > MAX_RECORD_BYTES:
+        raise RecordError(
+            f"{path}: {len(data):,} bytes, over the {MAX_RECORD_BYTES:,} a record may be"
+        )
+    _write_atomically(Path(path), data)
 
 
 def save_records(run_dir: str | Path, dest: str | Path) -> list[Path]:

@@ -39,8 +39,9 @@ ALLOWED = {
         "metrics",
         "config",
         "optim",
+        "records",
     },  # fmt: skip
-    "pipeline": {"envs", "data", "rewards", "config", "jobs", "report", "metrics"},
+    "pipeline": {"envs", "data", "rewards", "config", "jobs", "report", "metrics", "records"},
     "cli": None,  # the top floor: anything
 }
 

@@ -14,8 +14,8 @@ import logging
 import sys
 from pathlib import Path
 
+from srl.jobs.annotations import annotation_counts, annotation_table
 from srl.report import ResultError, build_report, reward_table, write_capacity_report
-from srl.report.annotations import annotation_counts, annotation_table
 from srl.report.results import QUALITY_METRICS
 
 

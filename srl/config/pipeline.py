@@ -52,6 +52,9 @@ class PipelineConfig:
         report_seed: the env seed of the report evaluation: start states that the
             training evaluations (``train.eval_seed``, what a checkpoint choice may look
             at) never use; the two must differ.
+        records: a folder (e.g. ``results/study/fig3``) that keeps each finished method's
+            records and whose records skip a method already done with the same settings,
+            on any machine (:mod:`srl.pipeline.records`); ``null``: none.
     """
 
     methods: Optional[list[str]] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
@@ -60,6 +63,7 @@ class PipelineConfig:
     force: list[str] = field(default_factory=list)
     report_episodes: int = 0
     report_seed: int = 3000
+    records: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
 
     def __post_init__(self) -> None:
         if self.report_episodes < 0:

@@ -23,6 +23,7 @@ from torch.nn import functional as F
 from srl.data import TrajectoryDataset
 from srl.envs.layout import PIXEL_KEYS
 from srl.nets.keypoints import KeypointDecoder, KeypointEncoder, grayscale_target
+from srl.records import git_revision
 
 __all__ = [
     "ENCODER_FILE",
@@ -170,8 +171,6 @@ def train_keypoint_encoder(
         )
     out.mkdir(parents=True, exist_ok=True)
     record_path.write_text(json.dumps({"run": run, "finished": False}, indent=1))
-
-    from srl.pipeline.cache import git_revision  # srl.pipeline imports the jobs
 
     commit = git_revision()  # the code this start trains with
     torch.manual_seed(cfg.seed)

@@ -12,11 +12,11 @@ import functools
 import hashlib
 import json
 import os
-import subprocess
 import time
 from pathlib import Path
 
 import srl
+from srl.records import git_revision
 
 DONE = "done.json"
 STARTED = "started.json"
@@ -42,20 +42,6 @@ def source_hash(package_dir: Path = PACKAGE_DIR) -> str:
         digest.update(path.relative_to(package_dir).as_posix().encode() + b"\0")
         digest.update(path.read_bytes() + b"\0")
     return digest.hexdigest()
-
-
-@functools.cache
-def git_revision(package_dir: Path = PACKAGE_DIR) -> str | None:
-    """``git describe --always --dirty`` of the checkout holding ``package_dir`` (``None``
-    when it is not in one, e.g. an installed wheel)."""
-    try:
-        out = subprocess.run(
-            ["git", "describe", "--always", "--dirty", "--tags"], cwd=package_dir,
-            capture_output=True, text=True, timeout=10, check=True,
-        )  # fmt: skip
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None
 
 
 def code_version() -> dict:

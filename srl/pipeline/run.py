@@ -21,6 +21,7 @@ from omegaconf import DictConfig
 from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
 from srl.jobs.generate import dataset_folder_problem, dataset_path
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
+from srl.pipeline.records import read_record, save_method_records
 from srl.pipeline.stages import (
     METHOD_STAGES,
     GenerateStage,
@@ -162,7 +163,28 @@ class _Runner:
                     "run it (add generate to pipeline.stages) or point data.root/data.name at one."
                 )
         if content_hash is not None:
+            job.content_hash = content_hash
             job.hashes["generate"] = config_hash("generate", {"content_hash": content_hash})
+
+
+def _recorded(records: str | None, runs: list[MethodRun], runner: _Runner) -> dict[str, Path]:
+    """The methods whose cell ``records`` holds for their current settings (method ->
+    recorded result.json); each one's result is put in its method folder, where the job's
+    report reads it, unless that folder has its own."""
+    if not records:
+        return {}
+    out = {}
+    for run in runs:
+        path = read_record(records, run)
+        if path is None:
+            continue
+        out[run.method] = path
+        runner.skipped.append(f"{run.method}:recorded")
+        log.info("%s: recorded in %s, skipped", run.method, path.parent)
+        if not (run.dir / "result.json").exists():
+            run.dir.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, run.dir / "result.json")
+    return out
 
 
 def _plain_start_method() -> None:
@@ -218,9 +240,12 @@ def run_pipeline(
         method_cfg = compose_method(cfg, list(overrides), method, config_name=config_name)
         validate(method_cfg)
         runs.append(MethodRun(method, method_cfg, job.dir / method, job))
-    runner.generate()
+    recorded = _recorded(settings.records, runs, runner)
+    pending = [run for run in runs if run.method not in recorded]
+    if pending:
+        runner.generate()
     failed: dict[str, str] = {}
-    for run in runs:
+    for run in pending:
         run.hashes["generate"] = job.hashes.get("generate")
         if run.hashes["generate"] is None:
             run.hashes.pop("generate")
@@ -228,6 +253,10 @@ def run_pipeline(
         try:
             for stage in METHOD_STAGES:
                 runner.stage(stage, run, run.method)
+            if settings.records and (run.dir / "result.json").exists():
+                log.info(
+                    "%s: records -> %s", run.method, save_method_records(settings.records, run)
+                )
         except PipelineError:
             raise
         except Exception as error:  # one failing method must not lose the others' results

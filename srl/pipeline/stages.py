@@ -59,6 +59,7 @@ class Job:
     dir: Path
     dataset: Path
     hashes: dict[str, str] = field(default_factory=dict)
+    content_hash: str | None = None  # the dataset's, once the generate step has seen it
 
 
 @dataclass

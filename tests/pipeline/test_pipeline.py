@@ -151,3 +151,34 @@ def test_report_episodes_on_the_training_evaluations_seed_are_refused(data_root,
     with pytest.raises(PipelineError, match="pipeline.report_seed=1000 is train.eval_seed too"):
         run(overrides, tmp_path)
     assert not (tmp_path / "gt").exists()  # before any compute
+
+
+def test_records_skip_a_finished_cell_on_a_fresh_machine(data_root, tmp_path, caplog):
+    records = tmp_path / "results"
+    overrides = tiny(data_root) + ["pipeline.methods=[gt,bc]", f"pipeline.records={records}"]
+    run(overrides, tmp_path / "first" / "job")
+    for method in ("gt", "bc"):
+        folder = records / "job" / method
+        assert {"result.json", "record.json", "train/summary.json", "train/config.yaml"} <= {
+            str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()
+        }
+        assert not list(folder.rglob("*.pt"))  # records, never weights
+    assert (records / "job" / "gt" / "reward" / "metrics.json").is_file()
+    assert not (records / "job" / "bc" / "reward").exists()  # BC learns no reward
+    # a fresh machine: no dataset, no runs; the records say both cells are done
+    empty = tiny(tmp_path / "no-data") + ["pipeline.methods=[gt,bc]", f"pipeline.records={records}"]
+    out = run(empty, tmp_path / "second" / "job")
+    assert out["skipped"] == ["gt:recorded", "bc:recorded"] and out["ran"] == ["report"]
+    assert not (tmp_path / "no-data").exists()  # nothing generated
+    again = load_result(tmp_path / "second" / "job" / "gt" / "result.json")
+    assert again.final == load_result(records / "job" / "gt" / "result.json").final
+    assert (
+        "| lift | features | episode | 8 | crr_mc | **gt** (ref.) | 1 |"
+        in (tmp_path / "second" / "job" / "report" / "report.md").read_text()
+    )
+    # other settings: the cell runs again and its new record replaces the old one
+    caplog.set_level("WARNING")
+    changed = overrides + ["train.steps=90"]
+    out = run(changed, tmp_path / "first" / "job")
+    assert "gt:train" in out["ran"] and "recorded with other settings" in caplog.text
+    assert load_result(records / "job" / "gt" / "result.json").evaluations[-1]["step"] == 90

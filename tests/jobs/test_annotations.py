@@ -6,7 +6,7 @@ import pytest
 
 from srl.cli.report import main
 from srl.data.annotate import annotate
-from srl.report.annotations import annotation_counts, annotation_table
+from srl.jobs.annotations import annotation_counts, annotation_table
 from tests.rewards.toy import write_toy_dataset
 
 #: 16 successful episodes (positive from step 5 or 9), then 16 failures: 320 rows.
