@@ -1,7 +1,10 @@
 # @package _global_
 # Paper Fig. 3: CRR with rewards learned from episode-level annotations (SQIL, ORIL, TGR,
-# TGR-i), against GT and BC, on the paper's four tasks from pixels, three seeds.
+# TGR-i), against GT and BC, on the paper's four tasks from pixels, three seeds; with two
+# baselines of ours, constant (R = 1) and gt_demos (the true reward on D_E only).
 #   srl-pipeline -m experiment=fig3_episode_level                        # the paper's scale (GPU)
+#   srl-pipeline -m experiment=fig3_episode_level scale=cpu obs=both \
+#       pipeline.records=results/study/fig3     # here: pixel rewards, feature policies
 #   srl-pipeline -m experiment=fig3_episode_level task=lift obs=features scale=cpu   # a CPU look
 # Seeds share one dataset per task (data.seed=0): annotations, nets and batches vary.
 defaults:
@@ -19,5 +22,5 @@ hydra:
   sweeper:
     params:
       task: box,insertion,slide,stack_banana
-      pipeline.methods: "[gt],[bc],[sqil],[oril],[tgr],[tgr_i]"
+      pipeline.methods: "[gt],[bc],[sqil],[oril],[tgr],[tgr_i],[constant],[gt_demos]"
       seed: 0,1,2

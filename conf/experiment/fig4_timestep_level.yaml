@@ -1,7 +1,8 @@
 # @package _global_
 # Paper Fig. 4: CRR with rewards learned from timestep-level annotations (sup-demo,
-# sup-and-flat: D_0, p = 1/128, per-step labels), against GT and BC.
-#   srl-pipeline -m experiment=fig4_timestep_level
+# sup-and-flat: D_0, p = scale.timestep_probability, per-step labels), against GT and BC.
+#   srl-pipeline -m experiment=fig4_timestep_level                      # the paper's scale (GPU)
+#   srl-pipeline -m experiment=fig4_timestep_level scale=cpu obs=both pipeline.records=results/study/fig4
 defaults:
   - override /obs: pixels
   - override /scale: paper

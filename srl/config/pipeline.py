@@ -19,7 +19,18 @@ log = logging.getLogger(__name__)
 #: The stages of a job, in order: each reads the outputs of the ones before it.
 STAGES = ("generate", "annotate", "reward", "relabel", "train", "evaluate", "report")
 #: The reward-learning methods, and ``bc`` (behaviour cloning on D_E, no reward).
-METHODS = ("gt", "bc", "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
+METHODS = (
+    "gt",
+    "bc",
+    "sqil",
+    "oril",
+    "tgr",
+    "tgr_i",
+    "sup_demo",
+    "sup_and_flat",
+    "constant",
+    "gt_demos",
+)
 #: Methods that learn from D_0's per-step labels: they always run on timestep supervision.
 TIMESTEP_METHODS = ("sup_demo", "sup_and_flat")
 

@@ -43,6 +43,8 @@ METHOD_LABELS: dict[str, str] = {
     "tgr_i": "TGR-i",
     "sup_demo": "sup-demo",
     "sup_and_flat": "sup-and-flat",
+    "constant": "constant R=1",
+    "gt_demos": "GT on D_E",
 }
 # One colour per method in every figure; the references are black and grey as in the paper.
 METHOD_COLORS: dict[str, str] = {
@@ -54,6 +56,8 @@ METHOD_COLORS: dict[str, str] = {
     "tgr_i": "#d62728",
     "sup_demo": "#8c564b",
     "sup_and_flat": "#1f77b4",
+    "constant": "#bcbd22",
+    "gt_demos": "#17becf",
 }
 # The agent a method is trained with unless an experiment swaps it (the D4PG comparison):
 # the presets' crr_mc (conf/experiment/).

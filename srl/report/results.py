@@ -30,7 +30,18 @@ __all__ = [
 
 SCHEMA_VERSION = 1
 # Paper order (Table 1): references first, then episode-level, then timestep-level methods.
-METHODS: tuple[str, ...] = ("gt", "bc", "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
+METHODS: tuple[str, ...] = (
+    "gt",
+    "bc",
+    "sqil",
+    "oril",
+    "tgr",
+    "tgr_i",
+    "sup_demo",
+    "sup_and_flat",
+    "constant",
+    "gt_demos",
+)
 REFERENCE_METHODS: tuple[str, ...] = ("gt", "bc")
 AGENTS: tuple[str, ...] = ("crr", "crr_mc", "bc", "d4pg")
 SUPERVISIONS: tuple[str, ...] = ("episode", "timestep")

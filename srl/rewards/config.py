@@ -13,7 +13,9 @@ from srl.metrics import METRICS
 from srl.metrics.reward_quality import Metric
 from srl.nets.precision import PrecisionChoice
 
-Method = Literal["tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt"]
+Method = Literal[
+    "tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt", "constant", "gt_demos"
+]
 Regularizer = Literal["best", "none", "pu", "nnpu", "trail"]
 T0Mode = Literal["step", "end"]
 Combine = Literal["mean", "distill"]
@@ -38,7 +40,8 @@ class RewardConfig:
 
     Attributes:
         method: ``tgr_i`` | ``tgr`` | ``oril`` | ``sqil`` | ``sup_and_flat`` |
-            ``sup_demo`` | ``gt``.
+            ``sup_demo`` | ``gt``; ``constant`` | ``gt_demos``: baselines of ours (R = 1
+            everywhere; the true reward on D_E only, 0 elsewhere).
         regularizer: oril: ``none`` (eq. 2), ``pu`` (unbiased PU with class prior
             ``eta``), ``nnpu`` (non-negative PU), ``trail`` (early frames as TRAIL's
             constraining set) or ``best`` (train ``candidates`` and keep the best on V).

@@ -1,10 +1,13 @@
-"""The ground-truth reward (the ``gt`` method): the upper bound, and CRR-GT's reward.
+"""The ground-truth reward (the ``gt`` method): the upper bound, and CRR-GT's reward; and
+the ground truth on D_E only (the ``gt_demos`` baseline).
 
 With :mod:`srl.data.annotate` and :mod:`srl.metrics`, the only code that reads the
 hidden ``gt_success`` (the success of a row's next state).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import torch
 from tensordict import TensorDictBase
@@ -15,7 +18,14 @@ from srl.rewards.models import RewardModel
 
 GT_KEY = "gt_success"
 
-__all__ = ["GT_KEY", "GroundTruthReward", "ground_truth_dataset", "row_labels"]
+__all__ = [
+    "GROUND_TRUTH_MODELS",
+    "GT_KEY",
+    "DemoGroundTruthReward",
+    "GroundTruthReward",
+    "ground_truth_dataset",
+    "row_labels",
+]
 
 
 class GroundTruthReward(RewardModel):
@@ -37,6 +47,44 @@ class GroundTruthReward(RewardModel):
 
     def config(self) -> dict:
         return {}
+
+
+class DemoGroundTruthReward(RewardModel):
+    """R = ``gt_success`` of the row on D_E's episodes, 0 on every other (the ``gt_demos``
+    baseline: the true reward where the annotators gave demonstrations, none elsewhere).
+
+    Like :class:`GroundTruthReward` it reads a dataset opened with its ground truth, and
+    like SQIL's :class:`~srl.rewards.models.DemoLookupReward` it applies to the dataset it
+    was annotated on.
+
+    Args:
+        episodes: the ids of D_E.
+    """
+
+    kind = "demo_ground_truth"
+
+    def __init__(self, episodes: Sequence[int]) -> None:
+        super().__init__()
+        self.episodes = [int(e) for e in episodes]
+        self.register_buffer(
+            "_ids", torch.tensor(self.episodes, dtype=torch.long), persistent=False
+        )
+
+    @property
+    def input_specs(self):
+        return {GT_KEY: ((1,), torch.bool), "episode": ((), None)}
+
+    def reward(self, td: TensorDictBase) -> Tensor:
+        episode = td.get("episode").long()
+        in_demos = torch.isin(episode, self._ids.to(episode.device)).unsqueeze(-1)
+        return (td.get(GT_KEY) & in_demos).float()
+
+    def config(self) -> dict:
+        return {"episodes": self.episodes}
+
+
+#: The reward models that read the hidden ground truth (relabelling opens it for them).
+GROUND_TRUTH_MODELS = (GroundTruthReward, DemoGroundTruthReward)
 
 
 def ground_truth_dataset(dataset: TrajectoryDataset, **kwargs) -> TrajectoryDataset:

@@ -1,4 +1,4 @@
-"""The seven reward-learning methods behind one interface: ``fit(annotations) -> RewardModel``.
+"""The seven reward-learning methods, and two baselines of ours, behind one interface: ``fit(annotations) -> RewardModel``.
 
 Each method is its label scheme: ``pools`` (which rows, which synthetic labels, which
 loss terms, and the paper's equation they make) and ``loss``; how a head trains on
@@ -19,10 +19,16 @@ from torch import Tensor
 from srl.data.annotate import Annotations
 from srl.metrics import RewardQuality, reward_quality, select_best
 from srl.rewards.config import RewardConfig
-from srl.rewards.ground_truth import GroundTruthReward, row_labels
+from srl.rewards.ground_truth import DemoGroundTruthReward, GroundTruthReward, row_labels
 from srl.rewards.labels import T0Error, flat_labels, tgr_labels
 from srl.rewards.losses import LossFn, nnpu_loss, pu_loss, trail_loss
-from srl.rewards.models import DemoLookupReward, MeanReward, NetReward, RewardModel
+from srl.rewards.models import (
+    ConstantReward,
+    DemoLookupReward,
+    MeanReward,
+    NetReward,
+    RewardModel,
+)
 from srl.rewards.pools import Pool, split_by_label
 from srl.rewards.relabel import source_for
 from srl.rewards.training import FitReport, HeadTrainer, TrainResult
@@ -35,6 +41,8 @@ QUALITY_KEYS = ("auc_pr", "precision", "recall", "f_score", "roc_auc")
 __all__ = [
     "METHOD_CLASSES",
     "QUALITY_KEYS",
+    "ConstantMethod",
+    "DemoGroundTruthMethod",
     "GroundTruthMethod",
     "OrilMethod",
     "RewardMethod",
@@ -437,6 +445,44 @@ class GroundTruthMethod(RewardMethod):
         return super()._fit(annotations)
 
 
+# ------------------------------------------------------- baselines the paper lacks
+class ConstantMethod(RewardMethod):
+    """``constant`` (ours, a baseline): R = 1 on every step, nothing learned or annotated.
+
+    Offline RL can do well with a reward that says nothing on some benchmarks (Shin et
+    al. 2023): where CRR with it matches CRR-GT, the task does not test the reward.
+    """
+
+    name = "constant"
+
+    def pools(self, annotations):
+        rows = annotations.rows(torch.cat([annotations.demos, annotations.unlabelled]))
+        return [Pool("all", rows, flat_labels(len(rows), 1))]
+
+    def _fit(self, annotations):
+        return ConstantReward(1.0)
+
+
+class DemoGroundTruthMethod(RewardMethod):
+    """``gt_demos`` (ours, a baseline): the true reward on D_E's steps, 0 on D_U's and on
+    every other step, nothing learned (Yu et al. 2022 label unlabelled data with zero
+    reward). It tells what the unlabelled successes add: the methods that learn from D_U
+    should beat it.
+    """
+
+    name = "gt_demos"
+
+    def pools(self, annotations):
+        e, u = annotations.rows(annotations.demos), annotations.rows(annotations.unlabelled)
+        return [
+            Pool("demos", e, row_labels(annotations.dataset, e)),
+            Pool("unlabelled", u, flat_labels(len(u), 0)),
+        ]
+
+    def _fit(self, annotations):
+        return DemoGroundTruthReward(annotations.demos.tolist())
+
+
 METHOD_CLASSES: dict[str, type[RewardMethod]] = {
     cls.name: cls
     for cls in (
@@ -447,6 +493,8 @@ METHOD_CLASSES: dict[str, type[RewardMethod]] = {
         TgrIMethod,
         SupDemoMethod,
         SupAndFlatMethod,
+        ConstantMethod,
+        DemoGroundTruthMethod,
     )
 }
 

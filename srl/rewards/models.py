@@ -264,3 +264,29 @@ class DemoLookupReward(RewardModel):
 
     def config(self) -> dict:
         return {"episodes": self.episodes}
+
+
+class ConstantReward(RewardModel):
+    """R = ``value`` on every row, whatever it holds (the ``constant`` baseline: a reward
+    that says nothing, to show how much a task's result depends on the reward at all).
+
+    Args:
+        value: the reward of every row.
+    """
+
+    kind = "constant"
+
+    def __init__(self, value: float = 1.0) -> None:
+        super().__init__()
+        self.value = float(value)
+
+    @property
+    def input_specs(self):
+        return {"episode": ((), None)}  # read for the batch's shape only
+
+    def reward(self, td: TensorDictBase) -> Tensor:
+        episode = td.get("episode")
+        return torch.full((*episode.shape, 1), self.value, device=episode.device)
+
+    def config(self) -> dict:
+        return {"value": self.value}

@@ -18,15 +18,21 @@ from srl.data import TrajectoryDataset
 from srl.data.schema import MANIFEST, Manifest, key_file
 from srl.data.storage import PARTS, content_hash, file_record, load_part, part_rows
 from srl.data.writer import DestinationError
-from srl.rewards.ground_truth import GT_KEY, GroundTruthReward, ground_truth_dataset
+from srl.rewards.ground_truth import (
+    GROUND_TRUTH_MODELS,
+    GT_KEY,
+    GroundTruthReward,
+    ground_truth_dataset,
+)
 from srl.rewards.transform import RewardRelabel
 
 __all__ = ["ground_truth_relabelled", "relabel_dataset", "source_for"]
 
 
 def source_for(transform: RewardRelabel, dataset: TrajectoryDataset) -> TrajectoryDataset:
-    """The dataset to read for ``transform``: with its ground truth for the gt model only."""
-    if isinstance(transform.model, GroundTruthReward):
+    """The dataset to read for ``transform``: with its ground truth for the models that read
+    it (:data:`~srl.rewards.ground_truth.GROUND_TRUTH_MODELS`) only."""
+    if isinstance(transform.model, GROUND_TRUTH_MODELS):
         return ground_truth_dataset(dataset)
     return dataset
 

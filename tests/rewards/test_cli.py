@@ -53,7 +53,13 @@ def test_every_method_runs_and_writes_its_outputs(toy_dir, tmp_path, method):
         assert torch.equal(rewards, truth.get("gt_success").float())
     if method == "sqil":  # 1 on D_E's 68 rows, 0 elsewhere; V (unseen) all 0
         assert float(rewards.sum()) == 68.0 and metrics["quality"]["precision"] == 0.0
-    if method not in ("gt", "sqil"):
+    if method == "constant":  # 1 everywhere, V included
+        assert bool((rewards == 1).all()) and metrics["quality"]["recall"] == 1.0
+    if method == "gt_demos":  # the truth on D_E's 68 rows (28 positive), 0 elsewhere
+        truth = TrajectoryDataset(toy_dir, with_ground_truth=True).storage.get(slice(None))
+        assert float(rewards.sum()) == 28.0
+        assert bool((rewards <= truth.get("gt_success").float()).all())
+    if method not in ("gt", "sqil", "constant", "gt_demos"):
         assert type(transform.model).__name__ in ("NetReward", "MeanReward")
         assert (out / "checkpoints").is_dir() and metrics["models"]
 

@@ -24,7 +24,10 @@ ALLOWED = {
     "data/info.py": (TOKENS, "srl-dataset-info's statistics and montage (docs/datasets.md)"),
     "cli/dataset_info.py": (TOKENS, "srl-dataset-info"),
     "rewards/ground_truth.py": (TOKENS, "the gt method's model and labels"),
-    "rewards/methods.py": (("row_labels", "GroundTruthReward"), "GroundTruthMethod (gt)"),
+    "rewards/methods.py": (
+        ("row_labels", "GroundTruthReward"),
+        "GroundTruthMethod (gt) and DemoGroundTruthMethod (gt_demos: D_E's true step labels)",
+    ),
     "rewards/relabel.py": (
         ("ground_truth_dataset", "GroundTruthReward", "GT_KEY"),
         "relabelling with the gt model (and whether a dataset's reward already is it)",

@@ -168,3 +168,32 @@ def test_methods_cite_the_papers_equation_numbers(method):
     assert f"({eq}" in METHOD_CLASSES[method].__doc__.splitlines()[0]
     conf = Path(__file__).resolve().parents[2] / "conf" / "reward" / f"{method}.yaml"
     assert f"({eq}" in conf.read_text().splitlines()[0]
+
+
+def test_constant_is_one_everywhere(toy):
+    p = pools("constant", toy)
+    check(p["all"], rows_of(DEMOS + FAILURES), 1)
+    from tensordict import TensorDict
+
+    model = make_reward_method(RewardConfig(method="constant")).fit(toy)
+    td = TensorDict({"episode": torch.tensor([0, 5, 8, 99])}, batch_size=[4])
+    assert model(td).shape == (4, 1) and model(td).reshape(-1).tolist() == [1.0] * 4
+
+
+def test_gt_demos_is_the_truth_on_d_e_and_zero_elsewhere(toy, tmp_path):
+    from srl.rewards import RewardRelabel, load_reward_model
+
+    p = pools("gt_demos", toy)
+    positive = rows_of(DEMOS, keep=lambda t, n: t >= n - 4)  # each success's last 4 rows
+    assert sorted(p["demos"].rows.tolist()) == rows_of(DEMOS)
+    got = dict(zip(p["demos"].rows.tolist(), p["demos"].targets.tolist(), strict=True))
+    assert [r for r, label in got.items() if label == 1.0] == positive
+    check(p["unlabelled"], rows_of(FAILURES), 0)
+    model = make_reward_method(RewardConfig(method="gt_demos")).fit(toy)
+    model.save(tmp_path / "model.pt")  # and back, as srl-reward's reward_model.pt
+    relabel = RewardRelabel(load_reward_model(tmp_path / "model.pt"))
+    from srl.rewards.relabel import source_for
+
+    rewards = relabel.relabel(source_for(relabel, toy.dataset)).reshape(-1)
+    # V's episode 5 is successful, but outside D_E: 0 there, as on every failure
+    assert rewards.nonzero().reshape(-1).tolist() == positive
