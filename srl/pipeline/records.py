@@ -13,6 +13,9 @@ machine and after code changes that leave those settings as they were (``record.
 which commit made it); a job whose every method is recorded does not even generate its
 dataset. ``srl-report DIR`` makes the tables from the records alone.
 
+A method that fails leaves its ``error.txt`` there instead (no ``record.json``, so the next
+run tries it again), and ``srl-report DIR`` lists it as failed, not dropped.
+
 A record made with other settings is not used: the method runs and its new record replaces
 the old one (version control keeps the old; a warning names it).
 """
@@ -32,7 +35,14 @@ from srl.report.results import ResultError, load_result
 
 log = logging.getLogger(__name__)
 
-__all__ = ["RECORD", "cell_key", "read_record", "record_dir", "save_method_records"]
+__all__ = [
+    "RECORD",
+    "cell_key",
+    "read_record",
+    "record_dir",
+    "save_method_failure",
+    "save_method_records",
+]
 
 #: The file that says a method's records are complete, and for which settings.
 RECORD = "record.json"
@@ -88,6 +98,7 @@ def save_method_records(records: str | Path, run) -> Path:
 
     folder = record_dir(records, run)
     (folder / RECORD).unlink(missing_ok=True)  # incomplete until the new one is written
+    (folder / "error.txt").unlink(missing_ok=True)  # an earlier failure of this cell
     save_records(run.stage_dir("train"), folder / "train")
     if run.reads_reward:
         save_records(RewardStage.reward_dir(run), folder / "reward")
@@ -108,3 +119,11 @@ def save_method_records(records: str | Path, run) -> Path:
     }  # fmt: skip
     write_record(folder / RECORD, json.dumps(record, indent=1).encode())
     return folder
+
+
+def save_method_failure(records: str | Path, run, error_text: str) -> Path:
+    """Writes ``run``'s failure (its traceback, the last 64 kB) as ``error.txt`` into
+    :func:`record_dir`, where ``srl-report`` lists it as failed; returns the file."""
+    path = record_dir(records, run) / "error.txt"
+    write_record(path, error_text.encode()[-(64 << 10) :])
+    return path

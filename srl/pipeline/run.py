@@ -21,7 +21,7 @@ from omegaconf import DictConfig
 from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
 from srl.jobs.generate import dataset_folder_problem, dataset_path
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
-from srl.pipeline.records import read_record, save_method_records
+from srl.pipeline.records import read_record, save_method_failure, save_method_records
 from srl.pipeline.stages import (
     METHOD_STAGES,
     GenerateStage,
@@ -264,6 +264,8 @@ def run_pipeline(
             run.dir.mkdir(parents=True, exist_ok=True)
             (run.dir / "error.txt").write_text(traceback.format_exc())
             failed[run.method] = f"{type(error).__name__}: {error}"
+            if settings.records:
+                save_method_failure(settings.records, run, traceback.format_exc())
     results = {r.method: r.dir / "result.json" for r in runs if (r.dir / "result.json").exists()}
     report = None
     if "report" in selected and results:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from srl.pipeline import PipelineError, run_pipeline
-from srl.report import load_result
+from srl.report import find_incomplete, load_result
 from tests.pipeline.conftest import make, tiny
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -109,8 +109,10 @@ def test_a_missing_dataset_with_generate_skipped_says_so(tmp_path):
 
 def test_a_failing_method_keeps_the_others_and_fails_the_job(data_root, tmp_path):
     # p = 0.1 draws one demonstration into D_E: enough for gt, not for TGR-i's two halves
+    records = tmp_path / "records"
     overrides = tiny(data_root) + [
         "pipeline.methods=[gt,tgr_i]", "supervision.probability=0.1", "supervision.budget=1",
+        f"pipeline.records={records}",
     ]  # fmt: skip
     with pytest.raises(PipelineError, match=r"1 of 2 methods failed: tgr_i: ValueError: tgr_i: "
                        r"half B of D_E is empty"):  # fmt: skip
@@ -118,6 +120,12 @@ def test_a_failing_method_keeps_the_others_and_fails_the_job(data_root, tmp_path
     assert load_result(tmp_path / "gt" / "result.json").method == "gt"
     assert "half B of D_E is empty" in (tmp_path / "tgr_i" / "error.txt").read_text()
     assert (tmp_path / "report" / "report.md").is_file()
+    # the records keep the failure, which srl-report over them lists, and no record.json
+    recorded = records / tmp_path.name / "tgr_i"
+    assert "half B of D_E is empty" in (recorded / "error.txt").read_text()
+    assert not (recorded / "record.json").exists()
+    (failed,) = [i for i in find_incomplete(records) if i.status == "failed"]
+    assert failed.path == recorded and "half B of D_E is empty" in failed.reason
 
 
 def test_an_unknown_method_fails_before_any_compute(tmp_path):
