@@ -26,6 +26,7 @@ from srl.report.results import (
     find_results,
     load_result,
 )
+from srl.report.claims import claim_cells, claims_markdown
 from srl.report.table import OPTIONAL_KEYS, group_runs, markdown_table, write_csv
 
 __all__ = ["build_report", "load_runs"]
@@ -267,6 +268,17 @@ def _markdown(
         "",
         markdown_table(rows, metric=metric),
     ]
+    cells = claim_cells(runs)
+    if any(c.verdict != "not run" for c in cells):
+        lines += [
+            "## The paper's claims",
+            "",
+            "Each of the paper's Sec. 4 claims on each task (`srl.report.claims`: the "
+            "rules, the margin and which runs they read), from the final success rates: "
+            "differences in points with their 95% Welch interval over seeds, or Pearson r.",
+            "",
+            claims_markdown(runs),
+        ]
     if incomplete:
         lines += ["## Failed and missing jobs", ""]
         lines += [f"- **{item.status}** `{item.path}`: {item.reason}" for item in incomplete]

@@ -1,0 +1,85 @@
+"""The paper's claims from a study's runs: each verdict where the numbers put it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from srl.report import build_report
+from srl.report.claims import MATCH_MARGIN, claim_cells, claims_markdown
+from srl.report.results import parse_result
+from tests.report.synthetic import result, write
+
+
+def runs_of(levels: dict[str, list[float]], task="box", agent="crr_mc", budget=1):
+    """One run per (method, seed) with the given final success rates."""
+    out = []
+    for method, values in levels.items():
+        supervision = "timestep" if method.startswith("sup") else "episode"
+        for seed, success in enumerate(values):
+            data = result(task=task, method=method, seed=seed, supervision=supervision,
+                          budget=budget, final_success=success)  # fmt: skip
+            data["agent"] = "bc" if method == "bc" else agent
+            out.append(parse_result(data, Path(f"{task}/{method}/{seed}/result.json")))
+    return out
+
+
+def verdicts(runs):
+    return {c.claim: c.verdict for c in claim_cells(runs)}
+
+
+def test_clear_numbers_give_clear_verdicts():
+    runs = runs_of({
+        "bc": [0.10, 0.12, 0.08], "sqil": [0.20, 0.22, 0.18],
+        "oril": [0.50, 0.52, 0.48], "tgr": [0.55, 0.57, 0.53], "tgr_i": [0.60, 0.62, 0.58],
+        "sup_demo": [0.30, 0.32, 0.28], "sup_and_flat": [0.62, 0.64, 0.60],
+    })  # fmt: skip
+    got = verdicts(runs)
+    assert got[1] == got[2] == got[3] == got[4] == "holds"
+    (cell,) = [c for c in claim_cells(runs) if c.claim == 1]
+    assert cell.text.startswith("tgr_i − bc: +50 pts [")  # the best learned method, named
+
+
+def test_reversed_numbers_fail_and_overlapping_ones_are_noise():
+    runs = runs_of({
+        "bc": [0.60, 0.62, 0.58], "sqil": [0.20, 0.22, 0.18], "oril": [0.30, 0.31, 0.29],
+        "tgr": [0.70, 0.72, 0.68], "tgr_i": [0.40, 0.42, 0.38],
+        "sup_demo": [0.20, 0.60, 0.40], "sup_and_flat": [0.30, 0.70, 0.45],
+    })  # fmt: skip
+    got = verdicts(runs)
+    assert got[1] == "holds"  # tgr, the best learned, beats BC and SQIL clearly
+    assert got[2] == "within noise"  # sup-and-flat above sup-demo on average, inside the spread
+    assert got[3] == "fails"  # TGR-i 30 points under TGR, well past the margin
+    assert got[4] == "within noise"  # TGR-i 3 points under a wide sup-and-flat
+
+
+def test_as_good_claims_allow_the_margin():
+    a = 0.50
+    b = a + MATCH_MARGIN / 2  # TGR-i half the margin below sup-and-flat, tight seeds
+    runs = runs_of({"tgr_i": [a, a + 0.01, a - 0.01], "sup_and_flat": [b, b + 0.01, b - 0.01]})
+    assert verdicts(runs)[4] == "holds"
+
+
+def test_missing_methods_and_single_seeds_are_said():
+    got = verdicts(runs_of({"tgr_i": [0.5], "bc": [0.1]}))
+    assert got[1] == "not run"  # no SQIL
+    assert got[2] == "not run" and got[5] == "too few seeds"
+    cells = {c.claim: c for c in claim_cells(runs_of({"tgr_i": [0.5], "sup_and_flat": [0.4]}))}
+    assert cells[4].verdict == "too few seeds" and "(n=1, 1)" in cells[4].text
+
+
+def test_side_comparisons_and_other_budgets_are_left_out():
+    study = runs_of({"tgr_i": [0.6, 0.62, 0.58], "sup_and_flat": [0.2, 0.22, 0.18]})
+    d4pg = runs_of({"tgr_i": [0.0, 0.01, 0.02]}, agent="d4pg")
+    budget8 = runs_of({"sup_and_flat": [0.9, 0.91, 0.92]}, budget=8)
+    assert verdicts(study + d4pg + budget8)[4] == verdicts(study)[4] == "holds"
+
+
+def test_the_report_has_the_claims_table(tmp_path):
+    for seed in (0, 1, 2):
+        for method in ("bc", "sqil", "oril", "tgr", "tgr_i"):
+            write(tmp_path / "runs", f"box-{method}-{seed}", result(method=method, seed=seed))
+    report = build_report(tmp_path / "runs", tmp_path / "out")
+    text = report["report_md"].read_text()
+    assert "## The paper's claims" in text
+    assert "| 1. Offline RL with learnt rewards outperforms BC" in text
+    assert claims_markdown(report["rows"][0].runs).startswith("| claim | box |")
