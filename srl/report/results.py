@@ -29,7 +29,9 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-# Paper order (Table 1): references first, then episode-level, then timestep-level methods.
+# Paper order (Table 1): references first, then episode-level, then timestep-level methods,
+# then our baselines. srl.config.METHODS in the same order: the layers keep the report from
+# importing the config (tests/report/test_results.py checks that the two agree).
 METHODS: tuple[str, ...] = (
     "gt",
     "bc",

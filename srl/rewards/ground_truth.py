@@ -7,14 +7,12 @@ hidden ``gt_success`` (the success of a row's next state).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import torch
 from tensordict import TensorDictBase
 from torch import Tensor
 
 from srl.data import TrajectoryDataset
-from srl.rewards.models import RewardModel
+from srl.rewards.models import DemoLookupReward, RewardModel
 
 GT_KEY = "gt_success"
 
@@ -49,13 +47,13 @@ class GroundTruthReward(RewardModel):
         return {}
 
 
-class DemoGroundTruthReward(RewardModel):
+class DemoGroundTruthReward(DemoLookupReward):
     """R = ``gt_success`` of the row on D_E's episodes, 0 on every other (the ``gt_demos``
     baseline: the true reward where the annotators gave demonstrations, none elsewhere).
 
-    Like :class:`GroundTruthReward` it reads a dataset opened with its ground truth, and
-    like SQIL's :class:`~srl.rewards.models.DemoLookupReward` it applies to the dataset it
-    was annotated on.
+    SQIL's lookup of the row's ``episode`` (:class:`~srl.rewards.models.DemoLookupReward`,
+    so it applies to the dataset it was annotated on) times the ground truth, which it
+    reads like :class:`GroundTruthReward` from a dataset opened with it.
 
     Args:
         episodes: the ids of D_E.
@@ -63,24 +61,12 @@ class DemoGroundTruthReward(RewardModel):
 
     kind = "demo_ground_truth"
 
-    def __init__(self, episodes: Sequence[int]) -> None:
-        super().__init__()
-        self.episodes = [int(e) for e in episodes]
-        self.register_buffer(
-            "_ids", torch.tensor(self.episodes, dtype=torch.long), persistent=False
-        )
-
     @property
     def input_specs(self):
-        return {GT_KEY: ((1,), torch.bool), "episode": ((), None)}
+        return {GT_KEY: ((1,), torch.bool), **super().input_specs}
 
     def reward(self, td: TensorDictBase) -> Tensor:
-        episode = td.get("episode").long()
-        in_demos = torch.isin(episode, self._ids.to(episode.device)).unsqueeze(-1)
-        return (td.get(GT_KEY) & in_demos).float()
-
-    def config(self) -> dict:
-        return {"episodes": self.episodes}
+        return super().reward(td) * td.get(GT_KEY).float()
 
 
 #: The reward models that read the hidden ground truth (relabelling opens it for them).

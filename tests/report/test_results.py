@@ -115,3 +115,10 @@ def test_an_empty_directory_is_an_error(tmp_path):
 def test_a_missing_directory_is_an_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="is not a directory"):
         find_results(tmp_path / "nope")
+
+
+def test_the_report_knows_every_method_the_pipeline_runs():
+    from srl.config import METHODS as PIPELINE_METHODS
+    from srl.report.results import METHODS
+
+    assert METHODS == PIPELINE_METHODS  # kept twice by the layer rules; one order
