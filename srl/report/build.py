@@ -9,6 +9,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
+from srl.report.claims import claim_cells, claims_markdown
 from srl.report.figures import (
     METRIC_LABELS,
     budget_figures,
@@ -26,7 +27,6 @@ from srl.report.results import (
     find_results,
     load_result,
 )
-from srl.report.claims import claim_cells, claims_markdown
 from srl.report.table import OPTIONAL_KEYS, group_runs, markdown_table, write_csv
 
 __all__ = ["build_report", "load_runs"]
