@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 from srl.jobs.generate import generate_config
-from srl.pipeline.cache import code_version
+from srl.pipeline.cache import code_version, read_marker
 from srl.records import save_records, write_record
 from srl.report.results import ResultError, load_result
 
@@ -42,6 +42,7 @@ __all__ = [
     "record_dir",
     "save_method_failure",
     "save_method_records",
+    "stage_seconds",
 ]
 
 #: The file that says a method's records are complete, and for which settings.
@@ -115,10 +116,22 @@ def save_method_records(records: str | Path, run) -> Path:
     record = {
         "key": key, "settings": settings, "code": code_version(), "time": time.time(),
         "job": str(run.job.dir), "dataset": str(run.job.dataset),
-        "dataset_hash": run.job.content_hash,
+        "dataset_hash": run.job.content_hash, "stage_seconds": stage_seconds(run),
     }  # fmt: skip
     write_record(folder / RECORD, json.dumps(record, indent=1).encode())
     return folder
+
+
+def stage_seconds(run) -> dict[str, float]:
+    """Wall seconds of each of ``run``'s stages as its ``done.json`` says (the time of the
+    run that made the output: a stage the cache skipped keeps its first run's), for a
+    study's compute table."""
+    out = {}
+    for stage in ("annotate", "reward", "relabel", "train", "evaluate"):
+        marker = read_marker(run.stage_dir(stage))
+        if marker is not None and "seconds" in marker:
+            out[stage] = float(marker["seconds"])
+    return out
 
 
 def save_method_failure(records: str | Path, run, error_text: str) -> Path:

@@ -5,6 +5,7 @@ Writes ``report.md`` (table, figures, notes), ``report.csv`` and ``figures/*.png
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
@@ -62,6 +63,34 @@ def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult
     for error in errors:
         log.warning("skipped %s", error)
     return runs, errors
+
+
+def compute_lines(root: Path) -> list[str]:
+    """The compute of the recorded methods under ``root`` (``record.json``'s
+    ``stage_seconds``, :mod:`srl.pipeline.records`), summed per stage, as markdown lines;
+    ``[]`` when there is no record."""
+    totals: dict[str, float] = {}
+    n = 0
+    for path in sorted(Path(root).rglob("record.json")):
+        try:
+            seconds = json.loads(path.read_text()).get("stage_seconds") or {}
+        except (OSError, ValueError):
+            continue
+        n += 1
+        for stage, value in seconds.items():
+            totals[stage] = totals.get(stage, 0.0) + float(value)
+    if not totals:
+        return []
+    rows = [f"| {stage} | {value / 3600:.2f} |" for stage, value in totals.items()]
+    return [
+        f"Wall hours per stage over the {n} recorded methods (`record.json`: the seconds of "
+        "the run that made each stage's output, one thread per job).",
+        "",
+        "| stage | hours |",
+        "| --- | --- |",
+        *rows,
+        f"| all | {sum(totals.values()) / 3600:.2f} |",
+    ]
 
 
 def final_source(runs: list[RunResult]) -> str:
@@ -268,6 +297,9 @@ def _markdown(
         "",
         markdown_table(rows, metric=metric),
     ]
+    compute = compute_lines(root)
+    if compute:
+        lines += ["## Compute", "", *compute, ""]
     cells = claim_cells(runs)
     if any(c.verdict != "not run" for c in cells):
         lines += [

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from srl.pipeline import PipelineError, run_pipeline
-from srl.report import find_incomplete, load_result
+from srl.report import build_report, find_incomplete, load_result
 from tests.pipeline.conftest import make, tiny
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -172,6 +172,9 @@ def test_records_skip_a_finished_cell_on_a_fresh_machine(data_root, tmp_path, ca
         }
         assert not list(folder.rglob("*.pt"))  # records, never weights
     assert (records / "job" / "gt" / "reward" / "metrics.json").is_file()
+    seconds = json.loads((records / "job" / "gt" / "record.json").read_text())["stage_seconds"]
+    assert set(seconds) == {"annotate", "reward", "relabel", "train", "evaluate"}
+    assert seconds["train"] > 0
     assert not (records / "job" / "bc" / "reward").exists()  # BC learns no reward
     # a fresh machine: no dataset, no runs; the records say both cells are done
     empty = tiny(tmp_path / "no-data") + ["pipeline.methods=[gt,bc]", f"pipeline.records={records}"]
@@ -184,6 +187,8 @@ def test_records_skip_a_finished_cell_on_a_fresh_machine(data_root, tmp_path, ca
         "| lift | features | episode | 8 | crr_mc | **gt** (ref.) | 1 |"
         in (tmp_path / "second" / "job" / "report" / "report.md").read_text()
     )
+    on_records = build_report(records, tmp_path / "report")  # the records alone
+    assert on_records["n_runs"] == 2 and "| train |" in on_records["report_md"].read_text()
     # other settings: the cell runs again and its new record replaces the old one
     caplog.set_level("WARNING")
     changed = overrides + ["train.steps=90"]
