@@ -8,7 +8,7 @@ defaults:
   - override /obs: pixels
   - override /scale: paper
   - override /supervision: episode
-  - override /agent: crr
+  - override /agent: crr  # the paper's CRR (Wang et al.), beside crr_mc's Fig. 3
   - _self_
 
 data:

@@ -100,9 +100,11 @@ def test_every_experiment_names_its_agent_and_why(hydra_ctx, experiment):
     lines = (CONF / "experiment" / f"{experiment}.yaml").read_text().splitlines()
     (line,) = [line for line in lines if line.strip().startswith("- override /agent:")]
     choice, _, why = line.split(":", 1)[1].partition("#")
-    assert choice.strip() == "crr_mc" and why.strip()  # the CRR that learns on this data
+    # the CRR that learns on this data; fig3_paper_crr is the paper's CRR beside it
+    expected = "crr" if experiment == "fig3_paper_crr" else "crr_mc"
+    assert choice.strip() == expected and why.strip()
     cfg = compose("pipeline", overrides=[f"experiment={experiment}"])
-    assert validate(cfg)["agent"].name == "crr_mc"
+    assert validate(cfg)["agent"].name == expected
     if experiment == "supp_crr_vs_d4pg":  # its sweep compares the agents
         assert cfg_hydra(experiment).sweeper.params.agent == "crr_mc,d4pg"
 
