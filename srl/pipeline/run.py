@@ -227,6 +227,14 @@ def run_pipeline(
             "episodes would start where the training evaluations (what a checkpoint choice "
             "sees) did. Give them different seeds."
         )
+    if settings.records:
+        try:
+            Path(settings.records).mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise PipelineError(
+                f"pipeline.records={settings.records}: cannot keep records there ({error}); "
+                "give a folder this job may write."
+            ) from None
     _plain_start_method()
     methods = job_methods(settings.methods, groups["reward"].method, groups["agent"].name)
     log.info("methods: %s", ", ".join(methods))
@@ -265,7 +273,10 @@ def run_pipeline(
             (run.dir / "error.txt").write_text(traceback.format_exc())
             failed[run.method] = f"{type(error).__name__}: {error}"
             if settings.records:
-                save_method_failure(settings.records, run, traceback.format_exc())
+                try:
+                    save_method_failure(settings.records, run, traceback.format_exc())
+                except OSError as record_error:  # the failure is in the log and error.txt
+                    log.error("%s: its failure could not be recorded: %s", run.method, record_error)
     results = {r.method: r.dir / "result.json" for r in runs if (r.dir / "result.json").exists()}
     report = None
     if "report" in selected and results:

@@ -195,3 +195,12 @@ def test_records_skip_a_finished_cell_on_a_fresh_machine(data_root, tmp_path, ca
     out = run(changed, tmp_path / "first" / "job")
     assert "gt:train" in out["ran"] and "recorded with other settings" in caplog.text
     assert load_result(records / "job" / "gt" / "result.json").evaluations[-1]["step"] == 90
+
+
+def test_records_in_a_file_are_refused_before_any_compute(data_root, tmp_path):
+    blocker = tmp_path / "results"
+    blocker.write_text("not a folder")
+    overrides = tiny(data_root) + ["pipeline.methods=[gt]", f"pipeline.records={blocker}/fig3"]
+    with pytest.raises(PipelineError, match=f"pipeline.records={blocker}/fig3: cannot keep"):
+        run(overrides, tmp_path / "job")
+    assert not (tmp_path / "job" / "gt").exists() and blocker.read_text() == "not a folder"
