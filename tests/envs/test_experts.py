@@ -126,3 +126,22 @@ def test_box_wrist_command_is_continuous_where_the_grasp_twins_swap():
     assert np.sign(below) == np.sign(fast) == -np.sign(above)  # back to the nearer twin
     assert sign_below == sign and sign_above == -sign
     env.close()
+
+
+@pytest.mark.parametrize("task", ["stack_banana", "box"])
+def test_the_hand_cloud_does_not_depend_on_the_episode_it_was_first_computed_in(task):
+    """The expert caches its hand's collision points (TCP frame) across episodes: made in
+    whichever episode came first, they must be the same bytes, or a generation resumed at
+    another episode writes other expert actions than one that never stopped."""
+    env = make_env(task, obs="features", seed=0, expert=True)
+    expert = env.expert
+    open_q = expert.open_qs[0]
+    td = env.reset()
+    first = expert._hand_cloud(open_q)
+    for _ in range(30):  # the arm elsewhere, the fingers moved
+        td["action"] = td["expert_action"]
+        td = env.step(td)["next"]
+    expert._clouds = {}  # as a fresh worker has it
+    again = expert._hand_cloud(open_q)
+    env.close()
+    assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True))

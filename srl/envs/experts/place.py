@@ -172,16 +172,17 @@ class ClearGraspPlaceExpert(PickPlaceExpert):
     def _hand_cloud(self, open_q: float) -> tuple[np.ndarray, np.ndarray]:
         """Hand collision-mesh vertices (N, 3) and the grip site (3,), in the TCP frame.
 
-        Computed on a private ``MjData`` with the fingers at ``open_q``, so the episode's
-        state is never touched.
+        Computed on a private ``MjData`` at the model's reference pose (``qpos0``) with the
+        fingers at ``open_q``, so the episode's state is never touched and the cached points
+        depend on the model and ``open_q`` alone, to the last bit: made in whichever episode
+        first asks, a generation resumed at another episode writes the same bytes.
         """
         physics = self.env.physics
         model = physics.model.ptr
         if self._cloud_model is not model:  # the model was recompiled
             self._clouds, self._cloud_model = {}, model
         if open_q not in self._clouds:
-            data = mujoco.MjData(model)
-            data.qpos[:] = physics.data.qpos
+            data = mujoco.MjData(model)  # its qpos is the model's qpos0
             data.qpos[physics.bind(self.task.hand.joints).qposadr.astype(int)] = open_q
             mujoco.mj_kinematics(model, data)
             tcp = data.site_xpos[self.ctl.tcp_id]
