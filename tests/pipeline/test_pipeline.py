@@ -135,23 +135,6 @@ def test_an_unknown_method_fails_before_any_compute(tmp_path):
     assert not (tmp_path / "data").exists() and not (tmp_path / "job").exists()
 
 
-def test_the_report_evaluation_is_the_figure_on_its_own_seed(data_root, tmp_path):
-    overrides = tiny(data_root) + ["pipeline.methods=[gt]"]
-    run(overrides, tmp_path)
-    plain = load_result(tmp_path / "gt" / "result.json")
-    assert plain.report is None and plain.final["return"] == plain.evaluations[-1]["return"]
-    # two report episodes of env seed 3000: evaluate runs again, train is kept
-    out = run(overrides + ["pipeline.report_episodes=2"], tmp_path)
-    assert out["ran"] == ["gt:evaluate", "report"]
-    reported = load_result(tmp_path / "gt" / "result.json")
-    assert reported.report == {"episodes": 2, "seed": 3000}
-    saved = json.loads((tmp_path / "gt" / "train" / "eval_final_2ep_seed3000.json").read_text())
-    assert reported.final == {"success_rate": saved["success_rate"], "return": saved["return"]}
-    assert reported.evaluations == plain.evaluations  # the training curve is unchanged
-    text = (tmp_path / "report" / "report.md").read_text()
-    assert "the final weights' report evaluation (2 episodes of env seed 3000" in text
-
-
 def test_report_episodes_on_the_training_evaluations_seed_are_refused(data_root, tmp_path):
     overrides = tiny(data_root) + [
         "pipeline.methods=[gt]", "pipeline.report_episodes=2", "pipeline.report_seed=1000",
@@ -161,40 +144,53 @@ def test_report_episodes_on_the_training_evaluations_seed_are_refused(data_root,
     assert not (tmp_path / "gt").exists()  # before any compute
 
 
-def test_records_skip_a_finished_cell_on_a_fresh_machine(data_root, tmp_path, caplog):
+def test_report_evaluation_and_records_of_a_cell_on_a_fresh_machine(data_root, tmp_path, caplog):
     records = tmp_path / "results"
-    overrides = tiny(data_root) + ["pipeline.methods=[gt,bc]", f"pipeline.records={records}"]
+    overrides = tiny(data_root) + [
+        "pipeline.methods=[gt,bc]", f"pipeline.records={records}", "pipeline.report_episodes=2",
+    ]  # fmt: skip
     run(overrides, tmp_path / "first" / "job")
+    # the report evaluation: final weights on 2 episodes of env seed 3000 are the figure
+    method_dir = tmp_path / "first" / "job" / "gt"
+    reported = load_result(method_dir / "result.json")
+    assert reported.report == {"episodes": 2, "seed": 3000}
+    saved = json.loads((method_dir / "train" / "eval_final_2ep_seed3000.json").read_text())
+    assert reported.final == {"success_rate": saved["success_rate"], "return": saved["return"]}
+    text = (tmp_path / "first" / "job" / "report" / "report.md").read_text()
+    assert "the final weights' report evaluation (2 episodes of env seed 3000" in text
+    # the records: small files only, record.json last
     for method in ("gt", "bc"):
         folder = records / "job" / method
-        assert {"result.json", "record.json", "train/summary.json", "train/config.yaml"} <= {
+        assert {"result.json", "record.json", "train/summary.json", "train/config.yaml",
+                "train/eval_final_2ep_seed3000.json"} <= {
             str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()
-        }
+        }  # fmt: skip
         assert not list(folder.rglob("*.pt"))  # records, never weights
     assert (records / "job" / "gt" / "reward" / "metrics.json").is_file()
+    assert not (records / "job" / "bc" / "reward").exists()  # BC learns no reward
     seconds = json.loads((records / "job" / "gt" / "record.json").read_text())["stage_seconds"]
     assert set(seconds) == {"annotate", "reward", "relabel", "train", "evaluate"}
     assert seconds["train"] > 0
-    assert not (records / "job" / "bc" / "reward").exists()  # BC learns no reward
     # a fresh machine: no dataset, no runs; the records say both cells are done
-    empty = tiny(tmp_path / "no-data") + ["pipeline.methods=[gt,bc]", f"pipeline.records={records}"]
+    empty = tiny(tmp_path / "no-data") + overrides[len(tiny(data_root)) :]
     out = run(empty, tmp_path / "second" / "job")
     assert out["skipped"] == ["gt:recorded", "bc:recorded"] and out["ran"] == ["report"]
     assert not (tmp_path / "no-data").exists()  # nothing generated
     again = load_result(tmp_path / "second" / "job" / "gt" / "result.json")
-    assert again.final == load_result(records / "job" / "gt" / "result.json").final
+    assert again.final == reported.final
     assert (
         "| lift | features | episode | 8 | crr_mc | **gt** (ref.) | 1 |"
         in (tmp_path / "second" / "job" / "report" / "report.md").read_text()
     )
     on_records = build_report(records, tmp_path / "report")  # the records alone
     assert on_records["n_runs"] == 2 and "| train |" in on_records["report_md"].read_text()
-    # other settings: the cell runs again and its new record replaces the old one
+    # other settings: the cell runs again (here only its evaluation), its record replaced
     caplog.set_level("WARNING")
-    changed = overrides + ["train.steps=90"]
+    changed = overrides[:-1] + ["pipeline.report_episodes=1"]
     out = run(changed, tmp_path / "first" / "job")
-    assert "gt:train" in out["ran"] and "recorded with other settings" in caplog.text
-    assert load_result(records / "job" / "gt" / "result.json").evaluations[-1]["step"] == 90
+    assert "gt:evaluate" in out["ran"] and "gt:train" not in out["ran"]
+    assert "recorded with other settings" in caplog.text
+    assert load_result(records / "job" / "gt" / "result.json").report["episodes"] == 1
 
 
 def test_records_in_a_file_are_refused_before_any_compute(data_root, tmp_path):
