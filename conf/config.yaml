@@ -74,6 +74,13 @@ pipeline:
   report_episodes: ${scale.report_episodes}  # each policy's figure: final weights on this many episodes (0: the last training evaluation)
   report_seed: 3000   # their env seed: never train.eval_seed (the training evaluations)
   records: null       # e.g. results/study/fig3: keep each finished method's records there, skip recorded ones
+  select:            # reward-model selection on V (paper Sec. 4.4; srl.config.pipeline.SelectConfig)
+    metrics: []       # e.g. [precision, f_score, auc_pr]: per metric, the grid's best reward model trains a policy
+    grid:             # the values to try (null: as the reward group sets it); candidates: the product of those a method reads
+      lr: null        # e.g. [1e-4, 3e-4, 1e-3]; also batch_size, weight_decay, steps (all methods)
+      t0: null        # TGR, TGR-i; iterations: TGR-i
+      regularizer: null  # ORIL: e.g. [pu, nnpu, trail]; eta: its PU prior
+
 
 # The methods a job runs, joined by "+" (srl.pipeline.job_methods), for run_name.
 run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${reward.method},${agent.name}}

@@ -16,6 +16,12 @@ defaults:
 
 data:
   seed: 0
+pipeline:
+  select:  # Sec. 4.4: per metric, the best reward model on V trains a policy (docs/pipeline.md)
+    metrics: [precision, f_score, auc_pr]
+    grid:
+      lr: [1e-4, 3e-4]
+      regularizer: [pu, nnpu, trail]  # ORIL's (eq. 2's PU variants and TRAIL)
 hydra:
   sweep:
     dir: multirun/pipeline/fig3_episode_level

@@ -12,6 +12,11 @@ defaults:
 
 data:
   seed: 0
+pipeline:
+  select:  # Sec. 4.4: per metric, the best reward model on V trains a policy (docs/pipeline.md)
+    metrics: [precision, f_score, auc_pr]
+    grid:
+      lr: [1e-4, 3e-4]
 hydra:
   sweep:
     dir: multirun/pipeline/fig4_timestep_level

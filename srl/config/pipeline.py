@@ -7,12 +7,16 @@ registered on import so that every srl app's ``hydra.run.dir`` resolves.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import logging
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional
 
 from omegaconf import OmegaConf
+
+from srl.metrics import METRICS
+from srl.rewards.config import LEARNED_METHODS, RewardConfig, reads_option
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +38,15 @@ METHODS = (
 #: Methods that learn from D_0's per-step labels: they always run on timestep supervision.
 TIMESTEP_METHODS = ("sup_demo", "sup_and_flat")
 
-__all__ = ["METHODS", "STAGES", "TIMESTEP_METHODS", "PipelineConfig", "job_methods"]
+__all__ = [
+    "METHODS",
+    "STAGES",
+    "TIMESTEP_METHODS",
+    "PipelineConfig",
+    "SelectConfig",
+    "SelectGrid",
+    "job_methods",
+]
 
 
 def _check_names(key: str, values, allowed) -> None:
@@ -43,6 +55,104 @@ def _check_names(key: str, values, allowed) -> None:
             raise ValueError(f"{key}: {value!r} is not allowed; choose from: {', '.join(allowed)}.")
     if len(set(values)) != len(values):
         raise ValueError(f"{key} lists a name twice: {list(values)}.")
+
+
+@dataclass
+class SelectGrid:
+    """``pipeline.select.grid``: the values of each reward option that model selection tries
+    (``null``: the option stays as the ``reward`` group sets it). The paper's sweep
+    (Sec. 4.4): ORIL's regulariser, TGR's t0, learning rate and batch size.
+
+    Attributes:
+        lr, batch_size, weight_decay, steps: every learned reward reads them.
+        t0: TGR and TGR-i (eq. 3).
+        iterations: TGR-i's refinement iterations (eq. 5-6).
+        regularizer, eta: ORIL's regulariser (eq. 2 and its PU variants) and PU class prior.
+        flat_weight: sup-and-flat's weight of eq. 8's flat term.
+    """
+
+    # OmegaConf reads typing.Optional and typing.List, which type-check each value.
+    lr: Optional[list[float]] = None  # noqa: UP045
+    batch_size: Optional[list[int]] = None  # noqa: UP045
+    weight_decay: Optional[list[float]] = None  # noqa: UP045
+    steps: Optional[list[int]] = None  # noqa: UP045
+    t0: Optional[list[int]] = None  # noqa: UP045
+    iterations: Optional[list[int]] = None  # noqa: UP045
+    regularizer: Optional[list[str]] = None  # noqa: UP045
+    eta: Optional[list[float]] = None  # noqa: UP045
+    flat_weight: Optional[list[float]] = None  # noqa: UP045
+
+    def __post_init__(self) -> None:
+        for key, values in self.items():
+            if not values:
+                raise ValueError(f"pipeline.select.grid.{key} is empty: give values, or null.")
+            if len(set(values)) != len(values):
+                raise ValueError(f"pipeline.select.grid.{key} lists a value twice: {values}.")
+            for value in values:  # the reward group's own range checks
+                try:
+                    RewardConfig(**{key: value})
+                except ValueError as error:
+                    raise ValueError(f"pipeline.select.grid.{key}: {error}") from None
+
+    def items(self) -> list[tuple[str, list]]:
+        """``(option, values)`` of the options it varies, in declaration order."""
+        return [
+            (f.name, list(getattr(self, f.name)))
+            for f in dataclasses.fields(self)
+            if getattr(self, f.name) is not None
+        ]
+
+
+@dataclass
+class SelectConfig:
+    """``pipeline.select``: reward-model selection on V (paper Sec. 4.4, "Model selection").
+
+    With ``metrics`` given, each learned-reward method (:data:`LEARNED_METHODS`) of a job
+    trains one reward model per setting of ``grid`` (its candidates, in
+    ``<method>/candidates/<setting>/``), picks per metric the candidate that scores best
+    on V, and trains and evaluates a policy from each pick (once per distinct pick) into
+    ``<method>/best-<metric>/``, whose ``result.json`` names the metric and the setting.
+    A method reads only the grid's options it has (``t0`` for TGR and TGR-i, ``eta`` and
+    ``regularizer`` for ORIL; ``lr``, ``batch_size`` and the others for all): one with
+    none of them has one candidate, which every metric picks. GT, BC and the fixed
+    baselines are not selected.
+
+    Attributes:
+        metrics: the V metrics that each pick a model (``[precision, f_score, auc_pr]``, the
+            paper's); empty: no selection, one reward model per method as configured.
+        grid: the values to try per option (:class:`SelectGrid`); the candidates are the
+            product of those a method reads.
+    """
+
+    metrics: list[str] = field(default_factory=list)
+    grid: SelectGrid = field(default_factory=SelectGrid)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.grid, dict):
+            self.grid = SelectGrid(**self.grid)
+        _check_names("pipeline.select.metrics", self.metrics, METRICS)
+        if self.grid.items() and not self.metrics:
+            raise ValueError(
+                "pipeline.select.grid is set but pipeline.select.metrics is empty: name the "
+                "metrics that pick among the grid's models (e.g. [precision, f_score, auc_pr])."
+            )
+
+    @property
+    def active(self) -> bool:
+        return bool(self.metrics)
+
+    def selects(self, method: str) -> bool:
+        """Whether ``method``'s reward model is chosen among candidates."""
+        return self.active and method in LEARNED_METHODS
+
+    def candidates(self, method: str) -> list[dict[str, Any]]:
+        """The settings ``method`` tries: the product of the grid's options it reads, in
+        the grid's order (``[{}]``: none of them, one candidate as configured)."""
+        settings: list[dict[str, Any]] = [{}]
+        for key, values in self.grid.items():
+            if reads_option(method, key):
+                settings = [{**done, key: value} for done in settings for value in values]
+        return settings
 
 
 @dataclass
@@ -66,6 +176,7 @@ class PipelineConfig:
         records: a folder (e.g. ``results/study/fig3``) that keeps each finished method's
             records and whose records skip a method already done with the same settings,
             on any machine (:mod:`srl.pipeline.records`); ``null``: none.
+        select: reward-model selection on V (:class:`SelectConfig`); off by default.
     """
 
     methods: Optional[list[str]] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
@@ -75,8 +186,11 @@ class PipelineConfig:
     report_episodes: int = 0
     report_seed: int = 3000
     records: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    select: SelectConfig = field(default_factory=SelectConfig)
 
     def __post_init__(self) -> None:
+        if isinstance(self.select, dict):
+            self.select = SelectConfig(**self.select)
         if self.report_episodes < 0:
             raise ValueError(f"pipeline.report_episodes must be >= 0, got {self.report_episodes}.")
         if self.report_seed < 0:

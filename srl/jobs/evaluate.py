@@ -23,7 +23,7 @@ from srl.evaluation import evaluate
 from srl.jobs.train import RUN_CONFIG, build, make_policy_env
 from srl.trainers import Agent
 
-__all__ = ["evaluate_run", "load_agent", "load_weights", "run_config"]
+__all__ = ["evaluate_run", "evaluation_path", "load_agent", "load_weights", "run_config"]
 
 log = logging.getLogger(__name__)
 
@@ -109,6 +109,11 @@ def load_agent(
     return schemas, load_weights(agent, weights_path, run_dir)
 
 
+def evaluation_path(run_dir: str | Path, weights: str | Path, episodes: int, seed: int) -> Path:
+    """The file :func:`evaluate_run` writes for these weights, episodes and env seed."""
+    return Path(run_dir) / f"eval_{Path(weights).stem}_{episodes}ep_seed{seed}.json"
+
+
 def evaluate_run(
     run_dir: str | Path,
     *,
@@ -159,7 +164,7 @@ def evaluate_run(
         result = evaluate(agent.policy, env, episodes)
     finally:
         env.close()
-    output = run_dir / f"eval_{weights.stem}_{episodes}ep_seed{seed}.json"
+    output = evaluation_path(run_dir, weights, episodes, seed)
     out = {
         "run_dir": str(run_dir), "weights": str(weights), "episodes": episodes, "seed": seed,
         "success_rate": result.success_rate, "return": result.return_mean,

@@ -52,20 +52,29 @@ RECORD = "record.json"
 def cell_key(run) -> tuple[str, dict]:
     """``(key, settings)`` of a :class:`~srl.pipeline.stages.MethodRun`: the sha256 of the
     settings that decide its result (no code version), and those settings."""
+    from srl.config import validate
     from srl.pipeline.stages import METHOD_STAGES
 
+    source = run.base if run.base is not None else run  # a pick: its method before selection
     settings = {
         "method": run.method,
-        "generate": generate_config(run.cfg).content(),
-        **{stage.name: stage.config(run) for stage in METHOD_STAGES if stage.applies(run)},
+        "generate": generate_config(source.cfg).content(),
+        **{stage.name: stage.config(source) for stage in METHOD_STAGES if stage.applies(source)},
     }
+    if run.selected_by is not None:  # the grid and the metric decide which model it gets
+        select = validate(source.cfg)["pipeline"].select
+        settings["select"] = {
+            "metric": run.selected_by,
+            "candidates": select.candidates(run.method),
+        }
     blob = json.dumps(settings, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest(), json.loads(blob)
 
 
 def record_dir(records: str | Path, run) -> Path:
-    """Where ``run``'s records go: ``<records>/<job folder name>/<method>``."""
-    return Path(records) / run.job.dir.name / run.method
+    """Where ``run``'s records go: ``<records>/<job folder name>/<method>`` (a selection's
+    pick: ``.../<method>/best-<metric>``)."""
+    return Path(records) / run.job.dir.name / run.dir.relative_to(run.job.dir)
 
 
 def read_record(records: str | Path, run) -> Path | None:
@@ -100,6 +109,8 @@ def save_method_records(records: str | Path, run) -> Path:
     folder = record_dir(records, run)
     (folder / RECORD).unlink(missing_ok=True)  # incomplete until the new one is written
     (folder / "error.txt").unlink(missing_ok=True)  # an earlier failure of this cell
+    if run.base is not None:  # a pick: its method's earlier failure is not this run's
+        (record_dir(records, run.base) / "error.txt").unlink(missing_ok=True)
     save_records(run.stage_dir("train"), folder / "train")
     if run.reads_reward:
         save_records(RewardStage.reward_dir(run), folder / "reward")
@@ -110,8 +121,10 @@ def save_method_records(records: str | Path, run) -> Path:
     try:
         load_result(result)
     except ResultError as error:
-        raise ValueError(f"{run.method}: its result.json cannot be recorded: {error}") from None
+        raise ValueError(f"{run.label}: its result.json cannot be recorded: {error}") from None
     write_record(folder / "result.json", result.read_bytes())
+    if run.selected_by is not None:  # every candidate's V scores: what the pick was made from
+        write_record(folder / "selection.json", (run.base.dir / "selection.json").read_bytes())
     key, settings = cell_key(run)
     record = {
         "key": key, "settings": settings, "code": code_version(), "time": time.time(),
@@ -122,15 +135,38 @@ def save_method_records(records: str | Path, run) -> Path:
     return folder
 
 
+def _seconds(folder: Path) -> float | None:
+    marker = read_marker(folder)
+    return float(marker["seconds"]) if marker is not None and "seconds" in marker else None
+
+
 def stage_seconds(run) -> dict[str, float]:
     """Wall seconds of each of ``run``'s stages as its ``done.json`` says (the time of the
     run that made the output: a stage the cache skipped keeps its first run's), for a
-    study's compute table."""
+    study's compute table.
+
+    A selection's picks share work, and each second is counted once over them: the first
+    metric's pick holds every candidate's annotate and reward seconds, the first pick of a
+    candidate its relabel and train seconds, every pick its own evaluate seconds."""
+    stages = ("annotate", "reward", "relabel", "train", "evaluate")
+    if run.selected_by is None:
+        found = {stage: _seconds(run.stage_dir(stage)) for stage in stages}
+        return {stage: seconds for stage, seconds in found.items() if seconds is not None}
+    from srl.config import validate
+    from srl.report.results import CANDIDATES_DIR
+
+    metrics = validate(run.base.cfg)["pipeline"].select.metrics
+    picks = json.loads((run.base.dir / "selection.json").read_text())["picks"]
+    owner = next(m for m in metrics if picks[m] == picks[run.selected_by])
+    owned = ["evaluate"] + (["relabel", "train"] if owner == run.selected_by else [])
     out = {}
-    for stage in ("annotate", "reward", "relabel", "train", "evaluate"):
-        marker = read_marker(run.stage_dir(stage))
-        if marker is not None and "seconds" in marker:
-            out[stage] = float(marker["seconds"])
+    for stage in owned:
+        if (seconds := _seconds(run.stage_dir(stage))) is not None:
+            out[stage] = seconds
+    if run.selected_by == metrics[0]:
+        for stage in ("annotate", "reward"):
+            found = [_seconds(c / stage) for c in sorted((run.base.dir / CANDIDATES_DIR).iterdir())]
+            out[stage] = sum(s for s in found if s is not None)
     return out
 
 

@@ -7,6 +7,8 @@ method into ``<job dir>/<method>/``, then the report over the job folder.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import multiprocessing
 import shutil
@@ -16,10 +18,12 @@ from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
+from srl.config.pipeline import MAX_EXTRA, SelectConfig
 from srl.jobs.generate import dataset_folder_problem, dataset_path
+from srl.metrics import RewardQuality, select_best
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
 from srl.pipeline.records import read_record, save_method_failure, save_method_records
 from srl.pipeline.stages import (
@@ -28,8 +32,10 @@ from srl.pipeline.stages import (
     Job,
     MethodRun,
     ReportStage,
+    RewardStage,
     Stage,
 )
+from srl.report.results import CANDIDATES_DIR
 
 log = logging.getLogger(__name__)
 
@@ -167,24 +173,96 @@ class _Runner:
             job.hashes["generate"] = config_hash("generate", {"content_hash": content_hash})
 
 
-def _recorded(records: str | None, runs: list[MethodRun], runner: _Runner) -> dict[str, Path]:
-    """The methods whose cell ``records`` holds for their current settings (method ->
-    recorded result.json); each one's result is put in its method folder, where the job's
-    report reads it, unless that folder has its own."""
+def _recorded(records: str | None, targets: list[MethodRun], runner: _Runner) -> dict[str, Path]:
+    """The runs whose cell ``records`` holds for their current settings (label -> recorded
+    result.json); each one's result is put in its folder, where the job's report reads it,
+    unless that folder has its own."""
     if not records:
         return {}
     out = {}
-    for run in runs:
+    for run in targets:
         path = read_record(records, run)
         if path is None:
             continue
-        out[run.method] = path
-        runner.skipped.append(f"{run.method}:recorded")
-        log.info("%s: recorded in %s, skipped", run.method, path.parent)
+        out[run.label] = path
+        runner.skipped.append(f"{run.label}:recorded")
+        log.info("%s: recorded in %s, skipped", run.label, path.parent)
         if not (run.dir / "result.json").exists():
             run.dir.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, run.dir / "result.json")
     return out
+
+
+def setting_tag(setting: dict) -> str:
+    """A candidate's folder name: ``lr=0.0001,t0=50`` (``as-configured`` for the empty
+    setting; a hash when long)."""
+    if not setting:
+        return "as-configured"
+    tag = ",".join(
+        f"{key}={json.dumps(value, separators=(',', ':')).strip(chr(34))}"
+        for key, value in setting.items()
+    )
+    tag = tag.replace("%", "%25").replace("/", "%2F")
+    if len(tag) > MAX_EXTRA:
+        return "setting-" + hashlib.sha256(tag.encode()).hexdigest()[:10]
+    return tag
+
+
+def selection_runs(
+    base: MethodRun, select: SelectConfig
+) -> tuple[list[MethodRun], list[MethodRun]]:
+    """``base``'s reward-model candidates (one per setting of the grid it reads, each
+    validated) and its picks, one per metric, whose models are chosen by :func:`choose`."""
+    candidates = []
+    for setting in select.candidates(base.method):
+        cfg = base.cfg.copy()
+        for key, value in setting.items():
+            OmegaConf.update(cfg, f"reward.{key}", value, merge=False)
+        try:
+            validate(cfg)
+        except ValueError as error:
+            raise PipelineError(f"{base.method}: candidate {setting}: {error}") from None
+        tag = setting_tag(setting)
+        candidates.append(
+            MethodRun(base.method, cfg, base.dir / CANDIDATES_DIR / tag, base.job,
+                      selection={"candidate": tag, "setting": setting})
+        )  # fmt: skip
+    picks = [
+        MethodRun(base.method, base.cfg, base.dir / f"best-{metric}", base.job,
+                  selected_by=metric, base=base)
+        for metric in select.metrics
+    ]  # fmt: skip
+    return candidates, picks
+
+
+def choose(base: MethodRun, candidates: list[MethodRun], picks: list[MethodRun]) -> dict:
+    """Gives each pick the candidate whose reward model scored best on V by its metric
+    (ties to the first in string order, :func:`srl.metrics.select_best`): its config and
+    its stages' folders. Writes ``<method>/selection.json``; returns what it holds."""
+    scores = {}
+    for candidate in candidates:
+        metrics = RewardStage.reward_dir(candidate) / "metrics.json"
+        scores[candidate.selection["candidate"]] = json.loads(metrics.read_text())["quality"]
+    qualities = {tag: RewardQuality(**quality) for tag, quality in scores.items()}
+    by_tag = {c.selection["candidate"]: c for c in candidates}
+    chosen = {}
+    for pick in picks:
+        tag = select_best(qualities, pick.selected_by)
+        winner = by_tag[tag]
+        pick.cfg = winner.cfg
+        pick.stage_dirs = {
+            s: winner.stage_dir(s) for s in ("annotate", "reward", "relabel", "train")
+        }
+        pick.selection = {
+            "candidate": tag, "setting": winner.selection["setting"],
+            "candidates": len(candidates), "scores": scores,
+        }  # fmt: skip
+        chosen[pick.selected_by] = tag
+        log.info("%s: best by %s on V: %s", base.method, pick.selected_by, tag)
+    summary = {"picks": chosen, "scores": scores}
+    base.dir.mkdir(parents=True, exist_ok=True)
+    (base.dir / "selection.json").write_text(json.dumps(summary, indent=1))
+    return summary
 
 
 def _plain_start_method() -> None:
@@ -242,42 +320,61 @@ def run_pipeline(
     job.dir.mkdir(parents=True, exist_ok=True)
     selected = settings.selected
     runner = _Runner(job, selected, list(settings.force))
-    # Every method's config composes and validates before the first stage runs.
-    runs = []
+    # Every method's config (and every selection candidate's) composes and validates
+    # before the first stage runs.
+    select = settings.select
+    units: list[tuple[MethodRun, list[MethodRun], list[MethodRun]]] = []
     for method in methods:
         method_cfg = compose_method(cfg, list(overrides), method, config_name=config_name)
         validate(method_cfg)
-        runs.append(MethodRun(method, method_cfg, job.dir / method, job))
-    recorded = _recorded(settings.records, runs, runner)
-    pending = [run for run in runs if run.method not in recorded]
+        run = MethodRun(method, method_cfg, job.dir / method, job)
+        if select.selects(method):
+            units.append((run, *selection_runs(run, select)))
+        else:
+            units.append((run, [], [run]))
+    targets = [target for _, _, unit_targets in units for target in unit_targets]
+    recorded = _recorded(settings.records, targets, runner)
+    pending = [u for u in units if any(t.label not in recorded for t in u[2])]
     if pending:
         runner.generate()
     failed: dict[str, str] = {}
-    for run in pending:
-        run.hashes["generate"] = job.hashes.get("generate")
-        if run.hashes["generate"] is None:
-            run.hashes.pop("generate")
-        (run.dir / "error.txt").unlink(missing_ok=True)  # a past failure: not this run's
+    for base, candidates, unit_targets in pending:
+        (base.dir / "error.txt").unlink(missing_ok=True)  # a past failure: not this run's
         try:
-            for stage in METHOD_STAGES:
-                runner.stage(stage, run, run.method)
-            if settings.records and (run.dir / "result.json").exists():
-                log.info(
-                    "%s: records -> %s", run.method, save_method_records(settings.records, run)
-                )
+            for run in [*candidates, *unit_targets]:
+                run.hashes["generate"] = job.hashes.get("generate")
+                if run.hashes["generate"] is None:
+                    run.hashes.pop("generate")
+            for candidate in candidates:  # its reward model only; the picks train policies
+                for stage in METHOD_STAGES[:2]:
+                    runner.stage(stage, candidate, candidate.label)
+            if candidates:
+                choose(base, candidates, unit_targets)
+            for run in unit_targets:
+                if run.label in recorded:
+                    continue
+                (run.dir / "error.txt").unlink(missing_ok=True)
+                for stage in METHOD_STAGES:
+                    runner.stage(stage, run, run.label)
+                if settings.records and (run.dir / "result.json").exists():
+                    log.info(
+                        "%s: records -> %s", run.label, save_method_records(settings.records, run)
+                    )
         except PipelineError:
             raise
         except Exception as error:  # one failing method must not lose the others' results
-            log.error("%s failed: %s", run.method, error)
-            run.dir.mkdir(parents=True, exist_ok=True)
-            (run.dir / "error.txt").write_text(traceback.format_exc())
-            failed[run.method] = f"{type(error).__name__}: {error}"
+            log.error("%s failed: %s", base.method, error)
+            base.dir.mkdir(parents=True, exist_ok=True)
+            (base.dir / "error.txt").write_text(traceback.format_exc())
+            failed[base.method] = f"{type(error).__name__}: {error}"
             if settings.records:
                 try:
-                    save_method_failure(settings.records, run, traceback.format_exc())
+                    save_method_failure(settings.records, base, traceback.format_exc())
                 except OSError as record_error:  # the failure is in the log and error.txt
-                    log.error("%s: its failure could not be recorded: %s", run.method, record_error)
-    results = {r.method: r.dir / "result.json" for r in runs if (r.dir / "result.json").exists()}
+                    log.error(
+                        "%s: its failure could not be recorded: %s", base.method, record_error
+                    )
+    results = {r.label: r.dir / "result.json" for r in targets if (r.dir / "result.json").exists()}
     report = None
     if "report" in selected and results:
         stage = ReportStage()

@@ -72,6 +72,21 @@ class MethodRun:
     job: Job
     hashes: dict[str, str] = field(default_factory=dict)
     resume: bool = False  # set by the runner when an interrupted train stage continues
+    #: stage -> folder, for the stages another run did (a pick's annotate ... train are its
+    #: candidate's); the others are ``dir/<stage>``.
+    stage_dirs: dict[str, Path] = field(default_factory=dict)
+    #: model selection (``pipeline.select``): the metric that picked this run's reward model
+    #: and ``{"candidate", "setting", "candidates", "grid"}``; ``None``: no selection.
+    selected_by: str | None = None
+    selection: dict | None = None
+    #: a pick's method run before selection (what decides its result with the grid)
+    base: MethodRun | None = None
+
+    @property
+    def label(self) -> str:
+        """How the log and errors name this run: the method, and the pick's metric or the
+        candidate's folder."""
+        return str(self.dir.relative_to(self.job.dir))
 
     @property
     def agent(self) -> str:
@@ -83,7 +98,7 @@ class MethodRun:
         return validate(self.cfg)["agent"].reads_reward
 
     def stage_dir(self, stage: str) -> Path:
-        return self.dir / stage
+        return self.stage_dirs.get(stage, self.dir / stage)
 
 
 class Stage:
@@ -275,18 +290,27 @@ class EvaluateStage(Stage):
         return {"report_episodes": settings.report_episodes, "report_seed": settings.report_seed}
 
     def run(self, run: MethodRun) -> dict:
-        from srl.jobs.evaluate import evaluate_run
+        from srl.jobs.evaluate import evaluate_run, evaluation_path
 
         settings = validate(run.cfg)["pipeline"]
         report = None
         if settings.report_episodes:
-            report = evaluate_run(
-                run.stage_dir("train"), episodes=settings.report_episodes,
-                seed=settings.report_seed,
-            )  # fmt: skip
+            train_dir = run.stage_dir("train")
+            episodes, seed = settings.report_episodes, settings.report_seed
+            done = evaluation_path(train_dir, "final.pt", episodes, seed)
+            if run.selection is not None and _newer(done, train_dir / "final.pt"):
+                # another metric picked the same candidate: its policy is evaluated already
+                report = {**json.loads(done.read_text()), "output": str(done)}
+            else:
+                report = evaluate_run(train_dir, episodes=episodes, seed=seed)
         result = method_result(run, report)
         (run.dir / "result.json").write_text(json.dumps(result, indent=1))
         return {"final": result["final"]}
+
+
+def _newer(path: Path, than: Path) -> bool:
+    """Whether ``path`` exists and was written after ``than`` (which exists)."""
+    return path.is_file() and than.is_file() and path.stat().st_mtime >= than.stat().st_mtime
 
 
 def method_result(run: MethodRun, report: dict | None = None) -> dict:
@@ -329,6 +353,8 @@ def method_result(run: MethodRun, report: dict | None = None) -> dict:
         "reward_iterations": iterations,
         "evaluations": evaluations,
         "final": {k: float(final[k]) for k in ("success_rate", "return")},
+        "selected_by": run.selected_by,
+        "selection": run.selection,
         "report": None
         if report is None
         else {k: report[k] for k in ("episodes", "seed", "weights", "successes")},

@@ -10,7 +10,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from srl.report.claims import claim_cells, claims_markdown
+from srl.report.claims import CLAIM_PICK, claim_cells, claims_markdown
 from srl.report.figures import (
     METRIC_LABELS,
     budget_figures,
@@ -307,7 +307,13 @@ def _markdown(
             "",
             "Each of the paper's Sec. 4 claims on each task (`srl.report.claims`: the "
             "rules, the margin and which runs they read), from the final success rates: "
-            "differences in points with their 95% Welch interval over seeds, or Pearson r.",
+            "differences in points with their 95% Welch interval over seeds, or Pearson r."
+            + (
+                f" Reward models picked on V: each method's best by {CLAIM_PICK} (the other "
+                "metrics' picks are in the table above)."
+                if any(r.selected_by for r in runs)
+                else ""
+            ),
             "",
             claims_markdown(runs),
         ]

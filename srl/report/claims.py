@@ -34,9 +34,17 @@ from dataclasses import dataclass
 
 from scipy import stats
 
-from srl.report.results import RunResult
+from srl.report.results import RunResult, distinct_policies
 
-__all__ = ["CLAIMS", "MATCH_MARGIN", "ClaimCell", "claim_cells", "claim_runs", "claims_markdown"]
+__all__ = [
+    "CLAIMS",
+    "CLAIM_PICK",
+    "MATCH_MARGIN",
+    "ClaimCell",
+    "claim_cells",
+    "claim_runs",
+    "claims_markdown",
+]
 
 #: How far below (in success rate) TGR-i may be and still be "among the top" or "match".
 MATCH_MARGIN = 0.10
@@ -144,7 +152,7 @@ def _claim3(runs, task) -> ClaimCell:
 def _claim5(runs, task, metric: str = "auc_pr") -> ClaimCell:
     pts = [
         (r.reward_quality[metric], r.final["return"])
-        for r in runs
+        for r in distinct_policies(runs)
         if r.task == task and r.reward_quality is not None and r.method not in ("gt", "bc")
     ]
     if len(pts) < 4:
@@ -160,10 +168,16 @@ def _claim5(runs, task, metric: str = "auc_pr") -> ClaimCell:
     )
 
 
+#: Under model selection, the claims compare each method's reward model picked by this
+#: metric (the paper's headline metric); runs without selection count as they are.
+CLAIM_PICK = "auc_pr"
+
+
 def claim_runs(runs: Sequence[RunResult], agent: str | None = None) -> list[RunResult]:
     """The runs the claims read: budget 1x, BC's and those of one RL ``agent`` (default the
-    most common among the runs that are not BC's: the study's, not a side comparison's)."""
-    runs = [r for r in runs if r.budget == 1]
+    most common among the runs that are not BC's: the study's, not a side comparison's),
+    and of a selection's picks those by :data:`CLAIM_PICK`."""
+    runs = [r for r in runs if r.budget == 1 and r.selected_by in (None, CLAIM_PICK)]
     if agent is None:
         agents = Counter(r.agent for r in runs if r.method != "bc")
         agent = agents.most_common(1)[0][0] if agents else None

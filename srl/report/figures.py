@@ -19,7 +19,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from srl.metrics import pearson
-from srl.report.results import METHODS, REFERENCE_METHODS, RunResult
+from srl.report.results import METHODS, REFERENCE_METHODS, RunResult, distinct_policies
 from srl.report.stats import mean_ci
 
 __all__ = [
@@ -73,7 +73,9 @@ CURVE_VALUES: dict[str, str] = {"return": "return", "success_rate": "success rat
 SUBPLOT_SIZE = (4.4, 3.3)  # inches per task panel
 DPI = 130
 # Set-up fields that split curve figures into separate files when they vary across runs.
-PANEL_KEYS: tuple[str, ...] = ("supervision", "budget", "obs_policy", "obs_reward", "scale")
+PANEL_KEYS: tuple[str, ...] = (
+    "supervision", "budget", "obs_policy", "obs_reward", "scale", "selected_by",
+)  # fmt: skip
 
 
 def _label(method: str, agent: str) -> str:
@@ -200,7 +202,9 @@ def reference_runs(
     GT does not depend on the labels' kind or budget, so where the panel's set-up has no
     GT run, the task's GT runs of one other set-up (the one with the most runs, same
     obs_policy and scale) stand in. BC learns from D_E, so it is only drawn exactly.
+    Neither has a reward model to select: a panel's ``selected_by`` does not apply to them.
     """
+    panel = {k: v for k, v in panel.items() if k != "selected_by"}
     chosen = []
     for method in REFERENCE_METHODS:
         mine = [r for r in runs if r.method == method and r.task == task]
@@ -242,8 +246,12 @@ def _seed_text(counts: Sequence[int]) -> str:
 
 def _panel_title(panel: dict[str, object]) -> str:
     parts = [f"{panel['supervision']}-level labels", f"budget {panel['budget']}x"]
-    parts += [f"{k} {panel[k]}" for k in panel if k not in ("supervision", "budget")]
-    return ", ".join(parts)
+    parts += [f"{k} {panel[k]}" for k in panel if k not in ("supervision", "budget", "selected_by")]
+    title = ", ".join(parts)
+    if panel.get("selected_by"):  # a line of its own: the title must fit one panel's width
+        metric = panel["selected_by"]
+        title += f"\neach reward model the best on V by {METRIC_LABELS.get(metric, metric)}"
+    return title
 
 
 def _panel_slug(panel: dict[str, object]) -> str:
@@ -311,7 +319,13 @@ def curve_figures(
 
 
 def _scored(runs: Sequence[RunResult], metric: str) -> list[RunResult]:
-    return [r for r in runs if r.reward_quality is not None and metric in r.reward_quality]
+    """The runs with a reward score, one per policy (a model picked by several metrics
+    trained one policy, which counts once)."""
+    return [
+        r
+        for r in distinct_policies(runs)
+        if r.reward_quality is not None and metric in r.reward_quality
+    ]
 
 
 def correlations(

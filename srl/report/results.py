@@ -8,18 +8,20 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 __all__ = [
     "AGENTS",
+    "CANDIDATES_DIR",
     "METHODS",
     "QUALITY_METRICS",
     "SCHEMA_VERSION",
     "SUPERVISIONS",
     "Incomplete",
+    "distinct_policies",
     "ResultError",
     "RunResult",
     "find_incomplete",
@@ -77,6 +79,15 @@ class RunResult:
     #: the evaluation ``final`` is from: ``{"episodes", "seed"}`` of the pipeline's report
     #: evaluation; ``None``: the last training evaluation (and in result files before it).
     report: dict[str, int] | None = None
+    #: model selection (``pipeline.select``): the V metric whose best candidate this run's
+    #: reward model is, and the setting that won; ``None`` without selection.
+    selected_by: str | None = None
+    setting: dict[str, Any] | None = None
+
+
+#: The folder of a method's reward-model candidates under model selection: they train
+#: reward models only, so they leave no result.json and are not incomplete.
+CANDIDATES_DIR = "candidates"
 
 
 class _Checker:
@@ -180,6 +191,16 @@ def parse_result(data: Any, path: Path) -> RunResult:
         report = c.mapping(report, "report")
         report = {k: c.integer(report, k, "report.") for k in ("episodes", "seed")}
 
+    selected_by = data.get("selected_by")  # optional: result files before selection have none
+    if selected_by is not None:
+        selected_by = c.string(data, "selected_by", choices=QUALITY_METRICS)
+    setting = None
+    if data.get("selection") is not None:
+        selection = c.mapping(data["selection"], "selection")
+        setting = dict(c.mapping(c.get(selection, "setting", "selection."), "selection.setting"))
+    if (selected_by is None) != (setting is None):
+        raise c.fail("selection", "and 'selected_by' must be given together (or neither)")
+
     reward_dir = c.get(data, "reward_dir", "")
     if reward_dir is not None and not isinstance(reward_dir, str):
         raise c.fail("reward_dir", f"must be a string or null, got {reward_dir!r}")
@@ -202,7 +223,22 @@ def parse_result(data: Any, path: Path) -> RunResult:
         train_dir=c.string(data, "train_dir"),
         reward_dir=reward_dir,
         report=report,
+        selected_by=selected_by,
+        setting=setting,
     )
+
+
+def distinct_policies(runs: Sequence[RunResult]) -> list[RunResult]:
+    """``runs`` with one run per trained policy (``train_dir``), the first of each: under
+    model selection one candidate picked by several metrics has a result per metric but
+    one policy, which a correlation must count once."""
+    seen: set[str] = set()
+    out = []
+    for run in runs:
+        if run.train_dir not in seen:
+            seen.add(run.train_dir)
+            out.append(run)
+    return out
 
 
 def load_result(path: Path) -> RunResult:
@@ -303,6 +339,8 @@ def find_incomplete(root: Path) -> list[Incomplete]:
     methods = {p.parent for p in root.rglob("error.txt")}
     for name in ("done.json", "started.json"):
         methods |= {p.parent.parent for p in root.rglob(name) if p.parent.name in METHOD_STAGES}
+    # a selection's candidates train reward models only: their picks (best-<metric>) report
+    methods = {m for m in methods if m.parent.name != CANDIDATES_DIR}
     out: list[Incomplete] = []
     for method in sorted(methods):
         result, error = method / "result.json", method / "error.txt"

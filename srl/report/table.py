@@ -1,7 +1,9 @@
 """Runs grouped over seeds into table rows, written as markdown and CSV.
 
 A row is one (task, obs_policy, supervision, budget, agent, method) cell of the paper's
-figures, with the final success rate, return and reward metrics averaged over its seeds.
+figures, with the final success rate, return and reward metrics averaged over its seeds;
+under model selection (``pipeline.select``) each metric's pick is a row of its own
+(``selected_by``).
 """
 
 from __future__ import annotations
@@ -28,9 +30,10 @@ GROUP_KEYS: tuple[str, ...] = (
     "method",
     "obs_reward",
     "scale",
+    "selected_by",
 )
 SHOWN_KEYS: tuple[str, ...] = ("task", "obs_policy", "supervision", "budget", "agent", "method")
-OPTIONAL_KEYS: tuple[str, ...] = ("obs_reward", "scale")
+OPTIONAL_KEYS: tuple[str, ...] = ("obs_reward", "scale", "selected_by")
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,7 @@ def _order(row_key: dict[str, object]) -> tuple:
         row_key["scale"],
         rank,
         row_key["agent"],
+        str(row_key["selected_by"] or ""),
     )
 
 
@@ -115,7 +119,7 @@ def markdown_table(rows: Sequence[Row], *, metric: str = "auc_pr") -> str:
     for row in rows:
         method = str(row.key["method"])
         shown_method = f"**{method}** (ref.)" if method in ("gt", "bc") else method
-        cells = [shown_method if k == "method" else str(row.key[k]) for k in keys]
+        cells = [shown_method if k == "method" else str(row.key[k] or "-") for k in keys]
         cells += [
             str(len(row.runs)),
             format_interval(row.success),

@@ -24,7 +24,41 @@ REGULARIZERS: tuple[str, ...] = get_args(Regularizer)
 T0_MODES: tuple[str, ...] = get_args(T0Mode)
 COMBINES: tuple[str, ...] = get_args(Combine)
 
-__all__ = ["COMBINES", "METHODS", "REGULARIZERS", "T0_MODES", "RewardConfig"]
+__all__ = [
+    "COMBINES",
+    "LEARNED_METHODS",
+    "METHODS",
+    "METHOD_OPTIONS",
+    "REGULARIZERS",
+    "T0_MODES",
+    "RewardConfig",
+    "reads_option",
+]
+
+#: The methods that train a reward model on annotations (``gt`` reads the true reward,
+#: ``constant`` and ``gt_demos`` are fixed): what model selection chooses among.
+LEARNED_METHODS: tuple[str, ...] = ("sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
+#: Options only some methods read; every other option (``lr``, ``batch_size``,
+#: ``weight_decay``, ``hidden_dims``, ``steps``, ``augment``, ...) every learned reward reads.
+METHOD_OPTIONS: dict[str, tuple[str, ...]] = {
+    "regularizer": ("oril",),
+    "candidates": ("oril",),
+    "eta": ("oril",),
+    "nnpu_beta": ("oril",),
+    "trail_frames": ("oril",),
+    "trail_weight": ("oril",),
+    "t0": ("tgr", "tgr_i"),
+    "t0_mode": ("tgr", "tgr_i"),
+    "iterations": ("tgr_i",),
+    "combine": ("tgr_i",),
+    "flat_weight": ("sup_and_flat",),
+    "learned": ("gt",),
+}
+
+
+def reads_option(method: str, option: str) -> bool:
+    """Whether reward ``method`` reads ``reward.<option>`` (:data:`METHOD_OPTIONS`)."""
+    return method in METHOD_OPTIONS.get(option, (method,))
 
 
 def _choice(key: str, value, allowed) -> None:
