@@ -6,6 +6,9 @@ export PYTHON MUJOCO_GL
 
 ARGS ?=
 PYTEST_ARGS ?=
+# pytest-xdist: the suite's files spread over this many worker processes (one per core of
+# the 2-core CI machine); TEST_WORKERS=0 runs it in one process.
+TEST_WORKERS ?= 2
 LINT_DIRS := $(wildcard srl tests examples benchmarks scripts studies)
 BENCHMARKS := $(wildcard benchmarks/*.py)
 
@@ -27,11 +30,11 @@ lint: setup
 # pytest exits 5 when it collects no test: make treats that as a failure, on purpose.
 test: setup
 	$(PYTHON) -m ruff check $(LINT_DIRS)
-	$(PYTHON) -m pytest -m "not slow" $(PYTEST_ARGS)
+	$(PYTHON) -m pytest -m "not slow" -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 test-all: setup
 	$(PYTHON) -m ruff check $(LINT_DIRS)
-	$(PYTHON) -m pytest $(PYTEST_ARGS)
+	$(PYTHON) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 # The benchmarks compare against d3rlpy: the bench extra installs it.
 bench: setup

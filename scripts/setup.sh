@@ -64,7 +64,7 @@ spec = iu.find_spec("srl")  # must resolve to this checkout (editable install)
 here = os.path.realpath(os.path.join(os.getcwd(), "srl"))
 if spec is None or not spec.origin or os.path.dirname(os.path.realpath(spec.origin)) != here:
     sys.exit(1)
-missing = [m for m in ("torchrl", "tensordict", "dm_control", "mujoco", "hydra", "sklearn", "pytest")
+missing = [m for m in ("torchrl", "tensordict", "dm_control", "mujoco", "hydra", "sklearn", "pytest", "xdist")
            if iu.find_spec(m) is None]
 sys.exit(1 if missing else 0)
 PY

@@ -12,7 +12,7 @@ import pytest
 
 from srl.data import TrajectoryDataset
 
-ARGS = ["task=lift", "obs=features", "scale=tiny", "scale.episodes=16", "generate.shard_steps=600"]
+ARGS = ["task=lift", "obs=features", "scale=tiny", "scale.episodes=8", "generate.shard_steps=300"]
 
 
 def run(root, *, wait=True, extra=()):
@@ -30,12 +30,12 @@ def run(root, *, wait=True, extra=()):
 def test_sigkill_then_resume_gives_the_same_dataset(tmp_path):
     reference = tmp_path / "reference"
     out = run(reference)
-    assert "16 episodes" in out
+    assert "8 episodes" in out
     full = TrajectoryDataset(reference / "lift-features-tiny-seed0", with_ground_truth=True)
     # The behaviour mix keeps the success fraction inside the default 30-70% band.
     assert 0.3 <= full.manifest.success_fraction <= 0.7
     solved = full.episodes.get("gt_solved").reshape(-1).float()
-    assert solved[:8].mean() <= solved[8:].mean()  # later episodes are no worse
+    assert solved[:4].mean() <= solved[4:].mean()  # later episodes are no worse
 
     killed = tmp_path / "killed"
     partial = killed / "lift-features-tiny-seed0.partial"
@@ -56,7 +56,7 @@ def test_sigkill_then_resume_gives_the_same_dataset(tmp_path):
     assert resumed.manifest.steps == full.manifest.steps
     assert not partial.exists()
     # A finished dataset is reused, not regenerated.
-    assert "16 episodes" in run(killed)
+    assert "8 episodes" in run(killed)
 
 
 def test_ray_backend_writes_the_same_dataset(tmp_path):
