@@ -34,6 +34,7 @@ METHODS = (
     "sup_and_flat",
     "constant",
     "gt_demos",
+    "oril_i",
 )
 #: Methods that learn from D_0's per-step labels: they always run on timestep supervision.
 TIMESTEP_METHODS = ("sup_demo", "sup_and_flat")

@@ -45,6 +45,7 @@ METHOD_LABELS: dict[str, str] = {
     "sup_and_flat": "sup-and-flat",
     "constant": "constant R=1",
     "gt_demos": "GT on D_E",
+    "oril_i": "ORIL-i",
 }
 # One colour per method in every figure; the references are black and grey as in the paper.
 METHOD_COLORS: dict[str, str] = {
@@ -58,6 +59,7 @@ METHOD_COLORS: dict[str, str] = {
     "sup_and_flat": "#1f77b4",
     "constant": "#bcbd22",
     "gt_demos": "#17becf",
+    "oril_i": "#98df8a",
 }
 # The agent a method is trained with unless an experiment swaps it (the D4PG comparison):
 # the presets' crr_mc (conf/experiment/).
@@ -413,9 +415,9 @@ def metric_return_figure(
 def iteration_figure(
     runs: Sequence[RunResult], out_dir: Path, *, metric: str = "auc_pr", note: str | None = None
 ) -> Path | None:
-    """TGR-i's validation ``metric`` over refinement iterations (cf. Fig. 6).
+    """TGR-i's (and ORIL-i's) validation ``metric`` over refinement iterations (cf. Fig. 6).
 
-    One subplot per task; per set-up (budget, supervision, obs), the mean over seeds with
+    One subplot per task; per set-up (method, budget, supervision, obs), the mean over seeds with
     a shaded 95% t-interval and each seed as a thin line. Falls back to AUC-PR (always
     present) when an iteration lacks ``metric``. None when no run has iterations.
     """
@@ -424,7 +426,7 @@ def iteration_figure(
         return None
     if not all(metric in it for r in iterated for it in r.reward_iterations):
         metric = "auc_pr"
-    keys = [k for k in PANEL_KEYS if len({getattr(r, k) for r in iterated}) > 1]
+    keys = [k for k in ("method", *PANEL_KEYS) if len({getattr(r, k) for r in iterated}) > 1]
     tasks = sorted({r.task for r in iterated})
     fig, axes = _grid(len(tasks), extra_height=0.6)
     palette = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf"]
@@ -446,12 +448,12 @@ def iteration_figure(
             ]
             for points in series:
                 ax.plot(*zip(*points), color=color, linewidth=0.7, alpha=0.35)
-            label = (
-                ", ".join(
-                    f"budget {v}x" if k == "budget" else f"{k} {v}" for k, v in zip(keys, setup)
-                )
-                or METHOD_LABELS["tgr_i"]
-            )
+            label = ", ".join(
+                f"budget {v}x"
+                if k == "budget"
+                else (METHOD_LABELS.get(v, v) if k == "method" else f"{k} {v}")
+                for k, v in zip(keys, setup)
+            ) or METHOD_LABELS.get(iterated[0].method, iterated[0].method)
             _draw_mean(
                 ax,
                 series,

@@ -45,6 +45,7 @@ METHODS: tuple[str, ...] = (
     "sup_and_flat",
     "constant",
     "gt_demos",
+    "oril_i",
 )
 REFERENCE_METHODS: tuple[str, ...] = ("gt", "bc")
 AGENTS: tuple[str, ...] = ("crr", "crr_mc", "bc", "d4pg")

@@ -39,10 +39,10 @@ def reward_label(metrics: Mapping[str, Any]) -> str:
     label = method
     if method in ("tgr", "tgr_i"):
         label += f" ({cfg['t0_mode']}, t0={cfg['t0']})"
-    if method == "tgr_i" and cfg.get("combine", "mean") != "mean":
-        label += f" [{cfg['combine']}]"
-    if method == "oril":
+    if method in ("oril", "oril_i"):
         label += f" [{cfg['regularizer']}]"
+    if method in ("tgr_i", "oril_i") and cfg.get("combine", "mean") != "mean":
+        label += f" [{cfg['combine']}]"
     if method == "sup_and_flat" and cfg.get("flat_weight", 1.0) != 1.0:
         label += f" (flat weight {cfg['flat_weight']})"
     if method == "gt" and cfg.get("learned"):

@@ -14,7 +14,16 @@ from srl.metrics.reward_quality import Metric
 from srl.nets.precision import PrecisionChoice
 
 Method = Literal[
-    "tgr_i", "tgr", "oril", "sqil", "sup_and_flat", "sup_demo", "gt", "constant", "gt_demos"
+    "tgr_i",
+    "tgr",
+    "oril",
+    "sqil",
+    "sup_and_flat",
+    "sup_demo",
+    "gt",
+    "constant",
+    "gt_demos",
+    "oril_i",
 ]
 Regularizer = Literal["best", "none", "pu", "nnpu", "trail"]
 T0Mode = Literal["step", "end"]
@@ -37,20 +46,22 @@ __all__ = [
 
 #: The methods that train a reward model on annotations (``gt`` reads the true reward,
 #: ``constant`` and ``gt_demos`` are fixed): what model selection chooses among.
-LEARNED_METHODS: tuple[str, ...] = ("sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat")
+LEARNED_METHODS: tuple[str, ...] = (
+    "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat", "oril_i",
+)  # fmt: skip
 #: Options only some methods read; every other option (``lr``, ``batch_size``,
 #: ``weight_decay``, ``hidden_dims``, ``steps``, ``augment``, ...) every learned reward reads.
 METHOD_OPTIONS: dict[str, tuple[str, ...]] = {
-    "regularizer": ("oril",),
-    "candidates": ("oril",),
-    "eta": ("oril",),
-    "nnpu_beta": ("oril",),
-    "trail_frames": ("oril",),
-    "trail_weight": ("oril",),
+    "regularizer": ("oril", "oril_i"),
+    "candidates": ("oril", "oril_i"),
+    "eta": ("oril", "oril_i"),
+    "nnpu_beta": ("oril", "oril_i"),
+    "trail_frames": ("oril", "oril_i"),
+    "trail_weight": ("oril", "oril_i"),
     "t0": ("tgr", "tgr_i"),
     "t0_mode": ("tgr", "tgr_i"),
-    "iterations": ("tgr_i",),
-    "combine": ("tgr_i",),
+    "iterations": ("tgr_i", "oril_i"),
+    "combine": ("tgr_i", "oril_i"),
     "flat_weight": ("sup_and_flat",),
     "learned": ("gt",),
 }
@@ -75,11 +86,12 @@ class RewardConfig:
     Attributes:
         method: ``tgr_i`` | ``tgr`` | ``oril`` | ``sqil`` | ``sup_and_flat`` |
             ``sup_demo`` | ``gt``; ``constant`` | ``gt_demos``: baselines of ours (R = 1
-            everywhere; the true reward on D_E only, 0 elsewhere).
-        regularizer: oril: ``none`` (eq. 2), ``pu`` (unbiased PU with class prior
+            everywhere; the true reward on D_E only, 0 elsewhere); ``oril_i``, ours: TGR-i's
+            refinement (eq. 5-6) with ORIL (eq. 2) as iteration 0.
+        regularizer: oril, oril_i: ``none`` (eq. 2), ``pu`` (unbiased PU with class prior
             ``eta``), ``nnpu`` (non-negative PU), ``trail`` (early frames as TRAIL's
             constraining set) or ``best`` (train ``candidates`` and keep the best on V).
-        candidates: oril with ``regularizer=best``: the regularisers tried.
+        candidates: oril, oril_i with ``regularizer=best``: the regularisers tried.
         eta: oril PU: the class prior, the share of D_U that looks like D_E, in (0, 1).
         nnpu_beta: oril nnPU: the slack beta >= 0 of Kiryo et al. (2017).
         trail_frames: oril TRAIL: the first rows of every episode in the constraining set.
@@ -89,8 +101,9 @@ class RewardConfig:
             :func:`srl.config.validate` fills with the task's ``task.tgr_t0``.
         t0_mode: ``step``: rows ``t >= t0`` of a demonstration are positive (the paper's
             wording); ``end``: its last ``t0`` rows are (a departure from the paper).
-        iterations: tgr_i: refinement iterations i (eq. 5-6); 0 is TGR on halves.
-        combine: tgr_i: the final model. ``distill``: one fresh model trained on all of D
+        iterations: tgr_i, oril_i: refinement iterations i (eq. 5-6); 0 is TGR (ORIL) on
+            halves.
+        combine: tgr_i, oril_i: the final model. ``distill``: one fresh model trained on all of D
             with the cross-applied labels, D^A's rows scored by R^B_i and D^B's by R^A_i;
             ``mean``: (R^A_i + R^B_i) / 2 (docs/results/rewards.md, "TGR-i's final model"). The
             paper does not say how the two make one reward: both are departures.

@@ -1,4 +1,4 @@
-"""The seven reward-learning methods, and two baselines of ours, behind one interface: ``fit(annotations) -> RewardModel``.
+"""The seven reward-learning methods, ORIL-i and two baselines of ours, behind one interface: ``fit(annotations) -> RewardModel``.
 
 Each method is its label scheme: ``pools`` (which rows, which synthetic labels, which
 loss terms, and the paper's equation they make) and ``loss``; how a head trains on
@@ -44,7 +44,9 @@ __all__ = [
     "ConstantMethod",
     "DemoGroundTruthMethod",
     "GroundTruthMethod",
+    "OrilIMethod",
     "OrilMethod",
+    "RefinedMethod",
     "RewardMethod",
     "SqilMethod",
     "SupAndFlatMethod",
@@ -157,6 +159,11 @@ class RewardMethod:
         return None
 
 
+def _quality(result: TrainResult) -> RewardQuality:
+    """The V scores of a head at its selected checkpoint."""
+    return RewardQuality(**{k: result.best[k] for k in RewardQuality.__dataclass_fields__})
+
+
 # -------------------------------------------------------------------- episode level
 class SqilMethod(RewardMethod):
     """SQIL (eq. 1): r̄ = 1 on every step of D_E, 0 elsewhere, memorised, not learned."""
@@ -184,19 +191,20 @@ class OrilMethod(RewardMethod):
 
     name = "oril"
 
-    def pools(self, annotations, regularizer: str | None = None):
+    def pools(self, annotations, regularizer: str | None = None, demos=None, unlabelled=None):
+        """Eq. 2's pools on D_E and D_U (or the given ``demos`` and ``unlabelled`` episodes,
+        e.g. one half of each)."""
         regularizer = regularizer or self.config.regularizer
-        e, u = annotations.rows(annotations.demos), annotations.rows(annotations.unlabelled)
+        demos = annotations.demos if demos is None else demos
+        unlabelled = annotations.unlabelled if unlabelled is None else unlabelled
+        e, u = annotations.rows(demos), annotations.rows(unlabelled)
         pools = [
             Pool("positive", e, flat_labels(len(e), 1)),
             Pool("unlabelled", u, flat_labels(len(u), 0)),
         ]
         if regularizer == "trail":
             n = self.config.trail_frames
-            for name, ids in (
-                ("early_positive", annotations.demos),
-                ("early_unlabelled", annotations.unlabelled),
-            ):
+            for name, ids in (("early_positive", demos), ("early_unlabelled", unlabelled)):
                 t, _ = annotations.step_index(ids)
                 rows = annotations.rows(ids)[t < n]
                 pools.append(
@@ -213,24 +221,22 @@ class OrilMethod(RewardMethod):
             "trail": trail_loss(cfg.trail_weight),
         }[regularizer]
 
+    def candidates(self) -> list[str]:
+        """The regularisers fitted: ``candidates`` with ``regularizer=best``, else the one."""
+        if self.config.regularizer == "best":
+            return list(self.config.candidates)
+        return [self.config.regularizer]
+
     def _fit(self, annotations):
-        candidates = (
-            self.config.candidates
-            if self.config.regularizer == "best"
-            else [self.config.regularizer]
-        )
         models, qualities = {}, {}
-        for index, regularizer in enumerate(candidates):
+        for index, regularizer in enumerate(self.candidates()):
             tag = f"oril-{regularizer}"
             model, result = self.trainer.train(
                 annotations, self.pools(annotations, regularizer),
                 self.regularizer_loss(regularizer), tag=tag, index=index,
             )  # fmt: skip
             models[regularizer] = model
-            best = result.best
-            qualities[regularizer] = RewardQuality(
-                **{k: best[k] for k in RewardQuality.__dataclass_fields__}
-            )
+            qualities[regularizer] = _quality(result)
         self.chosen = select_best(qualities, self.config.metric)
         log.info("oril: regulariser %s has the best V %s", self.chosen, self.config.metric)
         return models[self.chosen]
@@ -263,15 +269,17 @@ class TgrMethod(RewardMethod):
         return self.tgr_pools(annotations, annotations.demos, annotations.unlabelled)
 
 
-class TgrIMethod(TgrMethod):
-    """TGR-i (eq. 5-6): A/B co-training; R^A_i learns on D^A from R^B_(i-1)'s labels.
+class RefinedMethod(RewardMethod):
+    """The paper's iterative refinement (eq. 5-6) over an episode-level method's model:
+    A/B co-training, where R^A_i learns on D^A from R^B_(i-1)'s labels.
 
-    R^A_0 and R^B_0 are TGR (eq. 4) on their halves; at each iteration every model is
-    retrained from scratch on its own half, labelled (softly) by the other half's previous
-    model (eq. 5's L_i(D^A), and L_i(D^B) likewise; their sum is eq. 6), so no model ever
-    trains on labels it produced. The result is one fresh model trained on all of D with
-    the cross-applied labels of R^A_i and R^B_i (``combine=distill``, the default), or
-    their mean (``combine=mean``).
+    Iteration 0 is the base method on each half (:meth:`initial_models`: TGR's eq. 4 for
+    TGR-i, ORIL's eq. 2 for ORIL-i); at each iteration every model is retrained from
+    scratch on its own half, labelled (softly) by the other half's previous model (eq. 5's
+    L_i(D^A), and L_i(D^B) likewise; their sum is eq. 6), so no model ever trains on
+    labels it produced. The result is one fresh model trained on all of D with the
+    cross-applied labels of R^A_i and R^B_i (``combine=distill``, the default), or their
+    mean (``combine=mean``).
 
     Departure from the paper: the paper does not say how R^A_i and R^B_i make one reward;
     ``combine=distill`` trains one more model on their cross-applied labels, ``mean``
@@ -279,7 +287,7 @@ class TgrIMethod(TgrMethod):
     (:meth:`RewardMethod.balanced`).
     """
 
-    name = "tgr_i"
+    base: ClassVar[str]  # the method iteration 0 is, on each half
     other = {"A": "B", "B": "A"}  # each half's labeller is the other half's model
 
     def __init__(self, config: RewardConfig, **kwargs) -> None:
@@ -292,39 +300,35 @@ class TgrIMethod(TgrMethod):
             "B": (annotations.demos_b, annotations.unlabelled_b),
         }
 
+    def initial_models(self, annotations, halves: dict) -> dict[str, tuple[NetReward, TrainResult]]:
+        """Iteration 0: the base method's model on each half, ``half -> (model, result)``."""
+        raise NotImplementedError
+
+    def initial_heads(self) -> int:
+        """How many heads :meth:`initial_models` trains (their seed indices come first)."""
+        return 2
+
     def _fit(self, annotations):
         halves = self.halves(annotations)
         for half, (demos, _) in halves.items():
             if len(demos) == 0:
                 raise ValueError(
-                    f"tgr_i: half {half} of D_E is empty ({len(annotations.demos)} "
+                    f"{self.name}: half {half} of D_E is empty ({len(annotations.demos)} "
                     "demonstrations); it needs at least 2; raise supervision.budget."
                 )
-        pools = {}  # both halves' TGR labels first: a t0 that fails one fails before training
-        for half, (demos, unlabelled) in halves.items():
-            try:
-                pools[half] = self.tgr_pools(annotations, demos, unlabelled)
-            except T0Error as error:
-                raise T0Error(
-                    f"tgr_i: half {half} of D_E ({len(demos)} of {len(annotations.demos)} "
-                    f"demonstrations): {error}"
-                ) from None
-        self._heads = {0: {}}
-        models: dict[str, NetReward] = {}
-        for index, half in enumerate(halves):
-            models[half], self._heads[0][half] = self.trainer.train(
-                annotations, pools[half], None, tag=f"tgr_i-{half}0", index=index,
-                labeller="tgr",
-            )  # fmt: skip
+        initial = self.initial_models(annotations, halves)
+        models = {half: model for half, (model, _) in initial.items()}
+        self._heads = {0: {half: result for half, (_, result) in initial.items()}}
         self.score_iteration(0, models, annotations)
+        offset = self.initial_heads() - 2  # refinement heads' seed indices follow iteration 0's
         for i in range(1, self.config.iterations + 1):
             new, self._heads[i] = {}, {}
             for index, half in enumerate(halves):
                 rows, targets = self.cross_labels(annotations, halves, models, [half])
                 new[half], self._heads[i][half] = self.trainer.train(
                     annotations, self.refinement_pools(f"D{half}", rows, targets, f"{half}{i}"),
-                    None, tag=f"tgr_i-{half}{i}", index=2 * i + index,
-                    labeller=f"tgr_i-{self.other[half]}{i - 1}",
+                    None, tag=f"{self.name}-{half}{i}", index=offset + 2 * i + index,
+                    labeller=f"{self.name}-{self.other[half]}{i - 1}",
                 )  # fmt: skip
             models = new
             self.score_iteration(i, models, annotations)
@@ -334,7 +338,8 @@ class TgrIMethod(TgrMethod):
         rows, targets = self.cross_labels(annotations, halves, models, ["A", "B"])
         model, _ = self.trainer.train(
             annotations, self.refinement_pools("D", rows, targets, "distilled"), None,
-            tag="tgr_i-distilled", index=2 * i + 2, labeller=f"tgr_i-A{i},tgr_i-B{i}",
+            tag=f"{self.name}-distilled", index=offset + 2 * i + 2,
+            labeller=f"{self.name}-A{i},{self.name}-B{i}",
         )  # fmt: skip
         return model
 
@@ -358,8 +363,8 @@ class TgrIMethod(TgrMethod):
         pools = self.balanced(name, rows, targets)
         if self.config.balance and len(pools) < 2:
             log.warning(
-                "tgr_i: the labels of %s lie on one side of 0.5; model %s trains on one "
-                "unbalanced pool", name, model,
+                "%s: the labels of %s lie on one side of 0.5; model %s trains on one "
+                "unbalanced pool", self.name, name, model,
             )  # fmt: skip
         return pools
 
@@ -392,6 +397,66 @@ class TgrIMethod(TgrMethod):
             }
             for row in self.iterations
         ]
+
+
+class TgrIMethod(RefinedMethod, TgrMethod):
+    """TGR-i (eq. 5-6): the refinement (:class:`RefinedMethod`) with TGR (eq. 4) on each
+    half as iteration 0."""
+
+    name, base = "tgr_i", "tgr"
+
+    def initial_models(self, annotations, halves):
+        pools = {}  # both halves' TGR labels first: a t0 that fails one fails before training
+        for half, (demos, unlabelled) in halves.items():
+            try:
+                pools[half] = self.tgr_pools(annotations, demos, unlabelled)
+            except T0Error as error:
+                raise T0Error(
+                    f"tgr_i: half {half} of D_E ({len(demos)} of {len(annotations.demos)} "
+                    f"demonstrations): {error}"
+                ) from None
+        return {
+            half: self.trainer.train(
+                annotations,
+                pools[half],
+                None,
+                tag=f"tgr_i-{half}0",
+                index=index,
+                labeller="tgr",
+            )  # fmt: skip
+            for index, half in enumerate(halves)
+        }
+
+
+class OrilIMethod(RefinedMethod, OrilMethod):
+    """ORIL-i, ours: the paper's refinement (eq. 5-6, :class:`RefinedMethod`) with ORIL
+    (eq. 2, its ``regularizer``; ``best`` picks each half's on V by ``metric``) on each half
+    as iteration 0. The paper names applying the refinement to other methods as future
+    work (Sec. 6)."""
+
+    name, base = "oril_i", "oril"
+
+    def initial_models(self, annotations, halves):
+        out, chosen_by_half = {}, {}
+        for h, (half, (demos, unlabelled)) in enumerate(halves.items()):
+            trained = {}
+            for c, regularizer in enumerate(self.candidates()):
+                trained[regularizer] = self.trainer.train(
+                    annotations, self.pools(annotations, regularizer, demos, unlabelled),
+                    self.regularizer_loss(regularizer), tag=f"oril_i-{half}0-{regularizer}",
+                    index=h * len(self.candidates()) + c, labeller="oril",
+                )  # fmt: skip
+            chosen = select_best(
+                {reg: _quality(result) for reg, (_, result) in trained.items()}, self.config.metric
+            )
+            log.info("oril_i: half %s: regulariser %s has the best V %s", half, chosen,
+                     self.config.metric)  # fmt: skip
+            out[half], chosen_by_half[half] = trained[chosen], chosen
+        self.chosen = ",".join(f"{half}:{reg}" for half, reg in chosen_by_half.items())
+        return out
+
+    def initial_heads(self) -> int:
+        return 2 * len(self.candidates())
 
 
 class SupDemoMethod(RewardMethod):
@@ -491,6 +556,7 @@ METHOD_CLASSES: dict[str, type[RewardMethod]] = {
         OrilMethod,
         TgrMethod,
         TgrIMethod,
+        OrilIMethod,
         SupDemoMethod,
         SupAndFlatMethod,
         ConstantMethod,

@@ -13,6 +13,7 @@ import pytest
 import torch
 
 import srl.rewards.training as training
+from srl.metrics import RewardQuality, select_best
 from srl.rewards import (
     NetReward,
     Pool,
@@ -124,8 +125,14 @@ def test_early_stopping_and_resume(toy, tmp_path):
     assert continued.history[:3] == result.history and continued.steps_done == 50
 
 
+REFINED = [("tgr_i", {"t0": 3}, "tgr", ""), ("oril_i", {"regularizer": "pu"}, "oril", "-pu")]
+
+
+@pytest.mark.parametrize(("name", "options", "base", "suffix"), REFINED)
 @pytest.mark.parametrize("combine", ["mean", "distill"])
-def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
+def test_refined_halves_never_leak(toy, monkeypatch, combine, name, options, base, suffix):
+    """TGR-i, and ORIL-i (ours: the same refinement over ORIL), never label a row with a
+    model that trained on it."""
     trained, scored, alive = {}, [], []  # alive: no id() is reused by a freed model
     real_train, real_score = training.train_reward, training.score_rows
 
@@ -140,7 +147,7 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
 
     monkeypatch.setattr(training, "train_reward", spy_train)
     monkeypatch.setattr(training, "score_rows", spy_score)
-    cfg = RewardConfig(method="tgr_i", t0=3, iterations=2, eval_every=30, combine=combine)
+    cfg = RewardConfig(method=name, iterations=2, eval_every=30, combine=combine, **options)
     method = make_reward_method(cfg, **FAST)
     model = method.fit(toy)
     v_rows = set(toy.rows(toy.validation).tolist())
@@ -154,16 +161,17 @@ def test_tgr_i_halves_never_leak(toy, monkeypatch, combine):
             "B": set(toy.rows(torch.cat([toy.demos_b, toy.unlabelled_b])).tolist())}  # fmt: skip
     *halves, last = method.reports
     for report in halves if distill else method.reports:
-        own = report.name[len("tgr_i-")]
+        own = report.name[len(f"{name}-")]
         other = "B" if own == "A" else "A"
         rows = set(toy.rows(torch.tensor(report.train_episodes)).tolist())
         assert rows <= half[own] and not rows & half[other]
-        assert report.labeller == "tgr" or report.labeller.startswith(f"tgr_i-{other}")
-    names = [f"tgr_i-{h}{i}" for i in range(3) for h in "AB"]
+        assert report.labeller == base or report.labeller.startswith(f"{name}-{other}")
+    names = [f"{name}-{h}0{suffix}" for h in "AB"]
+    names += [f"{name}-{h}{i}" for i in range(1, 3) for h in "AB"]
     if distill:
-        assert [r.name for r in method.reports] == [*names, "tgr_i-distilled"]
+        assert [r.name for r in method.reports] == [*names, f"{name}-distilled"]
         rows = set(toy.rows(torch.tensor(last.train_episodes)).tolist())
-        assert rows == half["A"] | half["B"] and last.labeller == "tgr_i-A2,tgr_i-B2"
+        assert rows == half["A"] | half["B"] and last.labeller == f"{name}-A2,{name}-B2"
         assert trained[id(model)] == rows and type(model).__name__ == "NetReward"
         # D^A's rows were labelled by B2 (trained on D^B only), D^B's by A2
         final = labelling[-2:]
@@ -198,6 +206,32 @@ def test_tgr_i_scores_the_combined_model_of_every_iteration(toy):
     for key in ("auc_pr", "roc_auc", "precision", "recall", "f_score"):
         assert method.iterations[-1][key] == pytest.approx(getattr(final, key), abs=1e-6)
     assert make_reward_method(RewardConfig(method="tgr", t0=3), **FAST).iterations == []
+
+
+def test_oril_i_picks_each_halfs_regulariser_on_v_and_refines(toy):
+    cfg = RewardConfig(method="oril_i", regularizer="best", candidates=["pu", "nnpu"],
+                       iterations=1, eval_every=30, combine="mean")  # fmt: skip
+    method = make_reward_method(cfg, **FAST)
+    method.fit(toy)
+    first = [r.name for r in method.reports[:4]]
+    assert first == ["oril_i-A0-pu", "oril_i-A0-nnpu", "oril_i-B0-pu", "oril_i-B0-nnpu"]
+    for half, reports in (("A", method.reports[:2]), ("B", method.reports[2:4])):
+        scores = {r.name.rsplit("-", 1)[1]: r.result.best for r in reports}
+        qualities = {reg: RewardQuality(**{k: b[k] for k in RewardQuality.__dataclass_fields__})
+                     for reg, b in scores.items()}  # fmt: skip
+        assert f"{half}:{select_best(qualities, 'auc_pr')}" in method.chosen.split(",")
+    assert [r.name for r in method.reports[4:]] == ["oril_i-A1", "oril_i-B1"]
+    assert [row["iteration"] for row in method.iteration_report()] == [0, 1]
+
+
+@pytest.mark.parametrize("name", ["tgr_i", "oril_i"])
+def test_refinement_with_an_empty_half_of_d_e_says_to_raise_the_budget(toy, name):
+    empty = dataclasses.replace(toy, demos_b=toy.demos_b[:0])
+    method = make_reward_method(RewardConfig(method=name, t0=3), **FAST)
+    with pytest.raises(
+        ValueError, match=rf"{name}: half B of D_E is empty .* raise supervision.budget"
+    ):
+        method.fit(empty)
     cfg = RewardConfig(method="tgr_i", t0=3, iterations=1, eval_every=30, combine="distill")
     method = make_reward_method(cfg, **FAST)
     distilled = method.fit(toy)
