@@ -36,6 +36,7 @@ FIGURES: dict[str, tuple[str, ...]] = {
     "fig6": ("fig6_tgr_i_iterations",),
     "supp_crr_vs_d4pg": ("supp_crr_vs_d4pg",),
     "supp_budgets": ("supp_budgets",),
+    "beyond_refinement": ("beyond_refinement",),  # ours: ORIL-i beside ORIL, TGR, TGR-i
 }
 
 

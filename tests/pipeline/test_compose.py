@@ -33,7 +33,7 @@ def test_the_groups_of_the_design_have_their_options():
     assert options("experiment") == sorted([
         "quickstart", "fig3_episode_level", "fig3_paper_crr", "fig4_timestep_level",
         "fig5_reward_vs_return",
-        "fig6_tgr_i_iterations", "supp_crr_vs_d4pg", "supp_budgets",
+        "fig6_tgr_i_iterations", "supp_crr_vs_d4pg", "supp_budgets", "beyond_refinement",
     ])  # fmt: skip
     assert options("reward") == sorted(["compare", *(m for m in METHODS if m != "bc")])
     assert options("agent") == ["bc", "crr", "crr_mc", "d4pg"]
