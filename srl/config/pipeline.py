@@ -35,6 +35,7 @@ METHODS = (
     "constant",
     "gt_demos",
     "oril_i",
+    "ot",
 )
 #: Methods that learn from D_0's per-step labels: they always run on timestep supervision.
 TIMESTEP_METHODS = ("sup_demo", "sup_and_flat")

@@ -46,6 +46,7 @@ METHOD_LABELS: dict[str, str] = {
     "constant": "constant R=1",
     "gt_demos": "GT on D_E",
     "oril_i": "ORIL-i",
+    "ot": "OT",
 }
 # One colour per method in every figure; the references are black and grey as in the paper.
 METHOD_COLORS: dict[str, str] = {
@@ -60,6 +61,7 @@ METHOD_COLORS: dict[str, str] = {
     "constant": "#bcbd22",
     "gt_demos": "#17becf",
     "oril_i": "#98df8a",
+    "ot": "#e377c2",
 }
 # The agent a method is trained with unless an experiment swaps it (the D4PG comparison):
 # the presets' crr_mc (conf/experiment/).

@@ -46,6 +46,7 @@ METHODS: tuple[str, ...] = (
     "constant",
     "gt_demos",
     "oril_i",
+    "ot",
 )
 REFERENCE_METHODS: tuple[str, ...] = ("gt", "bc")
 AGENTS: tuple[str, ...] = ("crr", "crr_mc", "bc", "d4pg")

@@ -24,6 +24,7 @@ Method = Literal[
     "constant",
     "gt_demos",
     "oril_i",
+    "ot",
 ]
 Regularizer = Literal["best", "none", "pu", "nnpu", "trail"]
 T0Mode = Literal["step", "end"]
@@ -47,7 +48,7 @@ __all__ = [
 #: The methods that train a reward model on annotations (``gt`` reads the true reward,
 #: ``constant`` and ``gt_demos`` are fixed): what model selection chooses among.
 LEARNED_METHODS: tuple[str, ...] = (
-    "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat", "oril_i",
+    "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat", "oril_i", "ot",
 )  # fmt: skip
 #: Options only some methods read; every other option (``lr``, ``batch_size``,
 #: ``weight_decay``, ``hidden_dims``, ``steps``, ``augment``, ...) every learned reward reads.
@@ -63,6 +64,9 @@ METHOD_OPTIONS: dict[str, tuple[str, ...]] = {
     "iterations": ("tgr_i", "oril_i"),
     "combine": ("tgr_i", "oril_i"),
     "flat_weight": ("sup_and_flat",),
+    "ot_demos": ("ot",),
+    "ot_reg": ("ot",),
+    "ot_beta": ("ot",),
     "learned": ("gt",),
 }
 
@@ -87,7 +91,8 @@ class RewardConfig:
         method: ``tgr_i`` | ``tgr`` | ``oril`` | ``sqil`` | ``sup_and_flat`` |
             ``sup_demo`` | ``gt``; ``constant`` | ``gt_demos``: baselines of ours (R = 1
             everywhere; the true reward on D_E only, 0 elsewhere); ``oril_i``, ours: TGR-i's
-            refinement (eq. 5-6) with ORIL (eq. 2) as iteration 0.
+            refinement (eq. 5-6) with ORIL (eq. 2) as iteration 0; ``ot``, ours: optimal-
+            transport labelling after Luo et al. (2023), no reward net (srl.rewards.ot).
         regularizer: oril, oril_i: ``none`` (eq. 2), ``pu`` (unbiased PU with class prior
             ``eta``), ``nnpu`` (non-negative PU), ``trail`` (early frames as TRAIL's
             constraining set) or ``best`` (train ``candidates`` and keep the best on V).
@@ -108,6 +113,9 @@ class RewardConfig:
             ``mean``: (R^A_i + R^B_i) / 2 (docs/results/rewards.md, "TGR-i's final model"). The
             paper does not say how the two make one reward: both are departures.
         learned: gt: train a classifier on the true labels of D instead of reading them.
+        ot_demos: ot: at most this many demonstrations of D_E compared (a seeded draw).
+        ot_reg: ot: the entropic regularisation of Sinkhorn's OT, > 0.
+        ot_beta: ot: R = exp(-ot_beta * transport cost of the step), > 0.
         flat_weight: sup_and_flat: the weight of eq. 8's flat term E_{D_U}[-log(1 - R)]
             (the paper's is 1).
         balance: sample positives and negatives equally where a loss term mixes them
@@ -144,6 +152,9 @@ class RewardConfig:
     combine: Combine = "distill"
     learned: bool = False
     flat_weight: float = 1.0
+    ot_demos: int = 10
+    ot_reg: float = 0.05
+    ot_beta: float = 5.0
     balance: bool = True
     lr: float = 3e-4
     weight_decay: float = 0.0
@@ -173,6 +184,13 @@ class RewardConfig:
             raise ValueError(f"reward.eta must lie in (0, 1), got {self.eta}.")
         if not self.flat_weight > 0.0:
             raise ValueError(f"reward.flat_weight must be > 0, got {self.flat_weight}.")
+        for key in ("ot_reg", "ot_beta"):
+            if not getattr(self, key) > 0.0 or not math.isfinite(getattr(self, key)):
+                raise ValueError(
+                    f"reward.{key} must be a positive number, got {getattr(self, key)}."
+                )
+        if self.ot_demos < 1:
+            raise ValueError(f"reward.ot_demos must be >= 1, got {self.ot_demos}.")
         if not self.nnpu_beta >= 0.0:
             raise ValueError(f"reward.nnpu_beta must be >= 0, got {self.nnpu_beta}.")
         _choice("t0_mode", self.t0_mode, T0_MODES)

@@ -1,4 +1,4 @@
-"""The seven reward-learning methods, ORIL-i and two baselines of ours, behind one interface: ``fit(annotations) -> RewardModel``.
+"""The seven reward-learning methods, ORIL-i and OT labelling (ours), two baselines of ours, behind one interface: ``fit(annotations) -> RewardModel``.
 
 Each method is its label scheme: ``pools`` (which rows, which synthetic labels, which
 loss terms, and the paper's equation they make) and ``loss``; how a head trains on
@@ -46,6 +46,7 @@ __all__ = [
     "GroundTruthMethod",
     "OrilIMethod",
     "OrilMethod",
+    "OtMethod",
     "RefinedMethod",
     "RewardMethod",
     "SqilMethod",
@@ -459,6 +460,42 @@ class OrilIMethod(RefinedMethod, OrilMethod):
         return 2 * len(self.candidates())
 
 
+class OtMethod(RewardMethod):
+    """OT labelling, ours after OTR (Luo et al., 2023): each row's reward from the optimal
+    coupling between its episode and the demonstrations (:mod:`srl.rewards.ot`), on the
+    standardised feature rows (``features`` and ``proprio`` of each next state); nothing is
+    learned. Up to ``ot_demos`` demonstrations of D_E (a seeded draw) are compared."""
+
+    name = "ot"
+    supervisions = ("episode",)
+
+    def pools(self, annotations):
+        return []  # no loss: the rewards are the transport's
+
+    def _fit(self, annotations):
+        from srl.rewards.nets import input_keys
+        from srl.rewards.ot import StepLookupReward, ot_rewards
+        from srl.rewards.pools import RowCache
+
+        cfg, dataset = self.config, annotations.dataset
+        rows = torch.arange(len(dataset))
+        cache = RowCache(dataset, rows, input_keys("features"), preload_bytes=1 << 40)
+        x = torch.cat([t.float().reshape(len(rows), -1) for t in cache.get(rows)], dim=1)
+        x = ((x - x.mean(0)) / (x.std(0) + 1e-6)).numpy()
+        starts = dataset.episodes.get("start").reshape(-1)
+        lengths = dataset.episodes.get("length").reshape(-1)
+        demos = annotations.demos.tolist()
+        if len(demos) > cfg.ot_demos:
+            pick = torch.randperm(len(demos), generator=torch.Generator().manual_seed(
+                self.trainer.seed))[: cfg.ot_demos]  # fmt: skip
+            demos = sorted(demos[i] for i in pick.tolist())
+        log.info("ot: %d episodes against %d demonstrations", len(starts), len(demos))
+        values = ot_rewards(x, starts.tolist(), lengths.tolist(), demos, reg=cfg.ot_reg,
+                            beta=cfg.ot_beta)  # fmt: skip
+        self.compared = demos
+        return StepLookupReward.from_table(starts, lengths, torch.from_numpy(values))
+
+
 class SupDemoMethod(RewardMethod):
     """sup-demo (eq. 7): L_sup on D_0 = D_E's per-step labels only (timestep supervision).
 
@@ -557,6 +594,7 @@ METHOD_CLASSES: dict[str, type[RewardMethod]] = {
         TgrMethod,
         TgrIMethod,
         OrilIMethod,
+        OtMethod,
         SupDemoMethod,
         SupAndFlatMethod,
         ConstantMethod,
