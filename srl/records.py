@@ -52,15 +52,22 @@ _PACKAGE_DIR = Path(__file__).resolve().parent
 @functools.cache
 def git_revision(package_dir: Path = _PACKAGE_DIR) -> str | None:
     """``git describe --always --dirty`` of the checkout holding ``package_dir`` (srl's
-    sources by default): the commit a record names; ``None`` outside a checkout (a wheel)."""
+    sources by default): the commit a record names. Outside a checkout, the commit
+    ``git archive`` wrote into ``_revision.txt`` (``export-subst``: a frozen copy made with
+    ``git archive HEAD srl conf``); ``None`` when neither says (a wheel)."""
     try:
         out = subprocess.run(
             ["git", "describe", "--always", "--dirty", "--tags"], cwd=package_dir,
             capture_output=True, text=True, timeout=10, check=True,
         )  # fmt: skip
+        return out.stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
+        pass
+    try:
+        archived = (Path(package_dir) / "_revision.txt").read_text().strip()
+    except OSError:
         return None
-    return out.stdout.strip() or None
+    return archived if archived and not archived.startswith("$Format") else None
 
 
 class RecordError(ValueError):

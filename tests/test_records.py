@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -58,3 +59,23 @@ def test_a_folder_without_records_and_an_oversized_record_are_refused(tmp_path):
     with pytest.raises(RecordError, match="eval.jsonl is .* bytes"):
         save_records(run, tmp_path / "dest")
     assert not (tmp_path / "dest").exists()  # nothing written
+
+
+def test_a_frozen_copy_made_by_git_archive_names_its_commit(tmp_path):
+    """``git archive HEAD srl`` (how a long study freezes the code it runs) fills
+    ``srl/_revision.txt``; outside a checkout the records name that commit."""
+    import subprocess
+
+    from srl.records import git_revision
+
+    root = Path(__file__).resolve().parents[1]
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root,
+                          capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    archive = subprocess.run(["git", "archive", "HEAD", "srl/_revision.txt"], cwd=root,
+                             capture_output=True, check=True).stdout  # fmt: skip
+    subprocess.run(["tar", "-x", "-C", str(tmp_path)], input=archive, check=True)
+    named = git_revision(tmp_path / "srl")
+    assert named and (head.startswith(named) or named.startswith(head))  # abbreviations
+    (tmp_path / "srl" / "_revision.txt").write_text("$Format:%h$\n")  # not substituted
+    assert git_revision(tmp_path / "srl") is None
+    assert git_revision(tmp_path) is None  # no file at all
