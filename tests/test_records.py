@@ -76,6 +76,7 @@ def test_a_frozen_copy_made_by_git_archive_names_its_commit(tmp_path):
     subprocess.run(["tar", "-x", "-C", str(tmp_path)], input=archive, check=True)
     named = git_revision(tmp_path / "srl")
     assert named and (head.startswith(named) or named.startswith(head))  # abbreviations
-    (tmp_path / "srl" / "_revision.txt").write_text("$Format:%h$\n")  # not substituted
-    assert git_revision(tmp_path / "srl") is None
+    (tmp_path / "plain").mkdir()
+    (tmp_path / "plain" / "_revision.txt").write_text("$Format:%h$\n")  # not substituted
+    assert git_revision(tmp_path / "plain") is None  # (cached per folder: another one)
     assert git_revision(tmp_path) is None  # no file at all
