@@ -3,7 +3,8 @@ from the optimal coupling between each logged episode and the demonstrations, no
 
 For an episode with observations x_0 .. x_{T-1} and a demonstration y_0 .. y_{S-1} (both
 standardised feature rows), the cost is C_tj = 1 - cos(x_t, y_j); the entropic OT plan P
-between the uniform weights of the two (POT's log-domain Sinkhorn, ``ot.sinkhorn``) moves
+between the uniform weights of the two (POT's Sinkhorn, ``ot.sinkhorn``; log-domain where the
+plain one underflows) moves
 each step's mass 1/T onto the demonstration, and step t's transport cost is
 c_t = T * sum_j C_tj P_tj (in [0, 2]). Its reward is R_t = exp(-beta * c_t), in (0, 1]:
 OTR's squashing ``alpha * exp(beta * r)`` with alpha = 1 so that R reads like the learned
@@ -35,8 +36,12 @@ def transport_rewards(
     cost = np.clip(np.nan_to_num(cost, nan=1.0), 0.0, 2.0)  # a zero row has no direction
     a = np.full(len(episode), 1.0 / len(episode))
     b = np.full(len(demo), 1.0 / len(demo))
-    # unconverged plans still meet the marginals closely enough to rank steps: no warning
-    plan = ot.sinkhorn(a, b, cost, reg, method="sinkhorn_log", numItermax=1000, warn=False)
+    # unconverged plans still meet the marginals closely enough to rank steps: no warning.
+    # Plain Sinkhorn is ~40x faster than the log-domain one, which takes over only where
+    # exp(-cost / reg) underflows (a small ot_reg) and the plain plan is not finite.
+    plan = ot.sinkhorn(a, b, cost, reg, numItermax=1000, warn=False)
+    if not np.all(np.isfinite(plan)) or plan.sum() < 0.5:
+        plan = ot.sinkhorn(a, b, cost, reg, method="sinkhorn_log", numItermax=1000, warn=False)
     per_step = len(episode) * (cost * plan).sum(axis=1)
     return np.exp(-beta * per_step)
 

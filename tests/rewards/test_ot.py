@@ -97,3 +97,10 @@ def test_the_ot_method_labels_every_row_of_the_dataset_and_saves(toy, tmp_path):
 def test_the_ot_method_refuses_timestep_supervision(toy_timestep):
     with pytest.raises(ValueError, match="reward=ot needs supervision=episode"):
         make_reward_method(RewardConfig(method="ot")).fit(toy_timestep)
+
+
+def test_a_small_regularisation_falls_back_to_the_log_domain_and_stays_finite():
+    v = RNG.normal(size=4)
+    demo, episode = v + 0.1 * RNG.normal(size=(9, 4)), -v + 0.1 * RNG.normal(size=(5, 4))
+    r = transport_rewards(episode, demo, reg=1e-4, beta=5.0)  # exp(-2 / 1e-4) underflows
+    assert np.all(np.isfinite(r)) and r.max() < 0.01
