@@ -8,6 +8,8 @@ import json
 import subprocess
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -29,6 +31,7 @@ def load_crr_updates(monkeypatch):
     return module
 
 
+@pytest.mark.slow  # a benchmark's set-up (make bench runs the benchmarks themselves)
 def test_crr_updates_generates_a_lift_dataset_when_none_exists(tmp_path, monkeypatch, capsys):
     bench = load_crr_updates(monkeypatch)
     monkeypatch.chdir(tmp_path)  # a fresh clone: no data/, no runs/

@@ -171,7 +171,8 @@ def test_data_name_is_one_folder_name():
             DataConfig(name=name)
 
 
-@pytest.mark.parametrize("fault", ["init", "step"])
+# the same mechanism at two points; the default run keeps the worker that fails mid-episode
+@pytest.mark.parametrize("fault", [pytest.param("init", marks=pytest.mark.slow), "step"])
 def test_a_failing_worker_stops_the_parent_with_its_error(tmp_path, fault):
     """In a fresh interpreter: a hang would show at its exit, which pytest's would hide."""
     proc = subprocess.run(

@@ -59,7 +59,7 @@ def test_an_unknown_grid_option_is_refused_at_composition(data_root):
 def test_each_metric_picks_the_best_candidate_and_each_pick_trains_once(data_root, tmp_path):
     records = tmp_path / "records"
     overrides = tiny(data_root) + SELECT + [
-        "pipeline.methods=[gt,tgr]", f"pipeline.records={records}", "pipeline.report_episodes=2",
+        "pipeline.methods=[bc,tgr]", f"pipeline.records={records}", "pipeline.report_episodes=2",
     ]  # fmt: skip
     job = tmp_path / "job"
     out = run_pipeline(make(overrides), job, overrides=overrides)
@@ -87,12 +87,12 @@ def test_each_metric_picks_the_best_candidate_and_each_pick_trains_once(data_roo
     picked = set(selection["picks"].values())
     trained = sorted(label for label in out["ran"] if label.endswith(":train"))
     firsts = {tag: next(m for m in METRICS if selection["picks"][m] == tag) for tag in picked}
-    assert trained == sorted(["gt:train"] + [f"tgr/best-{m}:train" for m in firsts.values()])
+    assert trained == sorted(["bc:train"] + [f"tgr/best-{m}:train" for m in firsts.values()])
     for tag in set(tags) - picked:
         assert not (job / "tgr" / "candidates" / tag / "train").exists()
-    # GT learns no reward: no selection, its result where it always was
-    gt = load_result(job / "gt" / "result.json")
-    assert gt.selected_by is None and gt.setting is None
+    # BC learns no reward: no selection, its result where it always was
+    bc = load_result(job / "bc" / "result.json")
+    assert bc.selected_by is None and bc.setting is None
     # the report: a row per pick, the candidates not listed as missing
     report = build_report(job, tmp_path / "report")
     text = report["report_md"].read_text()
@@ -114,7 +114,7 @@ def test_each_metric_picks_the_best_candidate_and_each_pick_trains_once(data_roo
     again = run_pipeline(make(overrides), tmp_path / "elsewhere" / "job", overrides=overrides)
     assert not [label for label in again["ran"] if label != "report"]
     assert sorted(again["skipped"]) == sorted(
-        ["gt:recorded"] + [f"tgr/best-{m}:recorded" for m in METRICS]
+        ["bc:recorded"] + [f"tgr/best-{m}:recorded" for m in METRICS]
     )
 
 

@@ -59,7 +59,10 @@ def test_every_method_runs_and_writes_its_outputs(toy_dir, tmp_path, method):
         truth = TrajectoryDataset(toy_dir, with_ground_truth=True).storage.get(slice(None))
         assert float(rewards.sum()) == 28.0
         assert bool((rewards <= truth.get("gt_success").float()).all())
-    if method not in ("gt", "sqil", "constant", "gt_demos"):
+    if method == "ot":  # no net: every row relabelled from the transport's table
+        assert type(transform.model).__name__ == "StepLookupReward"
+        assert torch.allclose(rewards.reshape(-1), transform.model.values)
+    if method not in ("gt", "sqil", "constant", "gt_demos", "ot"):
         assert type(transform.model).__name__ in ("NetReward", "MeanReward")
         assert (out / "checkpoints").is_dir() and metrics["models"]
 
