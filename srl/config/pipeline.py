@@ -248,15 +248,21 @@ def _supervision_tag(kind: str, methods_tag: str) -> str:
 MAX_EXTRA = 100
 
 
+def folder_name(text: str, long_prefix: str) -> str:
+    """``text`` as one folder name: "/" written %2F (and "%" itself %25), as in URLs, so a
+    path value is one folder, not nested ones; longer than :data:`MAX_EXTRA`, its hash
+    after ``long_prefix``."""
+    text = text.replace("%", "%25").replace("/", "%2F")
+    if len(text) > MAX_EXTRA:
+        return long_prefix + hashlib.sha256(text.encode()).hexdigest()[:10]
+    return text
+
+
 def _extra(override_dirname: str) -> str:
     if not override_dirname:
         return ""
-    # a path value (train.dataset=data/x, obs.encoder=runs/.../reward_model.pt) is one
-    # folder, not nested ones: "/" is written %2F (and "%" itself %25), as in URLs
-    override_dirname = override_dirname.replace("%", "%25").replace("/", "%2F")
-    if len(override_dirname) > MAX_EXTRA:  # the full list is in .hydra/overrides.yaml
-        return f",overrides={hashlib.sha256(override_dirname.encode()).hexdigest()[:10]}"
-    return f",{override_dirname}"
+    # the full list of a hashed name is in .hydra/overrides.yaml
+    return "," + folder_name(override_dirname, "overrides=")
 
 
 OmegaConf.register_new_resolver("srl_methods", _methods_tag, replace=True)

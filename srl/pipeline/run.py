@@ -7,7 +7,6 @@ method into ``<job dir>/<method>/``, then the report over the job folder.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import multiprocessing
@@ -21,7 +20,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
 from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
-from srl.config.pipeline import MAX_EXTRA, SelectConfig
+from srl.config.pipeline import SelectConfig, folder_name
 from srl.jobs.generate import dataset_folder_problem, dataset_path
 from srl.metrics import RewardQuality, select_best
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
@@ -202,10 +201,7 @@ def setting_tag(setting: dict) -> str:
         f"{key}={json.dumps(value, separators=(',', ':')).strip(chr(34))}"
         for key, value in setting.items()
     )
-    tag = tag.replace("%", "%25").replace("/", "%2F")
-    if len(tag) > MAX_EXTRA:
-        return "setting-" + hashlib.sha256(tag.encode()).hexdigest()[:10]
-    return tag
+    return folder_name(tag, "setting-")
 
 
 def selection_runs(
