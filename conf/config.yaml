@@ -68,7 +68,7 @@ demo:
 # (pipeline.methods, left to its schema's null: [bc] with agent=bc, else [reward.method];
 # reward=compare, the built-in default, sets it to [gt, bc, tgr_i, sup_and_flat].)
 pipeline:
-  stages: [generate, annotate, reward, relabel, train, evaluate, report]
+  stages: [generate, annotate, reward, relabel, train, ope, evaluate, report]
   skip: []            # e.g. [generate]: use the dataset at data.root/data.name as it is
   force: []           # stages to run again even when their done.json matches
   report_episodes: ${scale.report_episodes}  # each policy's figure: final weights on this many episodes (0: the last training evaluation)
@@ -80,6 +80,10 @@ pipeline:
       lr: null        # e.g. [1e-4, 3e-4, 1e-3]; also batch_size, weight_decay, steps (all methods)
       t0: null        # TGR, TGR-i; iterations: TGR-i
       regularizer: null  # ORIL: e.g. [pu, nnpu, trail]; eta: its PU prior
+  ope:                # off-policy evaluation, no rollouts (srl.config.pipeline.OPEConfig; docs/ope.md)
+    enabled: false    # true: the ope stage fits FQE of each final policy; result.json gets ope
+    signal: learned   # learned (the relabelled reward) | validation (V's step labels only)
+    steps: 5000       # FQE gradient steps (batch, lr, target_update, tau, hard_interval, hidden_dims: the schema's)
 
 
 # The methods a job runs, joined by "+" (srl.pipeline.job_methods), for run_name.

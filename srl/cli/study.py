@@ -37,6 +37,10 @@ FIGURES: dict[str, tuple[str, ...]] = {
     "supp_crr_vs_d4pg": ("supp_crr_vs_d4pg",),
     "supp_budgets": ("supp_budgets",),
     "beyond_refinement": ("beyond_refinement",),  # ours: ORIL-i beside ORIL, TGR, TGR-i
+    # ours: which episodes to annotate (disagreement against random), with GT once per seed
+    "beyond_active": ("beyond_active", "beyond_active_gt"),
+    # ours: episode and timestep labels together at equal cost, with GT once per seed
+    "beyond_mixed": ("beyond_mixed", "beyond_mixed_gt"),
 }
 
 

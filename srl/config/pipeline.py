@@ -20,8 +20,14 @@ from srl.rewards.config import LEARNED_METHODS, RewardConfig, reads_option
 
 log = logging.getLogger(__name__)
 
-#: The stages of a job, in order: each reads the outputs of the ones before it.
-STAGES = ("generate", "annotate", "reward", "relabel", "train", "evaluate", "report")
+#: The stages of a job, in order: each reads the outputs of the ones before it (``ope``
+#: runs only with ``pipeline.ope.enabled``).
+STAGES = ("generate", "annotate", "reward", "relabel", "train", "ope", "evaluate", "report")
+#: The rewards off-policy evaluation may fit on, none of them the ground truth: the learned
+#: reward of the relabelled dataset, or the annotators' step labels of V only.
+OPE_SIGNALS = ("learned", "validation")
+#: How FQE's target critic follows the online one.
+OPE_TARGET_UPDATES = ("soft", "hard")
 #: The reward-learning methods, and ``bc`` (behaviour cloning on D_E, no reward).
 METHODS = (
     "gt",
@@ -36,14 +42,20 @@ METHODS = (
     "gt_demos",
     "oril_i",
     "ot",
+    "tgr_and_sup",
 )
 #: Methods that learn from D_0's per-step labels: they always run on timestep supervision.
 TIMESTEP_METHODS = ("sup_demo", "sup_and_flat")
+#: Supervision kinds whose annotators give D_0's per-step labels (the others have none).
+STEP_LABELLED = ("timestep", "mixed")
 
 __all__ = [
     "METHODS",
+    "OPE_SIGNALS",
     "STAGES",
+    "STEP_LABELLED",
     "TIMESTEP_METHODS",
+    "OPEConfig",
     "PipelineConfig",
     "SelectConfig",
     "SelectGrid",
@@ -158,6 +170,70 @@ class SelectConfig:
 
 
 @dataclass
+class OPEConfig:
+    """``pipeline.ope``: off-policy evaluation of each trained policy, without rollouts.
+
+    With ``enabled``, the ``ope`` stage (after ``train``) fits fitted Q evaluation
+    (:func:`srl.jobs.ope.run_fqe`) of the method's final policy on logged transitions whose
+    reward is ``signal``, and the evaluate stage writes its estimate into ``result.json``
+    (``ope``), which ``srl-report`` ranks against the final success rate. Off by default:
+    the default pipeline's cost and its stages' hashes are unchanged.
+
+    Attributes:
+        enabled: run the ``ope`` stage.
+        signal: the reward FQE fits on: ``learned`` (the relabelled dataset the policy
+            trained on, fitted on D; not for BC, which has none) or ``validation`` (the
+            annotators' per-step labels of V only, fitted on V). Either way the estimate is
+            the mean over the start states of the annotations' ``policy_only`` episodes,
+            which neither reward learning nor the fit saw.
+        steps: FQE's gradient steps (>= 1).
+        batch: transitions per step (>= 1).
+        lr: Adam's learning rate (> 0).
+        target_update: ``soft`` (``tau``) or ``hard`` (a copy every ``hard_interval`` steps).
+        tau: the soft update's rate, in (0, 1].
+        hard_interval: steps between hard copies (>= 1).
+        hidden_dims: the critic's MLP widths; ``null``: the agent's (``agent.model.hidden_dims``).
+    """
+
+    enabled: bool = False
+    signal: str = "learned"
+    steps: int = 5000
+    batch: int = 256
+    lr: float = 3e-4
+    target_update: str = "soft"
+    tau: float = 0.005
+    hard_interval: int = 100
+    hidden_dims: Optional[list[int]] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+
+    def __post_init__(self) -> None:
+        for key, value, allowed in (
+            ("signal", self.signal, OPE_SIGNALS),
+            ("target_update", self.target_update, OPE_TARGET_UPDATES),
+        ):
+            if value not in allowed:
+                raise ValueError(
+                    f"pipeline.ope.{key}={value!r} is not allowed; choose one of: "
+                    f"{', '.join(allowed)}."
+                )
+        for key in ("steps", "batch", "hard_interval"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"pipeline.ope.{key} must be an integer >= 1, got {value!r}.")
+        if not self.lr > 0:
+            raise ValueError(f"pipeline.ope.lr must be > 0, got {self.lr!r}.")
+        if not 0 < self.tau <= 1:
+            raise ValueError(f"pipeline.ope.tau must be in (0, 1], got {self.tau!r}.")
+        if self.hidden_dims is not None and (not self.hidden_dims or min(self.hidden_dims) < 1):
+            raise ValueError(
+                f"pipeline.ope.hidden_dims must be widths >= 1 (or null), got {self.hidden_dims}."
+            )
+
+    def settings(self) -> dict:
+        """What decides the estimate (all but ``enabled``): the stage's hashed config."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if k != "enabled"}
+
+
+@dataclass
 class PipelineConfig:
     """``pipeline``: what one ``srl-pipeline`` job runs.
 
@@ -179,6 +255,7 @@ class PipelineConfig:
             records and whose records skip a method already done with the same settings,
             on any machine (:mod:`srl.pipeline.records`); ``null``: none.
         select: reward-model selection on V (:class:`SelectConfig`); off by default.
+        ope: off-policy evaluation of each policy (:class:`OPEConfig`); off by default.
     """
 
     methods: Optional[list[str]] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
@@ -189,10 +266,13 @@ class PipelineConfig:
     report_seed: int = 3000
     records: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     select: SelectConfig = field(default_factory=SelectConfig)
+    ope: OPEConfig = field(default_factory=OPEConfig)
 
     def __post_init__(self) -> None:
         if isinstance(self.select, dict):
             self.select = SelectConfig(**self.select)
+        if isinstance(self.ope, dict):
+            self.ope = OPEConfig(**self.ope)
         if self.report_episodes < 0:
             raise ValueError(f"pipeline.report_episodes must be >= 0, got {self.report_episodes}.")
         if self.report_seed < 0:
@@ -204,7 +284,9 @@ class PipelineConfig:
         _check_names("pipeline.stages", self.stages, STAGES)
         _check_names("pipeline.skip", self.skip, STAGES)
         _check_names("pipeline.force", self.force, STAGES)
-        if not [s for s in self.stages if s not in self.skip]:
+        # a disabled ope stage runs nothing: it does not count as a stage left to run
+        runs = [s for s in self.stages if s not in self.skip and (s != "ope" or self.ope.enabled)]
+        if not runs:
             raise ValueError(
                 f"pipeline.stages={self.stages} minus pipeline.skip={self.skip} leaves no stage."
             )
@@ -241,7 +323,9 @@ def _agent_tag(agent: str, methods_tag: str) -> str:
 
 def _supervision_tag(kind: str, methods_tag: str) -> str:
     methods = methods_tag.split("+")
-    return "timestep" if all(m in TIMESTEP_METHODS for m in methods) else kind
+    if kind not in STEP_LABELLED and all(m in TIMESTEP_METHODS for m in methods):
+        return "timestep"  # they run on timestep supervision (srl.pipeline.run.method_overrides)
+    return kind
 
 
 #: Longer override lists are named by a hash: a folder name must stay under 255 bytes.

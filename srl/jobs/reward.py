@@ -16,6 +16,7 @@ from srl.data import TrajectoryDataset, annotate
 from srl.data.annotate import Annotations
 from srl.jobs.train import training_device
 from srl.rewards import RewardRelabel, make_reward_method
+from srl.rewards.active import annotate_actively
 from srl.rewards.methods import validation_quality
 from srl.rewards.relabel import relabel_dataset
 
@@ -68,7 +69,7 @@ def reward_record(groups: dict, dataset, steps: int, batch: int) -> dict:
     return {
         "task": groups["task"].name, "dataset": str(Path(dataset.root).resolve()),
         "obs": str(groups["obs"].reward), "seed": groups["root"].seed, "steps": steps,
-        "batch": batch, "supervision": dataclasses.asdict(groups["supervision"]),
+        "batch": batch, "supervision": groups["supervision"].record(),
         "reward": {k: v for k, v in reward.items() if k not in REWARD_FREE_KEYS},
     }  # fmt: skip
 
@@ -108,7 +109,8 @@ def run_reward(
             ``data``, ``seed``, ``device``).
         out_dir: the run's folder.
         annotations: the annotators' output on ``cfg``'s dataset (the pipeline's annotate
-            stage passes its own); ``None`` annotates here with ``cfg.supervision``.
+            stage passes its own); ``None`` annotates here with ``cfg.supervision``
+            (``active``: :func:`srl.rewards.active.annotate_actively`).
 
     Returns:
         ``metrics.json``'s dict: V's scores under ``"quality"``, the annotation counts,
@@ -127,6 +129,10 @@ def run_reward(
         data = groups["data"]
         dataset = TrajectoryDataset(Path(data.root) / data.name, verify=data.verify)
         annotations = annotate(dataset, seed=seed, **supervision.kwargs())
+        if supervision.kind == "active":  # the draw's D and V; the ensemble chooses D_E
+            annotations = annotate_actively(
+                annotations, **supervision.active_kwargs(), device=str(device)
+            ).annotations
     dataset = annotations.dataset
     steps, batch = scale.reward_budget(obs)
     record = reward_record(groups, dataset, steps, batch)
@@ -143,7 +149,8 @@ def run_reward(
     quality = validation_quality(transform, annotations)
     metrics = {
         "task": groups["task"].name, "dataset": str(dataset.root), "method": reward.method,
-        "obs": obs, "supervision": supervision.kind, "budget": supervision.budget, "seed": seed,
+        # named as results name them: active's chooser, mixed's share and cost join the kind
+        **dict(zip(("supervision", "budget"), supervision.result_tag())), "obs": obs, "seed": seed,
         "quality": dataclasses.asdict(quality), "counts": annotations.counts,
         "summary": annotations.summary(), "chosen_regularizer": getattr(method, "chosen", None),
         "models": [_model_record(report) for report in method.reports],

@@ -1,4 +1,5 @@
-"""Offline RL losses: CRR (the paper's agent), BC (its baseline), D4PG (the supplementary's)."""
+"""Offline RL losses: CRR (the paper's agent), BC (its baseline), D4PG (the supplementary's),
+and FQE, the off-policy evaluation of a trained policy."""
 
 from srl.objectives.actor_critic import NOT_RELABELLED, ActorCriticLoss
 from srl.objectives.bc import BCLoss
@@ -16,6 +17,7 @@ from srl.objectives.crr import (
 )
 from srl.objectives.d4pg import D4PGConfig, D4PGLoss
 from srl.objectives.distributional import categorical_projection
+from srl.objectives.fqe import FQELoss
 from srl.objectives.policy import ActorPolicy
 
 __all__ = [
@@ -30,6 +32,7 @@ __all__ = [
     "CriticWeightedPolicy",
     "D4PGConfig",
     "D4PGLoss",
+    "FQELoss",
     "bc_weight",
     "binary_weight",
     "categorical_projection",

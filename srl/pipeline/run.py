@@ -20,7 +20,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
 from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
-from srl.config.pipeline import SelectConfig, folder_name
+from srl.config.pipeline import STEP_LABELLED, SelectConfig, folder_name
 from srl.jobs.generate import dataset_folder_problem, dataset_path
 from srl.metrics import RewardQuality, select_best
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
@@ -30,6 +30,7 @@ from srl.pipeline.stages import (
     GenerateStage,
     Job,
     MethodRun,
+    OPEStage,
     ReportStage,
     RewardStage,
     Stage,
@@ -62,7 +63,9 @@ def method_overrides(cfg: DictConfig, overrides: list[str], method: str) -> list
     config is already the method's)."""
     reward = None if method == "bc" else method  # BC learns no reward: the job's group stays
     agent = "bc" if method == "bc" else None
-    timestep = method in TIMESTEP_METHODS and cfg.supervision.kind != "timestep"
+    # D_0's step labels: timestep or mixed supervision has them, the other kinds (episode,
+    # active, whose labels are episode-level) have not
+    timestep = method in TIMESTEP_METHODS and cfg.supervision.kind not in STEP_LABELLED
     same_reward = reward is None or cfg.reward.method == reward
     same_agent = agent is None or cfg.agent.name == agent
     if same_reward and same_agent and not timestep:
@@ -323,6 +326,10 @@ def run_pipeline(
     for method in methods:
         method_cfg = compose_method(cfg, list(overrides), method, config_name=config_name)
         validate(method_cfg)
+        try:
+            OPEStage.check(method_cfg)
+        except ValueError as error:
+            raise PipelineError(f"{method}: {error}") from None
         run = MethodRun(method, method_cfg, job.dir / method, job)
         if select.selects(method):
             units.append((run, *selection_runs(run, select)))

@@ -2,7 +2,7 @@
 
 A stage has an output folder, the configuration that decides its output
 (:meth:`Stage.config`, hashed with the upstream stage's hash into ``done.json``) and a
-:meth:`Stage.run` over the jobs of :mod:`srl.jobs` (generate, reward, train) and
+:meth:`Stage.run` over the jobs of :mod:`srl.jobs` (generate, reward, train, ope) and
 ``srl-report``'s builder. ``generate`` and ``report`` act on the whole job; the others on
 one method, in ``<job dir>/<method>/``. Data flows one way: each stage reads what its
 upstream stage wrote (the reward stage the annotate stage's annotations, the train stage
@@ -24,15 +24,16 @@ from typing import ClassVar
 from omegaconf import DictConfig, OmegaConf
 
 from srl.config import validate
-from srl.data import TrajectoryDataset, annotate
-from srl.data.annotate import Annotations
+from srl.data import TrajectoryDataset
+from srl.data.annotate import Annotations, unused_keys
 from srl.data.generate import generate
 from srl.data.schema import Manifest
 from srl.jobs.generate import generate_config
 from srl.jobs.reward import REWARD_FREE_KEYS, reward_dir_name, run_reward
-from srl.jobs.train import run_train
+from srl.jobs.train import run_train, training_device
 from srl.pipeline.cache import code_version
 from srl.rewards import RewardRelabel
+from srl.rewards.active import make_annotations
 from srl.rewards.relabel import relabel_dataset
 
 log = logging.getLogger(__name__)
@@ -161,24 +162,33 @@ class GenerateStage(Stage):
 
 
 class AnnotateStage(Stage):
-    """2. The simulated annotators: D, D_E (or D_0), V, D_U and TGR-i's halves."""
+    """2. The simulated annotators: D, D_E (or D_0), V, D_U and TGR-i's halves; with
+    ``supervision=active``, the episodes a reward ensemble chose (``rounds.json``: each
+    round's)."""
 
     name, upstream = "annotate", "generate"
 
     def config(self, run: MethodRun) -> dict:
-        return {"supervision": _container(run.cfg.supervision), "seed": int(run.cfg.seed)}
+        supervision = run.cfg.supervision
+        # mixed's and active's options decide nothing for the paper's two kinds (their
+        # hashes stay)
+        drop = unused_keys(supervision.kind)
+        return {"supervision": _container(supervision, drop), "seed": int(run.cfg.seed)}
 
     @staticmethod
     def annotations(run: MethodRun) -> Path:
         return run.stage_dir("annotate") / "annotations.json"
 
     def run(self, run: MethodRun) -> dict:
-        supervision = validate(run.cfg)["supervision"]
-        annotations = annotate(
-            TrajectoryDataset(run.job.dataset), seed=int(run.cfg.seed), **supervision.kwargs()
-        )
-        out = self.out_dir(run)
+        groups = validate(run.cfg)
+        result = make_annotations(
+            TrajectoryDataset(run.job.dataset), groups["supervision"], seed=int(run.cfg.seed),
+            device=str(training_device(groups["root"].device)),
+        )  # fmt: skip
+        annotations, out = result.annotations, self.out_dir(run)
         annotations.save(self.annotations(run))
+        if result.history:
+            (out / "rounds.json").write_text(json.dumps(result.history, indent=1))
         (out / "summary.txt").write_text(annotations.summary() + "\n")
         log.info("%s: %s", run.method, annotations.summary())
         return {"counts": annotations.counts}
@@ -274,14 +284,79 @@ class TrainStage(Stage):
         return {"steps": summary["steps"], "final_success_rate": summary.get("final_success_rate")}
 
 
+class OPEStage(Stage):
+    """5b. Off-policy evaluation, only with ``pipeline.ope.enabled``: fitted Q evaluation of
+    the final policy (:func:`srl.jobs.ope.run_fqe`) on logged transitions rewarded by
+    ``pipeline.ope.signal`` (the relabel stage's learned reward, or V's labels), estimated
+    at the start states of the annotations' ``policy_only`` episodes, into ``ope/ope.json``.
+    BC has no learned reward: with ``signal=learned`` it has no ope stage."""
+
+    name, upstream = "ope", "train"
+
+    def applies(self, run: MethodRun) -> bool:
+        settings = validate(run.cfg)["pipeline"].ope
+        return settings.enabled and (settings.signal == "validation" or run.reads_reward)
+
+    def config(self, run: MethodRun) -> dict:
+        return validate(run.cfg)["pipeline"].ope.settings()
+
+    @staticmethod
+    def result(run: MethodRun) -> Path:
+        return run.stage_dir("ope") / "ope.json"
+
+    @staticmethod
+    def check(cfg: DictConfig) -> None:
+        """Refuses, before any compute, an enabled ope stage whose policy reads no features."""
+        groups = validate(cfg)
+        if groups["pipeline"].ope.enabled and groups["obs"].policy != "features":
+            raise ValueError(
+                f"pipeline.ope.enabled=true, but obs.policy={groups['obs'].policy}: FQE reads "
+                "feature observations only; use obs.policy=features or pipeline.ope.enabled=false."
+            )
+
+    def run(self, run: MethodRun) -> dict:
+        from srl.jobs.ope import run_fqe
+
+        settings = validate(run.cfg)["pipeline"].ope
+        annotations = Annotations.load(AnnotateStage.annotations(run), run.job.dataset)
+        learned = settings.signal == "learned"
+        result = run_fqe(
+            run.stage_dir("train"), annotations=annotations, signal=settings.signal,
+            dataset=RelabelStage.dataset(run) if learned else run.job.dataset,
+            steps=settings.steps, batch=settings.batch, lr=settings.lr,
+            target_update=settings.target_update, tau=settings.tau,
+            hard_interval=settings.hard_interval, hidden_dims=settings.hidden_dims,
+            seed=int(run.cfg.seed), out=self.result(run),
+        )  # fmt: skip
+        log.info("%s: FQE (%s) %.4f", run.label, settings.signal, result["fqe"])
+        return {"fqe": result["fqe"], "signal": settings.signal}
+
+
+def _ope_entry(run: MethodRun) -> dict | None:
+    """``result.json``'s ``ope``: the ope stage's estimate, or ``None`` where it has none."""
+    if not OPEStage().applies(run):
+        return None
+    saved = json.loads(OPEStage.result(run).read_text())
+    return {
+        "fqe": saved["fqe"], "value": saved["value"], "signal": saved["signal"],
+        "held_out": saved["held_out"]["set"], "held_out_episodes": len(saved["held_out"]["episodes"]),
+        "fit": saved["fit"]["set"], "fit_transitions": saved["fit"]["transitions"],
+        "steps": saved["settings"]["steps"],
+    }  # fmt: skip
+
+
 class EvaluateStage(Stage):
     """6. The method's scores into ``<method>/result.json`` (schema 1, what ``srl-report``
-    reads): the policy's evaluations in the env and the reward's quality on V. With
+    reads): the policy's evaluations in the env and the reward's quality on V (and, with
+    ``pipeline.ope.enabled``, the ope stage's estimate). With
     ``pipeline.report_episodes`` > 0 it first evaluates the final weights on that many
     episodes of ``pipeline.report_seed`` (:func:`srl.jobs.evaluate.evaluate_run`, into the
     train stage's folder), and that is the method's ``final`` figure."""
 
     name, upstream = "evaluate", "train"
+
+    def upstream_of(self, run: MethodRun) -> str:
+        return "ope" if OPEStage().applies(run) else "train"
 
     def config(self, run: MethodRun) -> dict:
         settings = validate(run.cfg)["pipeline"]
@@ -303,7 +378,7 @@ class EvaluateStage(Stage):
                 report = {**json.loads(done.read_text()), "output": str(done)}
             else:
                 report = evaluate_run(train_dir, episodes=episodes, seed=seed)
-        result = method_result(run, report)
+        result = method_result(run, report, ope=_ope_entry(run))
         (run.dir / "result.json").write_text(json.dumps(result, indent=1))
         return {"final": result["final"]}
 
@@ -313,10 +388,10 @@ def _newer(path: Path, than: Path) -> bool:
     return path.is_file() and than.is_file() and path.stat().st_mtime >= than.stat().st_mtime
 
 
-def method_result(run: MethodRun, report: dict | None = None) -> dict:
+def method_result(run: MethodRun, report: dict | None = None, *, ope: dict | None = None) -> dict:
     """``result.json`` of one method (schema 1; see docs/pipeline.md): ``final`` is
     ``report``'s figure (:func:`srl.jobs.evaluate.evaluate_run`'s dict) when given, else the
-    last training evaluation's."""
+    last training evaluation's; ``ope`` (the ope stage's estimate) is added when given."""
     cfg = run.cfg
     train_dir = run.stage_dir("train")
     summary = json.loads((train_dir / "summary.json").read_text())
@@ -345,8 +420,8 @@ def method_result(run: MethodRun, report: dict | None = None) -> dict:
         "obs_policy": str(cfg.obs.policy),
         "method": run.method,
         "agent": run.agent,
-        "supervision": str(cfg.supervision.kind),
-        "budget": int(cfg.supervision.budget),
+        # active: the chooser and the episodes shown (SupervisionConfig.result_tag)
+        **dict(zip(("supervision", "budget"), validate(cfg)["supervision"].result_tag())),
         "seed": int(cfg.seed),
         "scale": str(cfg.scale.name),
         "reward_quality": quality,
@@ -361,7 +436,7 @@ def method_result(run: MethodRun, report: dict | None = None) -> dict:
         "train_dir": str(train_dir.resolve()),
         "reward_dir": str(reward_dir.resolve()) if reward_dir is not None else None,
         "code": code_version(),  # srl's version, git revision and source hash that ran it
-    }
+    } | ({"ope": ope} if ope is not None else {})
 
 
 class ReportStage(Stage):
@@ -384,5 +459,5 @@ class ReportStage(Stage):
 
 
 METHOD_STAGES: tuple[Stage, ...] = (
-    AnnotateStage(), RewardStage(), RelabelStage(), TrainStage(), EvaluateStage(),
+    AnnotateStage(), RewardStage(), RelabelStage(), TrainStage(), OPEStage(), EvaluateStage(),
 )  # fmt: skip

@@ -28,6 +28,7 @@ from srl.report.results import (
     find_results,
     load_result,
 )
+from srl.report.selection import rank_correlations, selection_lines
 from srl.report.table import OPTIONAL_KEYS, group_runs, markdown_table, write_csv
 
 __all__ = ["build_report", "load_runs"]
@@ -142,9 +143,12 @@ def build_report(
 
     Returns:
         ``{"report_md", "report_csv", "figures", "rows", "n_runs", "skipped", "notes",
-        "incomplete"}``: paths, the table's rows (:class:`srl.report.table.Row`), what
-        was left out, and the jobs and methods that failed or left no result
-        (:class:`srl.report.results.Incomplete`, also listed in report.md).
+        "incomplete", "rank_correlations"}``: paths, the table's rows
+        (:class:`srl.report.table.Row`), what was left out, the jobs and methods that failed
+        or left no result (:class:`srl.report.results.Incomplete`, also listed in
+        report.md), and per task each selection signal's Spearman ρ against the final
+        success rate (:func:`srl.report.selection.rank_correlations`; ``[]`` without
+        ``ope`` in any result).
 
     Raises:
         ValueError: an unknown ``metric``.
@@ -191,6 +195,10 @@ def build_report(
             f"No {metric}-vs-return figure: no run has reward_quality "
             "(GT and BC have none; learned methods do)."
         )
+    selection = selection_lines(runs)
+    if selection:  # only runs of pipeline.ope carry an FQE estimate
+        title = "Choosing reward models without rollouts (rank correlations)"
+        sections.append((title, [], selection))
     iterations = iteration_figure(runs, fig_dir, metric=metric, note=note)
     if iterations is not None:
         text = []
@@ -242,6 +250,7 @@ def build_report(
         "skipped": skipped,
         "notes": notes,
         "incomplete": incomplete,
+        "rank_correlations": rank_correlations(runs),
     }
 
 

@@ -47,6 +47,7 @@ METHOD_LABELS: dict[str, str] = {
     "gt_demos": "GT on D_E",
     "oril_i": "ORIL-i",
     "ot": "OT",
+    "tgr_and_sup": "TGR-and-sup",
 }
 # One colour per method in every figure; the references are black and grey as in the paper.
 METHOD_COLORS: dict[str, str] = {
@@ -62,6 +63,7 @@ METHOD_COLORS: dict[str, str] = {
     "gt_demos": "#17becf",
     "oril_i": "#98df8a",
     "ot": "#e377c2",
+    "tgr_and_sup": "#aec7e8",
 }
 # The agent a method is trained with unless an experiment swaps it (the D4PG comparison):
 # the presets' crr_mc (conf/experiment/).

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,10 +48,18 @@ METHODS: tuple[str, ...] = (
     "gt_demos",
     "oril_i",
     "ot",
+    "tgr_and_sup",
 )
 REFERENCE_METHODS: tuple[str, ...] = ("gt", "bc")
 AGENTS: tuple[str, ...] = ("crr", "crr_mc", "bc", "d4pg")
-SUPERVISIONS: tuple[str, ...] = ("episode", "timestep")
+#: ``active_<chooser>``: supervision=active (its ``budget`` is the episodes shown;
+#: srl.data.annotate.SupervisionConfig.result_tag). ``mixed`` is named with its share and
+#: cost (:data:`MIXED_TAG`).
+SUPERVISIONS: tuple[str, ...] = (
+    "episode", "timestep", "active_disagreement", "active_random",
+)  # fmt: skip
+#: supervision=mixed as results name it: ``mixed_f<timestep_share>_k<timestep_cost>``.
+MIXED_TAG = re.compile(r"mixed_f[0-9.e-]+_k[0-9.e+]+")
 QUALITY_METRICS: tuple[str, ...] = ("auc_pr", "precision", "recall", "f_score", "roc_auc")
 
 
@@ -85,6 +94,19 @@ class RunResult:
     #: reward model is, and the setting that won; ``None`` without selection.
     selected_by: str | None = None
     setting: dict[str, Any] | None = None
+    #: off-policy evaluation (``pipeline.ope``): ``{"fqe", "signal", ...}``, the ope stage's
+    #: normalised FQE estimate and the reward it was fitted on; ``None`` without it.
+    ope: dict[str, Any] | None = None
+
+
+def _supervision(c: _Checker, data: Mapping[str, Any]) -> str:
+    value = c.string(data, "supervision")
+    if value not in SUPERVISIONS and not MIXED_TAG.fullmatch(value):
+        raise c.fail(
+            "supervision",
+            f"must be one of {list(SUPERVISIONS)} or mixed_f<share>_k<cost>, got {value!r}",
+        )
+    return value
 
 
 #: The folder of a method's reward-model candidates under model selection: they train
@@ -203,6 +225,12 @@ def parse_result(data: Any, path: Path) -> RunResult:
     if (selected_by is None) != (setting is None):
         raise c.fail("selection", "and 'selected_by' must be given together (or neither)")
 
+    ope = data.get("ope")  # optional: only with pipeline.ope.enabled
+    if ope is not None:
+        ope = c.mapping(ope, "ope")
+        fqe, signal = c.number(ope, "fqe", "ope."), c.string(ope, "signal", "ope.")
+        ope = {**ope, "fqe": fqe, "signal": signal}
+
     reward_dir = c.get(data, "reward_dir", "")
     if reward_dir is not None and not isinstance(reward_dir, str):
         raise c.fail("reward_dir", f"must be a string or null, got {reward_dir!r}")
@@ -214,7 +242,7 @@ def parse_result(data: Any, path: Path) -> RunResult:
         obs_policy=c.string(data, "obs_policy"),
         method=c.string(data, "method", choices=METHODS),
         agent=c.string(data, "agent", choices=AGENTS),
-        supervision=c.string(data, "supervision", choices=SUPERVISIONS),
+        supervision=_supervision(c, data),
         budget=c.integer(data, "budget"),
         seed=c.integer(data, "seed"),
         scale=c.string(data, "scale"),
@@ -227,6 +255,7 @@ def parse_result(data: Any, path: Path) -> RunResult:
         report=report,
         selected_by=selected_by,
         setting=setting,
+        ope=ope,
     )
 
 
@@ -276,7 +305,7 @@ def find_results(root: Path) -> list[Path]:
 
 
 #: The stages of one method's folder (``srl.pipeline``), in order.
-METHOD_STAGES: tuple[str, ...] = ("annotate", "reward", "relabel", "train", "evaluate")
+METHOD_STAGES: tuple[str, ...] = ("annotate", "reward", "relabel", "train", "ope", "evaluate")
 
 
 @dataclass(frozen=True)

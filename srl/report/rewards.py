@@ -37,7 +37,7 @@ def reward_label(metrics: Mapping[str, Any]) -> str:
     """
     cfg, method = metrics["config"], metrics["method"]
     label = method
-    if method in ("tgr", "tgr_i"):
+    if method in ("tgr", "tgr_i", "tgr_and_sup"):
         label += f" ({cfg['t0_mode']}, t0={cfg['t0']})"
     if method in ("oril", "oril_i"):
         label += f" [{cfg['regularizer']}]"

@@ -25,6 +25,7 @@ Method = Literal[
     "gt_demos",
     "oril_i",
     "ot",
+    "tgr_and_sup",
 ]
 Regularizer = Literal["best", "none", "pu", "nnpu", "trail"]
 T0Mode = Literal["step", "end"]
@@ -48,7 +49,7 @@ __all__ = [
 #: The methods that train a reward model on annotations (``gt`` reads the true reward,
 #: ``constant`` and ``gt_demos`` are fixed): what model selection chooses among.
 LEARNED_METHODS: tuple[str, ...] = (
-    "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat", "oril_i", "ot",
+    "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat", "oril_i", "ot", "tgr_and_sup",
 )  # fmt: skip
 #: Options only some methods read; every other option (``lr``, ``batch_size``,
 #: ``weight_decay``, ``hidden_dims``, ``steps``, ``augment``, ...) every learned reward reads.
@@ -59,8 +60,8 @@ METHOD_OPTIONS: dict[str, tuple[str, ...]] = {
     "nnpu_beta": ("oril", "oril_i"),
     "trail_frames": ("oril", "oril_i"),
     "trail_weight": ("oril", "oril_i"),
-    "t0": ("tgr", "tgr_i"),
-    "t0_mode": ("tgr", "tgr_i"),
+    "t0": ("tgr", "tgr_i", "tgr_and_sup"),
+    "t0_mode": ("tgr", "tgr_i", "tgr_and_sup"),
     "iterations": ("tgr_i", "oril_i"),
     "combine": ("tgr_i", "oril_i"),
     "flat_weight": ("sup_and_flat",),
@@ -197,7 +198,7 @@ class RewardConfig:
         _choice("combine", self.combine, COMBINES)
         _choice("metric", self.metric, METRICS)
         _choice("pixel_precision", self.pixel_precision, get_args(PrecisionChoice))
-        if self.t0 is None and self.method in ("tgr", "tgr_i"):
+        if self.t0 is None and reads_option(self.method, "t0"):
             raise ValueError(
                 f"reward.t0 is null for reward.method={self.method!r}: give one, or validate "
                 "the composed config (srl.config.validate), which takes the task's task.tgr_t0."

@@ -1,4 +1,4 @@
-"""The seven reward-learning methods, ORIL-i and OT labelling (ours), two baselines of ours, behind one interface: ``fit(annotations) -> RewardModel``.
+"""The seven reward-learning methods, ORIL-i, OT labelling and TGR-and-sup (ours), two baselines of ours, behind one interface: ``fit(annotations) -> RewardModel``.
 
 Each method is its label scheme: ``pools`` (which rows, which synthetic labels, which
 loss terms, and the paper's equation they make) and ``loss``; how a head trains on
@@ -52,6 +52,7 @@ __all__ = [
     "SqilMethod",
     "SupAndFlatMethod",
     "SupDemoMethod",
+    "TgrAndSupMethod",
     "TgrIMethod",
     "TgrMethod",
     "make_reward_method",
@@ -83,7 +84,7 @@ class RewardMethod:
     """
 
     name: ClassVar[str]
-    supervisions: ClassVar[tuple[str, ...]] = ("episode", "timestep")
+    supervisions: ClassVar[tuple[str, ...]] = ("episode", "timestep", "mixed")
 
     def __init__(
         self,
@@ -467,7 +468,7 @@ class OtMethod(RewardMethod):
     learned. Up to ``ot_demos`` demonstrations of D_E (a seeded draw) are compared."""
 
     name = "ot"
-    supervisions = ("episode",)
+    supervisions = ("episode", "mixed")
 
     def pools(self, annotations):
         return []  # no loss: the rewards are the transport's
@@ -496,19 +497,37 @@ class OtMethod(RewardMethod):
         return StepLookupReward.from_table(starts, lengths, torch.from_numpy(values))
 
 
+def labelled_pools(method: RewardMethod, annotations: Annotations) -> list[Pool]:
+    """sup-demo's term (eq. 7) on D_0, the episodes with per-step labels (``labelled``).
+
+    Raises:
+        ValueError: no episode has step labels (``mixed`` with ``timestep_share`` 0, or too
+            few successful episodes for the share).
+    """
+    if len(annotations.labelled) == 0:
+        raise ValueError(
+            f"reward={method.name} needs episodes with per-step labels (D_0), and none was "
+            f"drawn ({annotations.supervision} supervision, timestep_share="
+            f"{annotations.timestep_share:g}, {len(annotations.demos)} demonstrations): raise "
+            "supervision.timestep_share or supervision.budget."
+        )
+    rows = annotations.rows(annotations.labelled)
+    return method.balanced("demos", rows, annotations.demo_labels)
+
+
 class SupDemoMethod(RewardMethod):
     """sup-demo (eq. 7): L_sup on D_0 = D_E's per-step labels only (timestep supervision).
 
     With ``balance`` (the default) D_0's positives and negatives are two pools
-    (:meth:`RewardMethod.balanced`'s departure).
+    (:meth:`RewardMethod.balanced`'s departure). Under ``mixed`` supervision D_0 is the
+    annotated episodes with step labels; the others are not read.
     """
 
     name = "sup_demo"
-    supervisions = ("timestep",)
+    supervisions = ("timestep", "mixed")
 
     def pools(self, annotations):
-        rows = annotations.rows(annotations.demos)
-        return self.balanced("demos", rows, annotations.demo_labels)
+        return labelled_pools(self, annotations)
 
 
 class SupAndFlatMethod(SupDemoMethod):
@@ -545,6 +564,32 @@ class GroundTruthMethod(RewardMethod):
         if not self.config.learned:
             return GroundTruthReward()
         return super()._fit(annotations)
+
+
+class TgrAndSupMethod(TgrMethod):
+    """TGR-and-sup, ours: one reward from both kinds of label (``supervision=mixed``).
+
+    TGR's terms (eq. 3-4, its ``t0``) on the demonstrations with an episode label only
+    (D_E minus D_0), sup-demo's term (eq. 7) on D_0's per-step labels, and one flat 0 term
+    on D_U. With episode supervision it is TGR; with timestep supervision, sup-and-flat.
+    The paper asks which mix of the two kinds of label is worth its cost (Sec. 6); the
+    ``mixed`` supervision's ``timestep_share`` varies it at equal cost.
+    """
+
+    name = "tgr_and_sup"
+
+    def pools(self, annotations):
+        demos, labelled = annotations.demos, annotations.labelled
+        episode_only = demos[~torch.isin(demos, labelled)]
+        pools = []
+        if len(episode_only):
+            pools += self.tgr_pools(annotations, episode_only, annotations.unlabelled)
+        else:
+            u = annotations.rows(annotations.unlabelled)
+            pools.append(Pool("unlabelled", u, flat_labels(len(u), 0)))
+        if len(labelled):
+            pools += labelled_pools(self, annotations)
+        return pools
 
 
 # ------------------------------------------------------- baselines the paper lacks
@@ -597,6 +642,7 @@ METHOD_CLASSES: dict[str, type[RewardMethod]] = {
         OtMethod,
         SupDemoMethod,
         SupAndFlatMethod,
+        TgrAndSupMethod,
         ConstantMethod,
         DemoGroundTruthMethod,
     )

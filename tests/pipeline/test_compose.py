@@ -34,6 +34,7 @@ def test_the_groups_of_the_design_have_their_options():
         "quickstart", "fig3_episode_level", "fig3_paper_crr", "fig4_timestep_level",
         "fig5_reward_vs_return",
         "fig6_tgr_i_iterations", "supp_crr_vs_d4pg", "supp_budgets", "beyond_refinement",
+        "beyond_active", "beyond_active_gt", "beyond_mixed", "beyond_mixed_gt",
     ])  # fmt: skip
     assert options("reward") == sorted(["compare", *(m for m in METHODS if m != "bc")])
     assert options("agent") == ["bc", "crr", "crr_mc", "d4pg"]
@@ -75,8 +76,9 @@ def test_every_combination_composes_and_every_method_validates(
     checked = validate(method_cfg)
     assert checked["scale"].name == scale
     assert checked["obs"].env == ("pixels" if obs == "embedding" else obs)
-    if methods[0] in ("sup_demo", "sup_and_flat"):
-        assert checked["supervision"].kind == "timestep"
+    if methods[0] in ("sup_demo", "sup_and_flat"):  # mixed supervision has step labels too
+        kind = "mixed" if supervision == "mixed" else "timestep"
+        assert checked["supervision"].kind == kind
     if methods[0] == "bc":
         assert checked["agent"].name == "bc" and not checked["agent"].reads_reward
 

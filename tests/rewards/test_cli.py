@@ -136,3 +136,19 @@ def test_device_cuda_without_cuda_is_refused_before_any_compute(
         not list(tmp_path.iterdir())
         or not (tmp_path / "reward=tgr,supervision=episode,budget=1").exists()
     )
+
+
+def test_mixed_supervision_trains_tgr_and_sup_on_both_kinds_of_label(toy_dir, tmp_path):
+    """Half the cost on step labels at k = 1 (p = 1/2 each): every demonstration is drawn,
+    some with step labels; the counts, the saved set and the cost say which."""
+    extra = ["supervision.timestep_share=0.5", "supervision.timestep_cost=1"]
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("config", overrides=overrides(toy_dir, "tgr_and_sup", "mixed") + extra)
+    metrics = run_reward(cfg, tmp_path)
+    out = tmp_path / "reward=tgr_and_sup,supervision=mixed,budget=1"
+    counts, saved = metrics["counts"], json.loads((out / "annotations.json").read_text())
+    assert counts["demos"] == 7 and 0 < counts["labelled"] < 7
+    assert counts["annotation_cost"] == 7.0  # k = 1: a step-labelled episode costs one label
+    assert len(saved["labelled"]) == counts["labelled"] and saved["timestep_share"] == 0.5
+    assert set(saved["labelled"]) <= set(saved["demos"])
+    assert type(RewardRelabel.load(out / "reward_model.pt").model).__name__ == "NetReward"

@@ -197,3 +197,49 @@ def test_gt_demos_is_the_truth_on_d_e_and_zero_elsewhere(toy, tmp_path):
     rewards = relabel.relabel(source_for(relabel, toy.dataset)).reshape(-1)
     # V's episode 5 is successful, but outside D_E: 0 there, as on every failure
     assert rewards.nonzero().reshape(-1).tolist() == positive
+
+
+def mixed_toy(toy_timestep, labelled):
+    """The toy's annotations as ``mixed`` supervision: ``labelled`` of D_E with step labels."""
+    import dataclasses
+
+    from srl.rewards.ground_truth import row_labels
+
+    ids = torch.tensor(labelled, dtype=torch.int64)
+    rows = toy_timestep.rows(ids)
+    return dataclasses.replace(
+        toy_timestep, supervision="mixed", labelled=ids, timestep_share=0.5,
+        demo_labels=row_labels(toy_timestep.dataset, rows),
+    )  # fmt: skip
+
+
+def test_tgr_and_sup_reads_both_kinds_of_label(toy_timestep):
+    a = mixed_toy(toy_timestep, [0, 1])
+    p = pools("tgr_and_sup", a, t0=2, t0_mode="end")
+    assert set(p) == {"demos_early", "demos_late", "demos_pos", "demos_neg", "unlabelled"}
+    episode_only = [2, 3, 4, 6, 7]
+    check(p["demos_late"], rows_of(episode_only, lambda t, n: t >= n - 2), 1)
+    check(p["demos_early"], rows_of(episode_only, lambda t, n: t < n - 2), 0)
+    check(p["demos_pos"], rows_of([0, 1], lambda t, n: t >= n - 4), 1)
+    check(p["demos_neg"], rows_of([0, 1], lambda t, n: t < n - 4), 0)
+    check(p["unlabelled"], rows_of(FAILURES), 0)
+
+
+def test_tgr_and_sup_is_tgr_or_sup_and_flat_under_the_papers_supervisions(toy, toy_timestep):
+    def as_lists(ps):
+        return {k: (sorted(v.rows.tolist()), v.targets.tolist()) for k, v in ps.items()}
+
+    assert as_lists(pools("tgr_and_sup", toy, t0=3)) == as_lists(pools("tgr", toy, t0=3))
+    assert as_lists(pools("tgr_and_sup", toy_timestep, t0=3)) == as_lists(
+        pools("sup_and_flat", toy_timestep)
+    )
+
+
+@pytest.mark.parametrize("method", ["sup_demo", "sup_and_flat"])
+def test_step_label_methods_refuse_a_mix_without_step_labels(toy_timestep, method):
+    a = mixed_toy(toy_timestep, [])
+    with pytest.raises(
+        ValueError, match="needs episodes with per-step labels .* raise supervision"
+    ):
+        make_reward_method(RewardConfig(method=method)).fit(a)
+    assert len(pools(method, mixed_toy(toy_timestep, [6]))["demos_pos"].rows) == 4
