@@ -405,6 +405,27 @@ def _halves(ids: torch.Tensor, generator: torch.Generator) -> tuple[torch.Tensor
     return perm[:cut].sort().values, perm[cut:].sort().values
 
 
+def _split(
+    dataset: TrajectoryDataset, solved: torch.Tensor, demos: torch.Tensor,
+    unlabelled: torch.Tensor, seed: int,
+) -> tuple[dict, dict]:  # fmt: skip
+    """TGR-i's halves A and B of D_E and D_U (drawn with seed ``seed + 1``), and the counts
+    of D_E, D_U and the halves."""
+    gh = torch.Generator().manual_seed(seed + 1)
+    demos_a, demos_b = _halves(demos, gh)  # D_E's first, then D_U's: one generator
+    unlabelled_a, unlabelled_b = _halves(unlabelled, gh)
+    halves = {"demos_a": demos_a, "demos_b": demos_b, "unlabelled_a": unlabelled_a,
+              "unlabelled_b": unlabelled_b}  # fmt: skip
+    counts = {
+        "demos": len(demos),
+        "demo_steps": len(dataset.episode_rows(demos)),
+        "unlabelled": len(unlabelled),
+        "unlabelled_successful": int(solved[unlabelled].sum()),
+        **{name: len(ids) for name, ids in halves.items()},
+    }
+    return halves, counts
+
+
 def annotate(
     dataset: TrajectoryDataset | str | Path,
     *,
@@ -522,17 +543,14 @@ def annotate(
             "steps: the metrics need both successful and failed steps. Raise "
             "supervision.validation_fraction, use a larger dataset or another seed."
         )
-    gh = torch.Generator().manual_seed(seed + 1)
-    demos_a, demos_b = _halves(demos, gh)
-    unlabelled_a, unlabelled_b = _halves(unlabelled, gh)
+    halves, set_counts = _split(dataset, solved, demos, unlabelled, seed)
     cost = (len(demos) - len(labelled)) + timestep_cost * len(labelled)
     counts = {
         "episodes": n,
         "reward": n_reward,
         "reward_successful": int(solved[reward].sum()),
         "policy_only": len(policy_only),
-        "demos": len(demos),
-        "demo_steps": len(rows(demos)),
+        **set_counts,
         "demos_expected": expected,
         "labelled": len(labelled),
         "labelled_steps": len(rows(labelled)),
@@ -541,12 +559,6 @@ def annotate(
         "validation_successful": int(solved[validation].sum()),
         "validation_steps": len(validation_labels),
         "validation_positive_steps": n_pos,
-        "unlabelled": len(unlabelled),
-        "unlabelled_successful": int(solved[unlabelled].sum()),
-        "demos_a": len(demos_a),
-        "demos_b": len(demos_b),
-        "unlabelled_a": len(unlabelled_a),
-        "unlabelled_b": len(unlabelled_b),
     }
     annotations = Annotations(
         dataset=dataset,
@@ -559,10 +571,7 @@ def annotate(
         demos=demos,
         validation=validation,
         unlabelled=unlabelled,
-        demos_a=demos_a,
-        demos_b=demos_b,
-        unlabelled_a=unlabelled_a,
-        unlabelled_b=unlabelled_b,
+        **halves,
         validation_labels=validation_labels,
         demo_labels=None if supervision == "episode" else success[rows(labelled)],
         counts=counts,
@@ -629,31 +638,23 @@ def annotate_shown(base: Annotations, shown: torch.Tensor, *, rounds: int = 1) -
     rest = base.reward[~torch.isin(base.reward, base.validation)]
     demos = shown[solved[shown]].sort().values
     unlabelled = rest[~torch.isin(rest, demos)]
-    gh = torch.Generator().manual_seed(base.seed + 1)
-    demos_a, demos_b = _halves(demos, gh)
-    unlabelled_a, unlabelled_b = _halves(unlabelled, gh)
+    halves, set_counts = _split(base.dataset, solved, demos, unlabelled, base.seed)
     share = len(shown) / max(1, len(rest))
-    rows = base.dataset.episode_rows
-    counts = dict(base.counts) | {
-        "demos": len(demos),
-        "demo_steps": len(rows(demos)),
-        "demos_expected": share * int(solved[rest].sum()),
-        "labelled": 0,
-        "labelled_steps": 0,
-        "annotation_cost": float(len(shown)),
-        "unlabelled": len(unlabelled),
-        "unlabelled_successful": int(solved[unlabelled].sum()),
-        "demos_a": len(demos_a),
-        "demos_b": len(demos_b),
-        "unlabelled_a": len(unlabelled_a),
-        "unlabelled_b": len(unlabelled_b),
-        "annotated": len(shown),
-        "annotated_successful": len(demos),
-        "rounds": int(rounds),
-    }
+    counts = (
+        dict(base.counts)
+        | set_counts
+        | {
+            "demos_expected": share * int(solved[rest].sum()),
+            "labelled": 0,
+            "labelled_steps": 0,
+            "annotation_cost": float(len(shown)),
+            "annotated": len(shown),
+            "annotated_successful": len(demos),
+            "rounds": int(rounds),
+        }
+    )
     return dataclasses.replace(
         base, supervision="episode", budget=1, probability=share, demos=demos,
-        unlabelled=unlabelled, demos_a=demos_a, demos_b=demos_b, unlabelled_a=unlabelled_a,
-        unlabelled_b=unlabelled_b, demo_labels=None, counts=counts,
+        unlabelled=unlabelled, **halves, demo_labels=None, counts=counts,
         labelled=torch.zeros(0, dtype=torch.int64), timestep_share=0.0,
     )  # fmt: skip
