@@ -51,7 +51,61 @@ def _independent_copies(module: nn.Module, n: int) -> list[nn.Module]:
     return copies
 
 
-class ActorCriticLoss(LossModule):
+class TransitionLoss(LossModule):
+    """What srl's losses over flat batches of logged transitions share: ``in_keys`` built on
+    first use by :meth:`_set_in_keys` and rebuilt after :meth:`set_keys`, and a TD(0) value
+    estimator that holds ``γ`` (``loss.make_value_estimator(gamma=0.99)``).
+
+    Subclasses set ``self._in_keys = None`` in ``__init__`` and write :meth:`_set_in_keys`;
+    their ``tensor_keys`` have ``value``, ``reward``, ``done`` and ``terminated``.
+    """
+
+    default_value_estimator = ValueEstimators.TD0
+    SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0,)
+
+    def _set_in_keys(self) -> None:
+        raise NotImplementedError
+
+    def set_keys(self, **kwargs) -> None:
+        super().set_keys(**kwargs)
+        self._in_keys = None  # rebuilt from the new keys
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        if self._in_keys is None:
+            self._set_in_keys()
+        return self._in_keys
+
+    @in_keys.setter
+    def in_keys(self, values: list[NestedKey]) -> None:
+        self._in_keys = values
+
+    def make_value_estimator(self, value_type: ValueEstimators | None = None, **hyperparams):
+        """Builds the TD(0) estimator that holds ``γ``: ``loss.make_value_estimator(gamma=0.99)``.
+
+        Only TD(0): the next-state value comes from the target critic on a flat batch of
+        transitions, with no time dimension for TD(λ).
+        """
+        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
+        if value_type is None:
+            return self
+        dispatch_value_estimator(
+            self,
+            value_type,
+            supported=self.SUPPORTED_VALUE_ESTIMATORS,
+            tensor_keys={
+                "value": self.tensor_keys.value,
+                "reward": self.tensor_keys.reward,
+                "done": self.tensor_keys.done,
+                "terminated": self.tensor_keys.terminated,
+            },
+            value_network=None,
+            **hp,
+        )
+        return self
+
+
+class ActorCriticLoss(TransitionLoss):
     r"""An actor, a Q critic (optionally a vmapped ensemble) and a shared encoder, all with targets.
 
     The critic's TD loss is shared: with ``a'`` from :meth:`_target_action` and
@@ -152,8 +206,6 @@ class ActorCriticLoss(LossModule):
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
-    default_value_estimator = ValueEstimators.TD0
-    SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0,)
 
     actor_network: ProbabilisticTensorDictSequential
     actor_network_params: TensorDictParams
@@ -280,46 +332,6 @@ class ActorCriticLoss(LossModule):
         if self.critic_folds > 1:
             keys.append(unravel_key(self.tensor_keys.episode))
         self._in_keys = list(dict.fromkeys(keys))
-
-    def set_keys(self, **kwargs) -> None:
-        super().set_keys(**kwargs)
-        self._in_keys = None  # rebuilt from the new keys
-
-    @property
-    def in_keys(self) -> list[NestedKey]:
-        if self._in_keys is None:
-            self._set_in_keys()
-        return self._in_keys
-
-    @in_keys.setter
-    def in_keys(self, values: list[NestedKey]) -> None:
-        self._in_keys = values
-
-    # --- value estimator ---
-
-    def make_value_estimator(self, value_type: ValueEstimators | None = None, **hyperparams):
-        """Builds the TD(0) estimator that holds ``γ``: ``loss.make_value_estimator(gamma=0.99)``.
-
-        Only TD(0): the next-state value comes from a sampled target action on a flat
-        batch of transitions, with no time dimension for TD(λ).
-        """
-        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
-        if value_type is None:
-            return self
-        dispatch_value_estimator(
-            self,
-            value_type,
-            supported=self.SUPPORTED_VALUE_ESTIMATORS,
-            tensor_keys={
-                "value": self.tensor_keys.value,
-                "reward": self.tensor_keys.reward,
-                "done": self.tensor_keys.done,
-                "terminated": self.tensor_keys.terminated,
-            },
-            value_network=None,
-            **hp,
-        )
-        return self
 
     # --- checks ---
 

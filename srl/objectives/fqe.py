@@ -15,15 +15,13 @@ from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, dispatch
 from tensordict.utils import NestedKey, unravel_key
 from torch import Tensor
-from torchrl.objectives.common import LossModule
-from torchrl.objectives.utils import ValueEstimators, dispatch_value_estimator
 
-from srl.objectives.actor_critic import NOT_RELABELLED, Reduction, check_choice
+from srl.objectives.actor_critic import NOT_RELABELLED, Reduction, TransitionLoss, check_choice
 
 __all__ = ["FQELoss"]
 
 
-class FQELoss(LossModule):
+class FQELoss(TransitionLoss):
     r"""Fitted Q evaluation of a fixed policy :math:`\pi` (Le, Voloshin & Yue 2019, Alg. 3).
 
     The critic regresses the policy's own TD target on logged transitions ``(s, a, r, s')``,
@@ -111,8 +109,6 @@ class FQELoss(LossModule):
 
     tensor_keys: _AcceptedKeys
     default_keys = _AcceptedKeys
-    default_value_estimator = ValueEstimators.TD0
-    SUPPORTED_VALUE_ESTIMATORS = (ValueEstimators.TD0,)
 
     qvalue_network: TensorDictModule
     qvalue_network_params: TensorDictParams
@@ -146,48 +142,18 @@ class FQELoss(LossModule):
         keys = [*self.qvalue_network.in_keys, *self.policy.in_keys]
         return [k for k in dict.fromkeys(unravel_key(k) for k in keys) if k != action]
 
-    @property
-    def in_keys(self) -> list[NestedKey]:
-        if self._in_keys is None:
-            obs = self.observation_keys
-            keys = [
-                self.tensor_keys.action,
-                *obs,
-                *(unravel_key(("next", k)) for k in obs),
-                *(
-                    unravel_key(("next", getattr(self.tensor_keys, k)))
-                    for k in ("reward", "done", "terminated")
-                ),
-            ]
-            self._in_keys = list(dict.fromkeys(keys))
-        return self._in_keys
-
-    @in_keys.setter
-    def in_keys(self, values: list[NestedKey]) -> None:
-        self._in_keys = values
-
-    def set_keys(self, **kwargs) -> None:
-        super().set_keys(**kwargs)
-        self._in_keys = None  # rebuilt from the new keys
-
-    # --- value estimator ---
-
-    def make_value_estimator(self, value_type: ValueEstimators | None = None, **hyperparams):
-        """Builds the TD(0) estimator that holds ``γ``: ``loss.make_value_estimator(gamma=0.99)``."""
-        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
-        if value_type is None:
-            return self
-        dispatch_value_estimator(
-            self,
-            value_type,
-            supported=self.SUPPORTED_VALUE_ESTIMATORS,
-            tensor_keys={
-                k: getattr(self.tensor_keys, k) for k in ("value", "reward", "done", "terminated")
-            },
-            value_network=None,
-            **hp,
-        )
-        return self
+    def _set_in_keys(self) -> None:
+        obs = self.observation_keys
+        keys = [
+            self.tensor_keys.action,
+            *obs,
+            *(unravel_key(("next", k)) for k in obs),
+            *(
+                unravel_key(("next", getattr(self.tensor_keys, k)))
+                for k in ("reward", "done", "terminated")
+            ),
+        ]
+        self._in_keys = list(dict.fromkeys(keys))
 
     # --- the policy and the critic ---
 
