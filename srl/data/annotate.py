@@ -202,6 +202,11 @@ class SupervisionConfig:
             return f"mixed_f{self.timestep_share:g}_k{self.timestep_cost:g}", int(self.budget)
         return str(self.kind), int(self.budget)
 
+    def result_fields(self) -> dict:
+        """:meth:`result_tag` as the ``supervision`` and ``budget`` fields of a result
+        (srl-reward's metrics.json, srl-pipeline's result.json)."""
+        return dict(zip(("supervision", "budget"), self.result_tag()))
+
     def record(self) -> dict:
         """The options that decide the annotations, JSON-ready: ``mixed``'s and ``active``'s
         own (:func:`unused_keys`) only with them, so the paper's two kinds keep their records."""

@@ -1,5 +1,7 @@
 """The reward job: annotate a dataset (or take its annotations), learn a reward with one
-method, save it, score it on V and, if asked, write the relabelled dataset."""
+method, save it, score it on V and, if asked, write the relabelled dataset. A reward that
+reads a frozen pixel encoder's embeddings (``reward=ot reward.ot_input=embedding``) fits on
+the dataset opened with its cache of ``obs.encoder``'s, computed once when missing."""
 
 from __future__ import annotations
 
@@ -14,6 +16,9 @@ from omegaconf import DictConfig
 from srl.config import differences, flatten, validate
 from srl.data import TrajectoryDataset, annotate
 from srl.data.annotate import Annotations
+from srl.data.embeddings import EmbeddedDataset, module_hash
+from srl.envs.layout import PIXEL_KEYS
+from srl.jobs.embeddings import embedding_cache, frozen_encoder
 from srl.jobs.train import training_device
 from srl.rewards import RewardRelabel, make_reward_method
 from srl.rewards.active import annotate_actively
@@ -27,6 +32,7 @@ __all__ = [
     "REWARD_RECORD",
     "RewardRunError",
     "reward_dir_name",
+    "reward_inputs",
     "reward_record",
     "run_reward",
 ]
@@ -63,15 +69,54 @@ def _model_record(report) -> dict:
     return record
 
 
+def reward_inputs(groups: dict) -> dict:
+    """What the reward reads beside the dataset and the ``reward`` options, as its record and
+    the pipeline's reward-stage key hold it: for a reward that reads a frozen encoder's
+    embeddings (``reward=ot reward.ot_input=embedding``), the weights hash of ``obs.encoder``
+    (:func:`~srl.data.embeddings.module_hash`, the hash its cache is filed under), so that
+    another encoder is another run; ``{}`` for every other reward, whose records stay as
+    they were.
+
+    Raises:
+        FileNotFoundError, ValueError: ``obs.encoder`` is no file, or no encoder
+            (:func:`~srl.jobs.embeddings.frozen_encoder`).
+    """
+    if not groups["reward"].reads_embedding:
+        return {}
+    return {"encoder_hash": module_hash(frozen_encoder(groups["obs"].encoder))}
+
+
 def reward_record(groups: dict, dataset, steps: int, batch: int) -> dict:
     """What decides a reward run's outputs (written to :data:`REWARD_RECORD`)."""
-    reward = dataclasses.asdict(groups["reward"])
+    reward = groups["reward"].record()
     return {
         "task": groups["task"].name, "dataset": str(Path(dataset.root).resolve()),
         "obs": str(groups["obs"].reward), "seed": groups["root"].seed, "steps": steps,
         "batch": batch, "supervision": groups["supervision"].record(),
         "reward": {k: v for k, v in reward.items() if k not in REWARD_FREE_KEYS},
+        **reward_inputs(groups),
     }  # fmt: skip
+
+
+def _check_cameras(dataset: TrajectoryDataset) -> None:
+    """Refuses a dataset without cameras for a reward that reads their embedding."""
+    missing = [key for key in PIXEL_KEYS if key not in dataset.manifest.keys["steps"]]
+    if missing:
+        raise ValueError(
+            f"reward.ot_input=embedding compares a frozen encoder's embedding of the cameras, "
+            f"but {dataset.root} stores no {', '.join(missing)} (it was generated with "
+            f"obs={dataset.manifest.obs}); use a dataset generated with obs=pixels or "
+            "obs=both, or reward.ot_input=features."
+        )
+
+
+def _embedded(annotations: Annotations, encoder: str, *, device: str, verify: bool):
+    """``annotations`` on their dataset opened with its cache of ``encoder``'s embeddings
+    (:func:`~srl.jobs.embeddings.embedding_cache`: checked and reused, or computed)."""
+    dataset = annotations.dataset
+    cache, encoder_hash = embedding_cache(dataset, encoder, device=device, verify=verify)
+    embedded = EmbeddedDataset(dataset.root, cache, encoder_hash=encoder_hash, verify=verify)
+    return dataclasses.replace(annotations, dataset=embedded)
 
 
 def _check_record(out: Path, record: dict) -> None:
@@ -112,10 +157,22 @@ def run_reward(
             stage passes its own); ``None`` annotates here with ``cfg.supervision``
             (``active``: :func:`srl.rewards.active.annotate_actively`).
 
+    With ``reward=ot reward.ot_input=embedding`` the method fits on the same annotations
+    with the dataset opened with its cache of ``obs.encoder``'s embeddings
+    (:class:`~srl.data.embeddings.EmbeddedDataset`; the cache is computed once when missing,
+    after the folder's record is checked); the model it writes looks rows up by episode and
+    step, so it relabels the dataset itself.
+
     Returns:
         ``metrics.json``'s dict: V's scores under ``"quality"``, the annotation counts,
         each model's training history, TGR-i's per-iteration scores under
-        ``"iterations"`` (``None`` for the other methods) and the reward config.
+        ``"iterations"`` (``None`` for the other methods) and the reward config (and for
+        OT on embeddings, ``"encoder"`` and ``"encoder_hash"``).
+
+    Raises:
+        ValueError: ``reward.ot_input=embedding`` on a dataset without cameras, before
+            annotating; a folder that holds a run of another configuration
+            (:class:`RewardRunError`).
     """
     groups = validate(cfg)
     reward, supervision, scale = groups["reward"], groups["supervision"], groups["scale"]
@@ -123,17 +180,21 @@ def run_reward(
     seed = groups["root"].seed
     device = training_device(groups["root"].device)
     torch.set_num_threads(reward.threads)
+    data = groups["data"]
+    if annotations is None:
+        dataset = TrajectoryDataset(Path(data.root) / data.name, verify=data.verify)
+    else:
+        dataset = annotations.dataset
+    if reward.reads_embedding:  # refused before annotating (active's ensemble trains)
+        _check_cameras(dataset)
     out = Path(out_dir) / reward_dir_name(cfg)
     out.mkdir(parents=True, exist_ok=True)
     if annotations is None:
-        data = groups["data"]
-        dataset = TrajectoryDataset(Path(data.root) / data.name, verify=data.verify)
         annotations = annotate(dataset, seed=seed, **supervision.kwargs())
         if supervision.kind == "active":  # the draw's D and V; the ensemble chooses D_E
             annotations = annotate_actively(
                 annotations, **supervision.active_kwargs(), device=str(device)
             ).annotations
-    dataset = annotations.dataset
     steps, batch = scale.reward_budget(obs)
     record = reward_record(groups, dataset, steps, batch)
     _check_record(out, record)
@@ -143,19 +204,24 @@ def run_reward(
         reward, obs=obs, steps=steps, batch_size=batch, seed=seed, progress=reward.progress,
         out_dir=out, device=str(device),
     )  # fmt: skip
-    model = method.fit(annotations)
+    fit_on, inputs = annotations, {}
+    if reward.reads_embedding:
+        encoder = groups["obs"].encoder
+        fit_on = _embedded(annotations, encoder, device=str(device), verify=data.verify)
+        inputs = {"encoder": str(encoder), "encoder_hash": fit_on.dataset.encoder_hash}
+    model = method.fit(fit_on)
     transform = RewardRelabel(model, threshold=reward.threshold)
     transform.save(out / "reward_model.pt")
     quality = validation_quality(transform, annotations)
     metrics = {
         "task": groups["task"].name, "dataset": str(dataset.root), "method": reward.method,
         # named as results name them: active's chooser, mixed's share and cost join the kind
-        **dict(zip(("supervision", "budget"), supervision.result_tag())), "obs": obs, "seed": seed,
+        **supervision.result_fields(), "obs": obs, "seed": seed,
         "quality": dataclasses.asdict(quality), "counts": annotations.counts,
         "summary": annotations.summary(), "chosen_regularizer": getattr(method, "chosen", None),
         "models": [_model_record(report) for report in method.reports],
         "iterations": method.iteration_report(),
-        "config": dataclasses.asdict(reward),
+        "config": dataclasses.asdict(reward), **inputs,
     }  # fmt: skip
     if reward.relabel:
         relabelled = relabel_dataset(

@@ -7,6 +7,7 @@ method into ``<job dir>/<method>/``, then the report over the job folder.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import multiprocessing
@@ -22,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from srl.config import CONF_DIR, TIMESTEP_METHODS, job_methods, validate
 from srl.config.pipeline import STEP_LABELLED, SelectConfig, folder_name
 from srl.jobs.generate import dataset_folder_problem, dataset_path
-from srl.metrics import RewardQuality, select_best
+from srl.metrics import select_best
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
 from srl.pipeline.records import read_record, save_method_failure, save_method_records
 from srl.pipeline.stages import (
@@ -36,6 +37,7 @@ from srl.pipeline.stages import (
     Stage,
 )
 from srl.report.results import CANDIDATES_DIR
+from srl.rewards.sweep import read_quality
 
 log = logging.getLogger(__name__)
 
@@ -238,11 +240,13 @@ def choose(base: MethodRun, candidates: list[MethodRun], picks: list[MethodRun])
     """Gives each pick the candidate whose reward model scored best on V by its metric
     (ties to the first in string order, :func:`srl.metrics.select_best`): its config and
     its stages' folders. Writes ``<method>/selection.json``; returns what it holds."""
-    scores = {}
-    for candidate in candidates:
-        metrics = RewardStage.reward_dir(candidate) / "metrics.json"
-        scores[candidate.selection["candidate"]] = json.loads(metrics.read_text())["quality"]
-    qualities = {tag: RewardQuality(**quality) for tag, quality in scores.items()}
+    qualities = {
+        candidate.selection["candidate"]: read_quality(
+            RewardStage.reward_dir(candidate) / "metrics.json"
+        )
+        for candidate in candidates
+    }
+    scores = {tag: dataclasses.asdict(quality) for tag, quality in qualities.items()}
     by_tag = {c.selection["candidate"]: c for c in candidates}
     chosen = {}
     for pick in picks:

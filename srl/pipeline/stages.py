@@ -12,7 +12,6 @@ relabel stages and trains on the logged dataset.
 
 from __future__ import annotations
 
-import dataclasses
 import fcntl
 import json
 import logging
@@ -29,7 +28,7 @@ from srl.data.annotate import Annotations, unused_keys
 from srl.data.generate import generate
 from srl.data.schema import Manifest
 from srl.jobs.generate import generate_config
-from srl.jobs.reward import REWARD_FREE_KEYS, reward_dir_name, run_reward
+from srl.jobs.reward import REWARD_FREE_KEYS, reward_dir_name, reward_inputs, run_reward
 from srl.jobs.train import run_train, training_device
 from srl.pipeline.cache import code_version
 from srl.rewards import RewardRelabel
@@ -196,7 +195,9 @@ class AnnotateStage(Stage):
 
 class RewardStage(Stage):
     """3. Learn the reward (:func:`srl.jobs.reward.run_reward`) from the annotate stage's
-    annotations. Agents that read no reward (BC) have no reward stage."""
+    annotations. Agents that read no reward (BC) have no reward stage. OT on embeddings
+    (``reward.ot_input=embedding``) keys on ``obs.encoder``'s weights hash too
+    (:func:`srl.jobs.reward.reward_inputs`): another encoder is another reward."""
 
     name, upstream = "reward", "annotate"
 
@@ -207,13 +208,14 @@ class RewardStage(Stage):
         groups = validate(run.cfg)
         obs = str(groups["obs"].reward)
         steps, batch = groups["scale"].reward_budget(obs)
-        reward = dataclasses.asdict(groups["reward"])
+        reward = groups["reward"].record()  # an option added since: only off its old value
         return {
             "reward": {k: v for k, v in reward.items() if k not in _COSMETIC["reward"]},
             "obs": obs,
             "steps": steps,
             "batch": batch,
             "device": str(groups["root"].device),
+            **reward_inputs(groups),  # OT on embeddings: the encoder's weights hash
         }
 
     @staticmethod
@@ -421,7 +423,7 @@ def method_result(run: MethodRun, report: dict | None = None, *, ope: dict | Non
         "method": run.method,
         "agent": run.agent,
         # active: the chooser and the episodes shown (SupervisionConfig.result_tag)
-        **dict(zip(("supervision", "budget"), validate(cfg)["supervision"].result_tag())),
+        **validate(cfg)["supervision"].result_fields(),
         "seed": int(cfg.seed),
         "scale": str(cfg.scale.name),
         "reward_quality": quality,

@@ -11,7 +11,23 @@ from pathlib import Path
 
 from srl.metrics import Metric, RewardQuality, select_best
 
-__all__ = ["best_run", "sweep_qualities"]
+__all__ = ["best_run", "read_quality", "sweep_qualities"]
+
+
+def read_quality(path: str | Path) -> RewardQuality:
+    """V's scores in one ``srl-reward`` run's ``metrics.json`` (its ``"quality"``).
+
+    Raises:
+        ValueError: a file that is not JSON, or holds no valid ``"quality"``, naming it.
+    """
+    path = Path(path)
+    try:
+        return RewardQuality(**json.loads(path.read_text())["quality"])
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(
+            f"{path}: not an srl-reward metrics.json with V's scores ({error!r}); run that "
+            "srl-reward job again into a fresh folder."
+        ) from None
 
 
 def sweep_qualities(root: str | Path) -> dict[str, RewardQuality]:
@@ -22,7 +38,7 @@ def sweep_qualities(root: str | Path) -> dict[str, RewardQuality]:
     """
     root = Path(root)
     found = {
-        str(path.parent.relative_to(root)): RewardQuality(**json.loads(path.read_text())["quality"])
+        str(path.parent.relative_to(root)): read_quality(path)
         for path in sorted(root.rglob("metrics.json"))
     }
     if not found:

@@ -247,6 +247,7 @@ def test_supervision_active_options_stay_out_of_the_other_kinds_records():
     active = SupervisionConfig(kind="active", episodes=16, chooser="random")
     assert active.record()["episodes"] == 16 and "timestep_share" not in active.record()
     assert active.result_tag() == ("active_random", 16)
+    assert active.result_fields() == {"supervision": "active_random", "budget": 16}
     assert active.kwargs()["supervision"] == "episode" and active.kwargs()["probability"] == 1.0
     for kwargs, match in (
         ({"episodes": 0}, "supervision.episodes must be >= 1, got 0"),

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from srl.rewards.sweep import best_run, sweep_qualities
+from srl.rewards.sweep import best_run, read_quality, sweep_qualities
 
 
 def write(dir_, precision, auc_pr):
@@ -24,3 +24,20 @@ def test_best_run_per_metric(tmp_path):
     assert best_run(tmp_path, "auc_pr").parent.name == "reward.t0=150"
     with pytest.raises(FileNotFoundError, match="no srl-reward run"):
         sweep_qualities(tmp_path / "reward.t0=100" / "nothing")
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["{not json", json.dumps({"method": "tgr"}), json.dumps({"quality": {"precision": 2.0}}),
+     json.dumps({"quality": [1, 2]})],
+    ids=["not-json", "no-quality", "bad-quality", "not-a-dict"],
+)  # fmt: skip
+def test_a_damaged_metrics_file_is_refused_naming_it(tmp_path, text):
+    write(tmp_path / "good", 0.9, 0.4)
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "metrics.json").write_text(text)
+    with pytest.raises(ValueError, match=r"bad/metrics\.json: not an srl-reward metrics\.json"):
+        sweep_qualities(tmp_path)
+    with pytest.raises(ValueError, match="metrics.json"):
+        read_quality(tmp_path / "bad" / "metrics.json")
+    assert read_quality(tmp_path / "good" / "metrics.json").precision == 0.9
