@@ -157,7 +157,8 @@ def resolve_defaults(cfg: DictConfig) -> DictConfig:
 
 
 def validate(cfg: DictConfig) -> dict:
-    """Instantiates every node's schema, running its checks, on ``cfg`` with
+    """Instantiates every node's schema, running its checks and those that read two groups
+    (``reward.ot_input=embedding`` needs ``obs.encoder``), on ``cfg`` with
     :func:`resolve_defaults` applied; returns the objects by key (the top-level keys under
     ``"root"``).
 
@@ -172,7 +173,22 @@ def validate(cfg: DictConfig) -> dict:
             if hasattr(schema, "schema_for"):  # a group whose options have their own schemas
                 schema = schema.schema_for(cfg[key])
             groups[key] = _checked(key, schema, cfg[key])
+    _check_across(groups)
     return groups
+
+
+def _check_across(groups: dict) -> None:
+    """The checks of an option that needs another group's: ``reward.ot_input=embedding``
+    reads ``obs.encoder``."""
+    reward, obs = groups.get("reward"), groups.get("obs")
+    if reward is not None and obs is not None and reward.reads_embedding and not obs.encoder:
+        raise ValueError(
+            "reward.ot_input=embedding needs obs.encoder, the frozen pixel encoder whose "
+            "embeddings OT compares: an srl-reward run's reward_model.pt with "
+            "obs.reward=pixels, e.g. obs.encoder=runs/srl-reward/<run>/reward=tgr_i,"
+            "supervision=episode,budget=1/reward_model.pt, or an srl-encoder run's encoder.pt; "
+            "or use reward.ot_input=features."
+        )
 
 
 def flatten(node, prefix: str = "") -> dict:

@@ -25,8 +25,10 @@ from omegaconf import DictConfig, OmegaConf
 from srl.config import validate
 from srl.data import TrajectoryDataset
 from srl.data.annotate import Annotations, unused_keys
+from srl.data.embeddings import module_hash
 from srl.data.generate import generate
 from srl.data.schema import Manifest
+from srl.jobs.embeddings import frozen_encoder
 from srl.jobs.generate import generate_config
 from srl.jobs.reward import REWARD_FREE_KEYS, reward_dir_name, reward_inputs, run_reward
 from srl.jobs.train import run_train, training_device
@@ -254,6 +256,16 @@ class RelabelStage(Stage):
         return {"dataset": str(relabelled.root)}
 
 
+def policy_inputs(cfg: DictConfig) -> dict:
+    """What the policy reads beside the dataset and the options, as the train stage's key
+    holds it: for an ``obs.policy=embedding`` policy, the weights hash of ``obs.encoder``
+    (the hash its cache is filed under), so that another encoder trains another policy;
+    ``{}`` for the other inputs, whose keys stay as they were."""
+    if str(cfg.obs.policy) != "embedding":
+        return {}
+    return {"encoder_hash": module_hash(frozen_encoder(cfg.obs.encoder))}
+
+
 class TrainStage(Stage):
     """5. Offline RL (:func:`srl.jobs.train.run_train`): CRR or D4PG on the relabelled
     dataset, or BC on D_E of the logged one. The trainer evaluates the policy in the env
@@ -274,6 +286,7 @@ class TrainStage(Stage):
             "gamma": float(cfg.gamma),
             "seed": int(cfg.seed),
             "on_demos": run.method == "bc",
+            **policy_inputs(cfg),  # an embedding policy: its encoder's weights hash
         }
 
     def run(self, run: MethodRun) -> dict:

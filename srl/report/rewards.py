@@ -34,6 +34,8 @@ def reward_label(metrics: Mapping[str, Any]) -> str:
         'tgr (step, t0=150)'
         >>> reward_label({"method": "oril", "config": {"regularizer": "nnpu"}})
         'oril [nnpu]'
+        >>> reward_label({"method": "ot", "config": {"ot_input": "embedding"}})
+        'ot (embedding)'
     """
     cfg, method = metrics["config"], metrics["method"]
     label = method
@@ -47,6 +49,8 @@ def reward_label(metrics: Mapping[str, Any]) -> str:
         label += f" (flat weight {cfg['flat_weight']})"
     if method == "gt" and cfg.get("learned"):
         label += " (learned)"
+    if method == "ot" and cfg.get("ot_input", "features") != "features":
+        label += f" ({cfg['ot_input']})"
     return label
 
 

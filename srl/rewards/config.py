@@ -5,6 +5,7 @@ One schema for every method; each option's docstring line says which method read
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Literal, Optional, get_args
@@ -30,16 +31,21 @@ Method = Literal[
 Regularizer = Literal["best", "none", "pu", "nnpu", "trail"]
 T0Mode = Literal["step", "end"]
 Combine = Literal["mean", "distill"]
+#: What OT labelling compares: the feature rows, or a frozen pixel encoder's embedding.
+OtInput = Literal["features", "embedding"]
 METHODS: tuple[str, ...] = get_args(Method)
 REGULARIZERS: tuple[str, ...] = get_args(Regularizer)
 T0_MODES: tuple[str, ...] = get_args(T0Mode)
 COMBINES: tuple[str, ...] = get_args(Combine)
+OT_INPUTS: tuple[str, ...] = get_args(OtInput)
 
 __all__ = [
     "COMBINES",
     "LEARNED_METHODS",
     "METHODS",
     "METHOD_OPTIONS",
+    "OT_INPUTS",
+    "RECORDED_FROM",
     "REGULARIZERS",
     "T0_MODES",
     "RewardConfig",
@@ -68,8 +74,13 @@ METHOD_OPTIONS: dict[str, tuple[str, ...]] = {
     "ot_demos": ("ot",),
     "ot_reg": ("ot",),
     "ot_beta": ("ot",),
+    "ot_input": ("ot",),
     "learned": ("gt",),
 }
+#: Options added after runs' records and the pipeline's stage keys were kept, with the value
+#: every earlier record meant: :meth:`RewardConfig.record` leaves such an option out while
+#: it holds that value, so the records made before it still match.
+RECORDED_FROM: dict[str, object] = {"ot_input": "features"}
 
 
 def reads_option(method: str, option: str) -> bool:
@@ -117,6 +128,10 @@ class RewardConfig:
         ot_demos: ot: at most this many demonstrations of D_E compared (a seeded draw).
         ot_reg: ot: the entropic regularisation of Sinkhorn's OT, > 0.
         ot_beta: ot: R = exp(-ot_beta * transport cost of the step), > 0.
+        ot_input: ot: what it compares, each next state's ``features`` and ``proprio``
+            (``features``), or a frozen pixel encoder's embedding of the cameras and
+            ``proprio`` (``embedding``: ``obs.encoder``'s, cached beside the dataset, as an
+            ``obs.policy=embedding`` policy reads them); standardised either way.
         flat_weight: sup_and_flat: the weight of eq. 8's flat term E_{D_U}[-log(1 - R)]
             (the paper's is 1).
         balance: sample positives and negatives equally where a loss term mixes them
@@ -156,6 +171,7 @@ class RewardConfig:
     ot_demos: int = 10
     ot_reg: float = 0.05
     ot_beta: float = 5.0
+    ot_input: OtInput = "features"
     balance: bool = True
     lr: float = 3e-4
     weight_decay: float = 0.0
@@ -194,6 +210,7 @@ class RewardConfig:
             raise ValueError(f"reward.ot_demos must be >= 1, got {self.ot_demos}.")
         if not self.nnpu_beta >= 0.0:
             raise ValueError(f"reward.nnpu_beta must be >= 0, got {self.nnpu_beta}.")
+        _choice("ot_input", self.ot_input, OT_INPUTS)
         _choice("t0_mode", self.t0_mode, T0_MODES)
         _choice("combine", self.combine, COMBINES)
         _choice("metric", self.metric, METRICS)
@@ -219,3 +236,26 @@ class RewardConfig:
             )
         if any(width < 1 for width in self.hidden_dims):
             raise ValueError(f"reward.hidden_dims must be positive, got {self.hidden_dims}.")
+
+    @property
+    def reads_embedding(self) -> bool:
+        """Whether this reward reads a frozen pixel encoder's embedding (``ot`` with
+        ``ot_input=embedding``): the composition layer then opens the dataset with its
+        cache of ``obs.encoder``'s embeddings (:func:`srl.jobs.reward.run_reward`)."""
+        return self.method == "ot" and self.ot_input == "embedding"
+
+    def record(self) -> dict:
+        """Every option, JSON-ready, as a run's record and the pipeline's reward-stage key
+        hold them: those of :data:`RECORDED_FROM` only where they depart from the value
+        that the records made before them meant.
+
+        Examples:
+            >>> "ot_input" in RewardConfig(method="ot").record()
+            False
+            >>> RewardConfig(method="ot", ot_input="embedding").record()["ot_input"]
+            'embedding'
+        """
+        return {
+            k: v for k, v in dataclasses.asdict(self).items()
+            if k not in RECORDED_FROM or v != RECORDED_FROM[k]
+        }  # fmt: skip

@@ -463,9 +463,12 @@ class OrilIMethod(RefinedMethod, OrilMethod):
 
 class OtMethod(RewardMethod):
     """OT labelling, ours after OTR (Luo et al., 2023): each row's reward from the optimal
-    coupling between its episode and the demonstrations (:mod:`srl.rewards.ot`), on the
-    standardised feature rows (``features`` and ``proprio`` of each next state); nothing is
-    learned. Up to ``ot_demos`` demonstrations of D_E (a seeded draw) are compared."""
+    coupling between its episode and the demonstrations (:mod:`srl.rewards.ot`); nothing is
+    learned. It compares the standardised next states that ``reward.ot_input`` names
+    (:data:`~srl.rewards.ot.OT_INPUT_KEYS`): ``features`` and ``proprio``, or a frozen pixel
+    encoder's ``pixel_embedding`` and ``proprio``, which the annotations' dataset must carry
+    (an :class:`~srl.data.embeddings.EmbeddedDataset`; ``srl-reward`` opens one from
+    ``obs.encoder``). Up to ``ot_demos`` demonstrations of D_E (a seeded draw) are compared."""
 
     name = "ot"
     supervisions = ("episode", "mixed")
@@ -474,15 +477,10 @@ class OtMethod(RewardMethod):
         return []  # no loss: the rewards are the transport's
 
     def _fit(self, annotations):
-        from srl.rewards.nets import input_keys
-        from srl.rewards.ot import StepLookupReward, ot_rewards
-        from srl.rewards.pools import RowCache
+        from srl.rewards.ot import StepLookupReward, ot_rewards, ot_rows
 
         cfg, dataset = self.config, annotations.dataset
-        rows = torch.arange(len(dataset))
-        cache = RowCache(dataset, rows, input_keys("features"), preload_bytes=1 << 40)
-        x = torch.cat([t.float().reshape(len(rows), -1) for t in cache.get(rows)], dim=1)
-        x = ((x - x.mean(0)) / (x.std(0) + 1e-6)).numpy()
+        x = ot_rows(dataset, cfg.ot_input)
         starts = dataset.episodes.get("start").reshape(-1)
         lengths = dataset.episodes.get("length").reshape(-1)
         demos = annotations.demos.tolist()
@@ -490,7 +488,8 @@ class OtMethod(RewardMethod):
             pick = torch.randperm(len(demos), generator=torch.Generator().manual_seed(
                 self.trainer.seed))[: cfg.ot_demos]  # fmt: skip
             demos = sorted(demos[i] for i in pick.tolist())
-        log.info("ot: %d episodes against %d demonstrations", len(starts), len(demos))
+        log.info("ot: %d episodes against %d demonstrations, on %s", len(starts), len(demos),
+                 cfg.ot_input)  # fmt: skip
         values = ot_rewards(x, starts.tolist(), lengths.tolist(), demos, reg=cfg.ot_reg,
                             beta=cfg.ot_beta)  # fmt: skip
         self.compared = demos

@@ -2,7 +2,8 @@
 from the optimal coupling between each logged episode and the demonstrations, no reward net.
 
 For an episode with observations x_0 .. x_{T-1} and a demonstration y_0 .. y_{S-1} (both
-standardised feature rows), the cost is C_tj = 1 - cos(x_t, y_j); the entropic OT plan P
+standardised rows of :data:`OT_INPUT_KEYS`: the features, or a frozen pixel encoder's
+embedding of the cameras, with proprio), the cost is C_tj = 1 - cos(x_t, y_j); the entropic OT plan P
 between the uniform weights of the two (POT's Sinkhorn, ``ot.sinkhorn``; log-domain where the
 plain one underflows) moves
 each step's mass 1/T onto the demonstration, and step t's transport cost is
@@ -23,9 +24,53 @@ import torch
 from tensordict import TensorDictBase
 from torch import Tensor
 
+from srl.data import TrajectoryDataset
+from srl.envs.layout import FEATURES_KEY, PIXEL_EMBEDDING_KEY, PROPRIO_KEY
 from srl.rewards.models import RewardModel
+from srl.rewards.pools import RowCache
 
-__all__ = ["StepLookupReward", "ot_rewards", "transport_rewards"]
+__all__ = ["OT_INPUT_KEYS", "StepLookupReward", "ot_rewards", "ot_rows", "transport_rewards"]
+
+#: The next-state keys OT compares, by ``reward.ot_input``, as the ``features`` and the
+#: ``embedding`` policies read them: ``embedding`` is a frozen pixel encoder's, from the
+#: dataset's cache (:class:`~srl.data.embeddings.EmbeddedDataset`).
+OT_INPUT_KEYS: dict[str, tuple[str, ...]] = {
+    "features": (FEATURES_KEY, PROPRIO_KEY),
+    "embedding": (PIXEL_EMBEDDING_KEY, PROPRIO_KEY),
+}
+
+
+def ot_rows(dataset: TrajectoryDataset, ot_input: str) -> np.ndarray:
+    """Every row's next observation as OT compares it: ``cat`` of ``OT_INPUT_KEYS[ot_input]``,
+    each column standardised over the dataset, ``(rows, dim)`` float32.
+
+    Raises:
+        ValueError: ``dataset`` does not carry those keys, naming what to do: for
+            ``embedding``, a dataset opened without an embedding cache; for ``features``,
+            one generated without features.
+    """
+    keys = OT_INPUT_KEYS[ot_input]
+    missing = [key for key in keys if key not in dataset.storage.obs_keys]
+    if missing and ot_input == "embedding":
+        raise ValueError(
+            f"reward.ot_input=embedding compares each row's {PIXEL_EMBEDDING_KEY} and "
+            f"{PROPRIO_KEY}, but {dataset.root} is opened without a frozen encoder's "
+            "embeddings: give srl-reward obs.encoder (an srl-reward run's reward_model.pt with "
+            "obs.reward=pixels, or an srl-encoder run's encoder.pt), or in Python fit on "
+            "annotations whose dataset is srl.data.embeddings.EmbeddedDataset "
+            "(srl.jobs.embeddings.embedding_cache computes its cache)."
+        )
+    if missing:
+        raise ValueError(
+            f"reward.ot_input={ot_input} compares each row's {' and '.join(keys)}, but "
+            f"{dataset.root} has no {', '.join(missing)} (it was generated with "
+            f"obs={dataset.manifest.obs}); use a dataset generated with obs=features or "
+            "obs=both, or reward.ot_input=embedding with obs.encoder."
+        )
+    rows = torch.arange(len(dataset))
+    cache = RowCache(dataset, rows, keys, preload_bytes=1 << 40)
+    x = torch.cat([t.float().reshape(len(rows), -1) for t in cache.get(rows)], dim=1)
+    return ((x - x.mean(0)) / (x.std(0) + 1e-6)).numpy()
 
 
 def transport_rewards(

@@ -87,17 +87,18 @@ class RowCache:
     ) -> None:
         self.dataset, self.keys, self.device = dataset, keys, torch.device(device)
         rows = torch.unique(torch.as_tensor(rows, dtype=torch.long))
-        specs = dataset.manifest.keys["steps"]
-        missing = [k for k in keys if k not in specs]
+        # what the storage rebuilds under "next": the stored observations, or an
+        # EmbeddedDataset's pixel_embedding, which its manifest does not list
+        missing = [k for k in keys if k not in dataset.storage.obs_keys]
         if missing:
             raise ValueError(
                 f"{dataset.root}: the reward net reads {list(keys)}, but the dataset has no "
                 f"{missing} (it was generated with obs={dataset.manifest.obs}); set obs.reward "
                 "to what the dataset holds."
             )
-        row_bytes = sum(
-            math.prod(specs[k].shape) * (1 if specs[k].dtype == "uint8" else 4) for k in keys
-        )
+        first = dataset.storage.get(slice(0, 1))  # memmap views: no copy
+        row_bytes = sum(math.prod(first.get(k).shape[1:]) * first.get(k).element_size()
+                        for k in keys)  # fmt: skip
         self.preloaded = len(rows) * row_bytes <= preload_bytes
         if self.preloaded:
             self.pos = torch.full((len(dataset),), -1, dtype=torch.long)
