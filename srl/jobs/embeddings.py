@@ -33,7 +33,7 @@ from srl.nets import PixelEncoder
 from srl.nets.keypoints import KeypointEncoder
 from srl.rewards.models import MeanReward, NetReward, RewardModel, load_reward_model
 
-__all__ = ["REWARD_MODEL", "ImageEmbedding", "embedding_cache", "frozen_encoder"]
+__all__ = ["REWARD_MODEL", "ImageEmbedding", "embedding_cache", "encoder_hash", "frozen_encoder"]
 
 log = logging.getLogger(__name__)
 
@@ -155,6 +155,17 @@ def frozen_encoder(path: str | Path) -> ImageEmbedding:
     return _load(path, (stat.st_mtime_ns, stat.st_size))
 
 
+def encoder_hash(path: str | Path) -> str:
+    """The weights hash of the frozen encoder at ``path`` (:func:`frozen_encoder`,
+    :func:`~srl.data.embeddings.module_hash`): the hash its caches are filed under, and what
+    a stage key or a run's record holds so that another encoder is another run.
+
+    Raises:
+        FileNotFoundError, ValueError: as :func:`frozen_encoder`.
+    """
+    return module_hash(frozen_encoder(path))
+
+
 def embedding_cache(
     dataset: str | Path | TrajectoryDataset,
     encoder: str | Path,
@@ -192,12 +203,12 @@ def embedding_cache(
     if not isinstance(dataset, TrajectoryDataset):
         dataset = TrajectoryDataset(dataset, check_values=False, verify=verify)
     module = frozen_encoder(encoder)
-    encoder_hash = module_hash(module)
-    dest = cache_dir(dataset.root, encoder_hash)
+    weights_hash = module_hash(module)
+    dest = cache_dir(dataset.root, weights_hash)
     if dest.exists():
-        open_embeddings(dest, dataset, encoder_hash=encoder_hash, verify=verify)
+        open_embeddings(dest, dataset, encoder_hash=weights_hash, verify=verify)
         log.info("embeddings of %s: reusing %s", dataset.root, dest)
-        return dest, encoder_hash
+        return dest, weights_hash
     problem = writable_problem(dest.parent)
     if problem is not None:
         raise EmbeddingCacheError(
@@ -209,9 +220,9 @@ def embedding_cache(
     module.to(device)
     try:
         write_embeddings(
-            dataset, module, dest, encoder_hash=encoder_hash,
+            dataset, module, dest, encoder_hash=weights_hash,
             encoder_source=str(_model_file(encoder)), batch_size=batch_size,
         )  # fmt: skip
     finally:
         module.to("cpu")
-    return dest, encoder_hash
+    return dest, weights_hash

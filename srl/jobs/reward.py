@@ -16,9 +16,9 @@ from omegaconf import DictConfig
 from srl.config import differences, flatten, validate
 from srl.data import TrajectoryDataset, annotate
 from srl.data.annotate import Annotations
-from srl.data.embeddings import EmbeddedDataset, module_hash
+from srl.data.embeddings import EmbeddedDataset
 from srl.envs.layout import PIXEL_KEYS
-from srl.jobs.embeddings import embedding_cache, frozen_encoder
+from srl.jobs.embeddings import embedding_cache, encoder_hash
 from srl.jobs.train import training_device
 from srl.rewards import RewardRelabel, make_reward_method
 from srl.rewards.active import annotate_actively
@@ -73,7 +73,7 @@ def reward_inputs(groups: dict) -> dict:
     """What the reward reads beside the dataset and the ``reward`` options, as its record and
     the pipeline's reward-stage key hold it: for a reward that reads a frozen encoder's
     embeddings (``reward=ot reward.ot_input=embedding``), the weights hash of ``obs.encoder``
-    (:func:`~srl.data.embeddings.module_hash`, the hash its cache is filed under), so that
+    (:func:`~srl.jobs.embeddings.encoder_hash`, the hash its cache is filed under), so that
     another encoder is another run; ``{}`` for every other reward, whose records stay as
     they were.
 
@@ -83,7 +83,7 @@ def reward_inputs(groups: dict) -> dict:
     """
     if not groups["reward"].reads_embedding:
         return {}
-    return {"encoder_hash": module_hash(frozen_encoder(groups["obs"].encoder))}
+    return {"encoder_hash": encoder_hash(groups["obs"].encoder)}
 
 
 def reward_record(groups: dict, dataset, steps: int, batch: int) -> dict:
@@ -114,8 +114,8 @@ def _embedded(annotations: Annotations, encoder: str, *, device: str, verify: bo
     """``annotations`` on their dataset opened with its cache of ``encoder``'s embeddings
     (:func:`~srl.jobs.embeddings.embedding_cache`: checked and reused, or computed)."""
     dataset = annotations.dataset
-    cache, encoder_hash = embedding_cache(dataset, encoder, device=device, verify=verify)
-    embedded = EmbeddedDataset(dataset.root, cache, encoder_hash=encoder_hash, verify=verify)
+    cache, weights_hash = embedding_cache(dataset, encoder, device=device, verify=verify)
+    embedded = EmbeddedDataset(dataset.root, cache, encoder_hash=weights_hash, verify=verify)
     return dataclasses.replace(annotations, dataset=embedded)
 
 

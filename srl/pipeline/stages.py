@@ -25,10 +25,9 @@ from omegaconf import DictConfig, OmegaConf
 from srl.config import validate
 from srl.data import TrajectoryDataset
 from srl.data.annotate import Annotations, unused_keys
-from srl.data.embeddings import module_hash
 from srl.data.generate import generate
 from srl.data.schema import Manifest
-from srl.jobs.embeddings import frozen_encoder
+from srl.jobs.embeddings import encoder_hash
 from srl.jobs.generate import generate_config
 from srl.jobs.reward import REWARD_FREE_KEYS, reward_dir_name, reward_inputs, run_reward
 from srl.jobs.train import run_train, training_device
@@ -263,7 +262,7 @@ def policy_inputs(cfg: DictConfig) -> dict:
     ``{}`` for the other inputs, whose keys stay as they were."""
     if str(cfg.obs.policy) != "embedding":
         return {}
-    return {"encoder_hash": module_hash(frozen_encoder(cfg.obs.encoder))}
+    return {"encoder_hash": encoder_hash(cfg.obs.encoder)}
 
 
 class TrainStage(Stage):
