@@ -78,6 +78,10 @@ class ObsConfig:
     # (obs.reward=pixels), an srl-encoder run's encoder.pt, or the folder of either; its
     # embeddings are cached beside the dataset
     encoder: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    # how many steps the policy and critic read: the current observation and the
+    # policy_frames - 1 before it in the episode, concatenated (CatFrames; features or
+    # embedding policies)
+    policy_frames: int = 1
 
     def __post_init__(self) -> None:
         for key in ("reward", "policy"):
@@ -97,6 +101,12 @@ class ObsConfig:
                 "encoder.pt of an srl-encoder run (label-free keypoints)."
             )
         check_positive("obs.image_size", self.image_size)
+        check_positive("obs.policy_frames", self.policy_frames)
+        if self.policy_frames > 1 and self.policy == "pixels":
+            raise ValueError(
+                f"obs.policy_frames={self.policy_frames} reads earlier steps of a vector "
+                "input: obs.policy=features or embedding (a pixel policy reads one frame)."
+            )
 
 
 @dataclass

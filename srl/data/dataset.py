@@ -233,6 +233,21 @@ class TrajectoryDataset(BaseDatasetExperienceReplay):
             [torch.arange(s, s + n) for s, n in zip(starts.tolist(), lengths.tolist())]
         )
 
+    def history_rows(self, index: torch.Tensor, frames: int) -> torch.Tensor:
+        """``(*index.shape, frames - 1)``: the rows of the ``frames - 1`` steps before each of
+        rows ``index``, oldest first, within its episode: before the episode's first step its
+        first step again (what TorchRL's ``CatFrames(padding="same")`` gives on the env).
+
+        Raises:
+            ValueError: ``frames`` under 1.
+        """
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+            raise ValueError(f"frames must be an integer >= 1, got {frames!r}.")
+        index = torch.as_tensor(index, dtype=torch.long)
+        starts = self._episodes.get("start")[self._storage.row_episodes[index]]
+        lags = torch.arange(frames - 1, 0, -1)  # oldest first
+        return torch.maximum(index.unsqueeze(-1) - lags, starts.unsqueeze(-1))
+
     def returns_to_go(self, gamma: float, *, reward_key=("next", "reward")) -> torch.Tensor:
         """Per storage row, the discounted return from that step to its episode's end.
 

@@ -13,7 +13,7 @@ import hashlib
 import json
 import math
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import MISSING, fields
 from pathlib import Path
@@ -456,9 +456,11 @@ class TrajectoryStorage(TensorStorage):
         self._obs = steps.select(*obs_keys)
         self._final_obs = final.select(*obs_keys)
         self.sample_only(None)  # what get(index) gathers: every visible key
-        # Small per-row columns, held in RAM: the episode id and whether a row ends it.
-        self._episode = torch.as_tensor(steps.get("episode")).clone()
-        self._last = torch.as_tensor(steps.get(("next", "done"))).reshape(-1).clone()
+        # Small per-row columns, held in RAM: the episode id and whether a row ends it,
+        # from the ids (not the done flags: an episode cut short without one still ends).
+        self._episode = torch.as_tensor(steps.get("episode")).clone().reshape(-1)
+        self._last = torch.ones_like(self._episode, dtype=torch.bool)
+        self._last[:-1] = self._episode[1:] != self._episode[:-1]
 
     def sample_only(self, keys) -> None:
         """Gathers only ``keys`` in row-indexed reads (what samplers make): the stored step
@@ -496,6 +498,30 @@ class TrajectoryStorage(TensorStorage):
         self._next_keys = tuple(k for k in self.obs_keys if k in next_obs)
         self._next_obs = self._obs.select(*self._next_keys)
         self._next_final = self._final_obs.select(*self._next_keys)
+
+    def rows(self, index: torch.Tensor, keys: Sequence[NestedKey]) -> TensorDict:
+        """Stored step ``keys`` of rows ``index`` (a 1-D tensor), without next observations
+        and whatever ``sample_only`` chose: e.g. the earlier steps a policy with history reads
+        (:class:`srl.trainers.hooks.FrameHistory`).
+
+        Raises:
+            IndexError: naming the rows out of range.
+            KeyError: naming the keys that are not stored.
+        """
+        stored = set(self._storage.keys(include_nested=True, leaves_only=True))
+        missing = [key for key in keys if unravel_key(key) not in stored]
+        if missing:
+            raise KeyError(f"rows: {missing} are not stored keys ({sorted(map(str, stored))}).")
+        if index.numel() and (index.min() < 0 or index.max() >= len(self)):
+            raise IndexError(
+                out_of_range("storage row", index, len(self), "the dataset", "rows", "rows")
+            )
+        return gather(self._storage.select(*keys), index)
+
+    @property
+    def row_episodes(self) -> torch.Tensor:
+        """``(rows,)``: the episode id of every row."""
+        return self._episode
 
     def set(self, *args, **kwargs):
         raise RuntimeError(

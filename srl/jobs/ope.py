@@ -22,7 +22,7 @@ from srl.data import TrajectoryDataset
 from srl.data.annotate import AnnotationError, Annotations
 from srl.envs import make_env
 from srl.jobs.evaluate import load_agent, run_config
-from srl.jobs.train import policy_transform, stored_keys
+from srl.jobs.train import batch_history, policy_transform, stored_keys
 from srl.nets import FeatureEncoder, make_critic, make_encoder
 from srl.objectives import FQELoss
 from srl.trainers import Agent
@@ -317,6 +317,7 @@ def run_fqe(
     loss.make_value_estimator(gamma=gamma)
     written = {k: tuple(transform.in_keys) for k in transform.out_keys} if transform else {}
     data.storage.sample_only(stored_keys(loss.in_keys, written))
+    history = batch_history(data, agent_cfg, obs, transform)  # obs.policy_frames > 1
 
     rows = data.episode_rows(fit_ids)  # (N,)
     labels = notes.validation_labels if signal == "validation" else None  # (N,), rows' order
@@ -325,6 +326,9 @@ def run_fqe(
         td = data.storage.get(rows[index])
         if transform is not None:
             td = transform(td)
+        if history is not None:
+            td.set("index", rows[index])
+            td = history(td)
         if labels is not None:
             td.set(("next", "reward"), labels[index].unsqueeze(-1).to(torch.float32))
         return td

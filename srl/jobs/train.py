@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.utils import unravel_key
-from torchrl.envs import EnvBase, Transform, TransformedEnv
+from torchrl.envs import CatFrames, Compose, EnvBase, Transform, TransformedEnv
 from tqdm.contrib.logging import logging_redirect_tqdm
 
 from srl.config import SCHEMAS, differences, env_kwargs, flatten, resolve_defaults, validate
@@ -31,6 +31,7 @@ from srl.data import TrajectoryDataset
 from srl.data.embeddings import EmbeddedDataset
 from srl.envs import (
     FEATURES_KEY,
+    HAND_FRAME_KEY,
     PIXEL_EMBEDDING_KEY,
     PROPRIO_KEY,
     FrozenEmbedding,
@@ -42,7 +43,9 @@ from srl.jobs.paths import writable_problem
 from srl.nets.precision import native_bf16, resolve_precision
 from srl.rewards.relabel import ground_truth_relabelled
 from srl.trainers import (
+    BatchTransforms,
     DatasetNotReadyError,
+    FrameHistory,
     ResumeError,
     ReturnToGo,
     check_dataset,
@@ -52,11 +55,13 @@ from srl.trainers import (
 )
 
 __all__ = [
+    "batch_history",
     "build",
     "check_resumable",
     "episode_ids",
     "feature_normalization",
     "make_policy_env",
+    "policy_keys",
     "policy_transform",
     "run_train",
     "training_dataset",
@@ -83,12 +88,43 @@ def policy_transform(
     return None
 
 
+def policy_keys(agent_cfg, obs: str) -> tuple[str, ...]:
+    """The vector inputs a ``features`` or ``embedding`` policy's encoder reads, in its
+    order (``()`` for a pixel policy): what ``obs.policy_frames`` stacks."""
+    if obs == "features":
+        return (
+            FEATURES_KEY,
+            PROPRIO_KEY,
+            *((HAND_FRAME_KEY,) if agent_cfg.model.hand_frame else ()),
+        )
+    if obs == "embedding":
+        return (PIXEL_EMBEDDING_KEY, PROPRIO_KEY)
+    return ()
+
+
+def batch_history(dataset: TrajectoryDataset, agent_cfg, obs, transform: Transform | None):
+    """The batch side of ``obs.policy_frames``: a :class:`~srl.trainers.FrameHistory` over
+    ``dataset`` (whose rows went through ``transform``), or ``None`` for one frame."""
+    if obs.policy_frames == 1:
+        return None
+    keys = policy_keys(agent_cfg, obs.policy)
+    return FrameHistory(dataset, obs.policy_frames, keys, transform=transform)
+
+
 def make_policy_env(task, obs, agent_cfg, *, seed: int | None) -> EnvBase:
     """The task's env as the agent's policy reads it: ``make_env`` with the ``task`` and
-    ``obs`` schemas, in a ``TransformedEnv`` with :func:`policy_transform` if there is one."""
+    ``obs`` schemas, in a ``TransformedEnv`` with :func:`policy_transform` if there is one,
+    and with ``obs.policy_frames > 1`` TorchRL's ``CatFrames`` over :func:`policy_keys`
+    (the env side of :func:`batch_history`)."""
     env = make_env(task.name, seed=seed, **env_kwargs(task, obs))
-    transform = policy_transform(agent_cfg, obs.policy, env.num_props, encoder=obs.encoder)
-    return env if transform is None else TransformedEnv(env, transform)
+    transforms = [policy_transform(agent_cfg, obs.policy, env.num_props, encoder=obs.encoder)]
+    if obs.policy_frames > 1:
+        keys = list(policy_keys(agent_cfg, obs.policy))
+        transforms.append(CatFrames(N=obs.policy_frames, dim=-1, in_keys=keys, padding="same"))
+    transforms = [t for t in transforms if t is not None]
+    if not transforms:
+        return env
+    return TransformedEnv(env, transforms[0] if len(transforms) == 1 else Compose(*transforms))
 
 
 def feature_normalization(
@@ -97,9 +133,11 @@ def feature_normalization(
     *,
     keys: Sequence[str] = (FEATURES_KEY, PROPRIO_KEY),
     transform: Transform | None = None,
+    frames: int = 1,
 ):
     """Mean and std of the feature encoder's input vector, ``cat`` of ``keys`` (after
-    ``transform``, e.g. ``HandFrame``'s ``hand_frame``), over a fixed random subset of rows."""
+    ``transform``, e.g. ``HandFrame``'s ``hand_frame``), over a fixed random subset of rows;
+    with ``frames``, each key's over its ``frames`` steps (one step's statistics each)."""
     generator = torch.Generator().manual_seed(seed)
     rows = torch.randint(
         len(dataset), (min(NORMALIZATION_ROWS, len(dataset)),), generator=generator
@@ -107,7 +145,7 @@ def feature_normalization(
     data = dataset.storage.get(rows)
     if transform is not None:
         data = transform(data)
-    x = torch.cat([data.get(key) for key in keys], dim=-1)
+    x = torch.cat([data.get(key).repeat(1, frames) for key in keys], dim=-1)
     return x.mean(0), x.std(0)
 
 
@@ -255,14 +293,17 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     )
     if transform is not None:
         dataset.append_transform(transform)
+    frames = obs.policy_frames
     if obs.policy == "features":
         features_dim = dataset.manifest.keys["steps"]["features"].shape[-1]
         keys = (FEATURES_KEY, PROPRIO_KEY, *(transform.out_keys if transform else ()))
-        normalization = feature_normalization(plain, root.seed, keys=keys, transform=transform)
+        normalization = feature_normalization(
+            plain, root.seed, keys=keys, transform=transform, frames=frames
+        )
     elif obs.policy == "embedding":
         features_dim = dataset.embedding_dim
         keys = (PIXEL_EMBEDDING_KEY, PROPRIO_KEY)
-        normalization = feature_normalization(dataset, root.seed, keys=keys)
+        normalization = feature_normalization(dataset, root.seed, keys=keys, frames=frames)
     precision = resolve_precision(train_cfg.precision, device)
     if precision == "bf16" and not native_bf16(device):
         log.warning(
@@ -272,16 +313,18 @@ def build(cfg: DictConfig, run_dir: Path, *, extra_hooks=()):
     agent = make_agent(
         agent_cfg, obs=obs.policy, action_low=low, action_high=high, gamma=root.gamma,
         features_dim=features_dim, proprio_dim=proprio_dim, num_props=num_props,
-        normalization=normalization, precision=precision,
+        normalization=normalization, precision=precision, frames=frames,
     )  # fmt: skip
     agent.loss.to(device)
-    batch_transform = None
+    return_to_go = None
     if getattr(agent.loss, "needs_return_to_go", False):
-        batch_transform = ReturnToGo(plain.returns_to_go(root.gamma))
+        return_to_go = ReturnToGo(plain.returns_to_go(root.gamma))
+    history = batch_history(dataset, agent_cfg, obs, transform)
+    batch_transform = BatchTransforms(history, return_to_go) if history or return_to_go else None
     # gather only what the loss reads (a Monte-Carlo critic reads no next observation)
     written = {key: tuple(transform.in_keys) for key in transform.out_keys} if transform else {}
-    if batch_transform is not None:
-        written[batch_transform.key] = ()  # from the sample's "index"
+    if return_to_go is not None:
+        written[return_to_go.key] = ()  # from the sample's "index"
     dataset.storage.sample_only(stored_keys(agent.loss.in_keys, written))
     make_eval_env = functools.partial(
         make_policy_env, task, obs, agent_cfg, seed=train_cfg.eval_seed
@@ -325,6 +368,8 @@ RESUME_FREE_KEYS = frozenset(
 )  # fmt: skip
 #: The parts of a run's config that decide what it learns (see :func:`check_resumable`).
 RESUME_KEYS = ("agent", "task", "obs", "train", "reward.method", "seed", "gamma")
+#: Options added since runs were saved, with the value every earlier run's config meant.
+ADDED_OPTIONS = {("obs", "policy_frames"): 1}
 
 
 def check_resumable(cfg: DictConfig, run_dir: Path) -> None:
@@ -338,6 +383,9 @@ def check_resumable(cfg: DictConfig, run_dir: Path) -> None:
     if not (Path(run_dir) / "checkpoints" / "last.pt").exists() or not saved_path.exists():
         return
     saved = OmegaConf.to_container(OmegaConf.load(saved_path))
+    for (group, option), value in ADDED_OPTIONS.items():
+        if isinstance(saved.get(group), dict):
+            saved[group].setdefault(option, value)
     now = OmegaConf.to_container(OmegaConf.create(deciding_config(cfg)))
 
     def decides(key: str) -> bool:

@@ -259,10 +259,14 @@ def policy_inputs(cfg: DictConfig) -> dict:
     """What the policy reads beside the dataset and the options, as the train stage's key
     holds it: for an ``obs.policy=embedding`` policy, the weights hash of ``obs.encoder``
     (the hash its cache is filed under), so that another encoder trains another policy;
-    ``{}`` for the other inputs, whose keys stay as they were."""
-    if str(cfg.obs.policy) != "embedding":
-        return {}
-    return {"encoder_hash": encoder_hash(cfg.obs.encoder)}
+    ``obs.policy_frames`` where it is not 1; ``{}`` for a one-frame features or pixel
+    policy, whose keys stay as they were."""
+    inputs = {}
+    if str(cfg.obs.policy) == "embedding":
+        inputs["encoder_hash"] = encoder_hash(cfg.obs.encoder)
+    if cfg.obs.get("policy_frames", 1) != 1:  # only off its default: the keys made before
+        inputs["policy_frames"] = int(cfg.obs.policy_frames)
+    return inputs
 
 
 class TrainStage(Stage):

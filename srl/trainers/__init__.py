@@ -3,8 +3,10 @@
 from srl.trainers.agents import Agent, make_agent
 from srl.trainers.collector import OfflineCollector
 from srl.trainers.hooks import (
+    BatchTransforms,
     Checkpoint,
     Evaluation,
+    FrameHistory,
     LRSchedule,
     ReturnToGo,
     RNGState,
@@ -25,9 +27,11 @@ from srl.trainers.update import NonFiniteLossError, UpdateStep
 
 __all__ = [
     "Agent",
+    "BatchTransforms",
     "Checkpoint",
     "DatasetNotReadyError",
     "Evaluation",
+    "FrameHistory",
     "UpdateStepper",
     "LRSchedule",
     "NonFiniteLossError",

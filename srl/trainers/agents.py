@@ -56,6 +56,7 @@ def make_agent(
     num_props: int = 0,
     normalization: tuple[Tensor, Tensor] | None = None,
     precision: Precision = "fp32",
+    frames: int = 1,
 ) -> Agent:
     """Builds the encoder, actor and critic of ``cfg`` and the loss that trains them.
 
@@ -85,23 +86,29 @@ def make_agent(
             targets (:func:`srl.jobs.train.feature_normalization` computes them).
         precision: every net's arithmetic, ``fp32`` or ``bf16`` (:mod:`srl.nets.precision`;
             ``train.precision`` as :func:`~srl.nets.precision.resolve_precision` resolves it).
+        frames: ``obs.policy_frames``: each vector input holds this many steps, concatenated
+            (``features`` and ``embedding`` policies; the sizes above are one step's).
 
     Returns:
         An :class:`Agent`.
     """
     model = cfg.model
+    if frames != 1 and obs == "pixels":
+        raise ValueError(
+            f"frames={frames}: a pixel policy reads one frame (features or embedding)."
+        )
     if obs == "embedding":
         encoder = TensorDictModule(
-            FeatureEncoder(features_dim, proprio_dim, embed_dim=None),
+            FeatureEncoder(frames * features_dim, frames * proprio_dim, embed_dim=None),
             in_keys=[PIXEL_EMBEDDING_KEY, PROPRIO_KEY], out_keys=[EMBEDDING_KEY],
         )  # fmt: skip
         if normalization is not None:
             encoder.module.set_normalization(*normalization)
     elif obs == "features":
+        hand = hand_frame_dim(features_dim, num_props) if model.hand_frame else 0
         encoder = make_encoder(
-            "features", features_dim=features_dim, proprio_dim=proprio_dim, embed_dim=None,
-            hand_frame_dim=hand_frame_dim(features_dim, num_props) if model.hand_frame else 0,
-            precision=precision,
+            "features", features_dim=frames * features_dim, proprio_dim=frames * proprio_dim,
+            embed_dim=None, hand_frame_dim=frames * hand, precision=precision,
         )  # fmt: skip
         if normalization is not None:
             encoder.module.set_normalization(*normalization)

@@ -71,6 +71,77 @@ class ReturnToGo:
         return batch
 
 
+class FrameHistory:
+    """``batch -> batch``: each policy input over the policy's last ``frames`` steps, read by
+    ``"index"``, as the env's ``CatFrames(N=frames, dim=-1, padding="same")`` gives it.
+
+    Each of ``keys`` becomes the concatenation, on its last dim and oldest first, of its
+    values at the ``frames - 1`` earlier steps of the row's episode and at the row itself;
+    before the episode's first step that step is repeated. The next observation under
+    ``"next"``, where the batch holds it, gets its own window (the row's ``frames - 2``
+    earlier steps, the row, the next observation), so a transition never reads another
+    episode. The earlier steps are read from the storage and go through ``transform`` first
+    (e.g. :class:`~srl.envs.HandFrame`, which the batch's rows went through).
+
+    For :class:`SampleBatch`'s ``transform``; :func:`srl.jobs.train.policy_transform` builds
+    the env side, so that a policy reads the same window offline and in the env.
+
+    Args:
+        dataset: the :class:`~srl.data.TrajectoryDataset` the batches come from.
+        frames: steps per window, at least 2.
+        keys: the policy's input keys (what its encoder reads).
+        transform: what made the keys that are not stored, from stored ones.
+    """
+
+    def __init__(self, dataset, frames: int, keys, *, transform=None) -> None:
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 2:
+            raise ValueError(f"FrameHistory needs frames >= 2, got {frames!r}.")
+        self.dataset, self.frames, self.keys = dataset, frames, tuple(keys)
+        self.transform = transform
+        made = set(transform.out_keys) if transform is not None else set()
+        read = tuple(transform.in_keys) if transform is not None else ()
+        self.stored_keys = tuple(dict.fromkeys([*(k for k in self.keys if k not in made), *read]))
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        index = batch.get("index")
+        rows = self.dataset.history_rows(index.reshape(-1), self.frames)  # (B, frames - 1)
+        earlier = self.dataset.storage.rows(rows.reshape(-1), self.stored_keys)
+        if self.transform is not None:
+            earlier = self.transform(earlier)
+        following = batch.get("next", None)
+        for key in self.keys:
+            now = batch.get(key)
+            past = earlier.get(key).reshape(*now.shape[:-1], self.frames - 1, now.shape[-1])
+            if following is not None and key in following.keys(include_nested=True):
+                window = [past[..., 1:, :].flatten(-2), now, following.get(key)]
+                following.set(key, torch.cat(window, -1))
+            batch.set(key, torch.cat([past.flatten(-2), now], -1))
+        return batch
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(frames={self.frames}, keys={list(self.keys)})"
+
+
+class BatchTransforms:
+    """``batch -> batch``: several batch transforms, in order (:class:`SampleBatch`'s
+    ``transform`` takes one).
+
+    Args:
+        transforms: ``batch -> batch`` callables; ``None`` entries are left out.
+    """
+
+    def __init__(self, *transforms: Callable | None) -> None:
+        self.transforms = tuple(t for t in transforms if t is not None)
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        for transform in self.transforms:
+            batch = transform(batch)
+        return batch
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({', '.join(map(repr, self.transforms))})"
+
+
 class SampleBatch(TrainerHookBase):
     """``process_optim_batch``: replaces the shim's empty batch with a dataset sample.
 

@@ -51,6 +51,29 @@ def test_next_observation_is_the_following_step_and_never_crosses_episodes(datas
         )
 
 
+def test_an_episode_cut_short_without_done_still_ends_at_its_last_step(tmp_path):
+    """Episodes end where the episode ids say, not where a done flag is: an episode logged
+    without one at its end (a rollout cut by its step budget) gives its own final
+    observation, never the next episode's first."""
+    from srl.data import episode_record
+    from srl.data.schema import observation_keys
+    from srl.envs import ExpertPolicy, make_env
+
+    env = make_env("lift", obs="features", seed=0, expert=True)
+    policy = ExpertPolicy(env.action_spec, noise=0.2)
+    writer = ShardWriter(tmp_path / "ds", shard_steps=60)
+    for index in range(2):
+        record = episode_record(env.rollout(6, policy), observation_keys("features"))
+        assert not record["steps"].get(("next", "done")).any()
+        writer.add(index, record)
+    writer.finalise(task="lift", obs="features", generator={"test": True})
+    env.close()
+    ds = TrajectoryDataset(tmp_path / "ds")
+    last = ds.storage.get(torch.tensor([5]))  # episode 0's last step
+    assert torch.equal(last.get(("next", "features"))[0], ds.storage.final.get("features")[0])
+    assert not torch.equal(last.get(("next", "features"))[0], ds.storage.get(torch.tensor([6])).get("features")[0])
+
+
 def test_pixels_are_stored_once(dataset_dir):
     names = {p.name for p in (dataset_dir / "steps" / "next").iterdir()}
     assert not {"pixels_front.memmap", "pixels_hand.memmap", "proprio.memmap"} & names
