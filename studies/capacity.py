@@ -407,7 +407,9 @@ def check_dataset(
     that moves the floating point (box regenerated on an AVX2 machine at ``f88768d`` has
     291,866 steps; the table of docs/results/datasets.md, older code on an AMX machine,
     291,647). That is said and every hash is kept (``content_hashes``; each run's
-    ``summary.json`` has its own ``dataset_hash``).
+    ``summary.json`` has its own ``dataset_hash``). A dataset whose content hash the study
+    holds is its dataset whatever its generator says (e.g. ``workers``, which names how it
+    was written, not what it holds, when the bytes are the same).
 
     Raises:
         SystemExit: other generator settings than the study's, naming the manifest.
@@ -416,6 +418,9 @@ def check_dataset(
     manifest = json.loads(manifest_path.read_text())
     content_hash, generator = manifest.get("content_hash"), manifest.get("generator")
     entry = dict(before or {})
+    hashes = entry.get("content_hashes") or [h for h in [entry.get("content_hash")] if h]
+    if content_hash in hashes:  # the very bytes of the study's runs, however written
+        return {**entry, "path": str(dataset), "content_hash": content_hash}
     if before and before.get("generator") not in (None, generator):
         sys.exit(
             f"capacity: {manifest_path} was generated with other settings than the study's "
@@ -424,8 +429,7 @@ def check_dataset(
             f"obs={obs} scale={data_scale}) or start another study (another --out and "
             "--records)"
         )
-    hashes = entry.get("content_hashes") or [h for h in [entry.get("content_hash")] if h]
-    if hashes and content_hash not in hashes:
+    if hashes:
         print(
             f"capacity: {manifest_path} has content hash {content_hash[:12]}, not the "
             f"{', '.join(h[:12] for h in hashes)} of the study's earlier {task} runs: the "

@@ -403,10 +403,10 @@ def test_stack_banana_s_goal_is_the_top_of_its_box():
         env.close()
 
 
-def _manifest(tmp_path, content_hash="aaa", episodes=1000):
+def _manifest(tmp_path, content_hash="aaa", episodes=1000, **settings):
     data = tmp_path / "data" / "lift-features-cpu-seed0"
     data.mkdir(parents=True, exist_ok=True)
-    generator = {"task": "lift", "episodes": episodes, "seed": 0}
+    generator = {"task": "lift", "episodes": episodes, "seed": 0, **settings}
     (data / "manifest.json").write_text(
         json.dumps({"content_hash": content_hash, "generator": generator})
     )
@@ -454,6 +454,9 @@ def test_records_outlive_the_run_folder_and_a_regenerated_dataset_is_said(
     assert "has content hash bbb, not the aaa" in capsys.readouterr().err
     recorded = json.loads((tmp_path / "records" / "study.json").read_text())["datasets"]["lift"]
     assert recorded["content_hashes"] == ["aaa", "bbb"] and recorded["content_hash"] == "bbb"
+    # bytes the study has seen are its dataset, whatever the generator says
+    _manifest(tmp_path, content_hash="aaa", workers=7)
+    assert study.main(argv) == 0
     # other generator settings are another dataset: refused, naming the manifest
     _manifest(tmp_path, content_hash="ccc", episodes=300)
     with pytest.raises(SystemExit, match=r"manifest.json was generated with other settings"):
