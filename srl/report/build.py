@@ -254,6 +254,27 @@ def build_report(
     }
 
 
+def provenance(root: Path) -> str:
+    """``Provenance:`` the command that made the report, and the commits of the code that
+    made the runs under ``root``, from their records' ``record.json`` (``pipeline.records``)
+    or, without records, from nothing: said so."""
+    commits = set()
+    for path in sorted(Path(root).rglob("record.json")):
+        try:
+            code = json.loads(path.read_text()).get("code")
+        except (OSError, ValueError, AttributeError):
+            continue  # a damaged record: srl.pipeline.records refuses it where it is read
+        revision = code.get("revision") if isinstance(code, dict) else code
+        if isinstance(revision, str) and revision:
+            commits.add(revision)
+    made = (
+        "the runs' code at commit " + ", ".join(f"`{c}`" for c in sorted(commits))
+        if commits
+        else "the runs' commits not recorded (no record.json under the folder)"
+    )
+    return f"Provenance: `srl-report {root}`; {made}."
+
+
 def incomplete_text(incomplete: Sequence[Incomplete]) -> str:
     """``"N failed, M missing:"`` and one line per job or method."""
     failed = sum(item.status == "failed" for item in incomplete)
@@ -294,6 +315,8 @@ def _markdown(
             else ""
         )
         + ".",
+        "",
+        provenance(root),
         "",
         "## Final scores",
         "",

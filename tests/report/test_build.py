@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -293,3 +294,21 @@ def test_varying_observations_split_figures_and_add_columns(tmp_path):
     names = {p.name for p in out["figures"]}
     assert "curves_return_episode_b1_obs_policy-features_obs_reward-features.png" in names
     assert "curves_return_episode_b1_obs_policy-pixels_obs_reward-pixels.png" in names
+
+
+def test_the_report_names_the_commits_of_its_records(tmp_path, report):
+    from srl.report.build import provenance
+
+    assert "commits not recorded" in provenance(tmp_path)
+    for name, revision in (("a", "1111111"), ("b", "2222222"), ("c", "1111111")):
+        folder = tmp_path / name
+        folder.mkdir()
+        code = {"version": "0.1.0", "revision": revision, "source_hash": "x"}
+        (folder / "record.json").write_text(json.dumps({"code": code}))
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "record.json").write_text("{not json")  # damaged: left out
+    line = provenance(tmp_path)
+    assert line == (
+        f"Provenance: `srl-report {tmp_path}`; the runs' code at commit `1111111`, `2222222`."
+    )
+    assert "Provenance: `srl-report" in report[1]["report_md"].read_text()
