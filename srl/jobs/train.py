@@ -115,8 +115,13 @@ def make_policy_env(task, obs, agent_cfg, *, seed: int | None) -> EnvBase:
     """The task's env as the agent's policy reads it: ``make_env`` with the ``task`` and
     ``obs`` schemas, in a ``TransformedEnv`` with :func:`policy_transform` if there is one,
     and with ``obs.policy_frames > 1`` TorchRL's ``CatFrames`` over :func:`policy_keys`
-    (the env side of :func:`batch_history`)."""
-    env = make_env(task.name, seed=seed, **env_kwargs(task, obs))
+    (the env side of :func:`batch_history`). A ``features`` policy's env renders nothing
+    (``obs="features"`` whatever ``obs.env``: rendering does not touch the physics, so its
+    episodes are the ones an ``obs.env=both`` env runs, at several times the speed)."""
+    kwargs = env_kwargs(task, obs)
+    if obs.policy == "features":
+        kwargs["obs"] = "features"
+    env = make_env(task.name, seed=seed, **kwargs)
     transforms = [policy_transform(agent_cfg, obs.policy, env.num_props, encoder=obs.encoder)]
     if obs.policy_frames > 1:
         keys = list(policy_keys(agent_cfg, obs.policy))

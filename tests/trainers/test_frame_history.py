@@ -148,3 +148,21 @@ def test_one_frame_keeps_old_keys_and_old_runs_resume(tmp_path, relabelled_dir):
     check_resumable(make_cfg(relabelled_dir, "train.steps=4", "resume=true"), run)
     with pytest.raises(Exception, match="obs.policy_frames"):
         check_resumable(make_cfg(relabelled_dir, "obs.policy_frames=2", "resume=true"), run)
+
+
+def test_a_feature_policy_s_env_renders_nothing_and_runs_the_same_episodes(relabelled_dir):
+    """obs.env=both with obs.policy=features: the evaluation env emits features only, and
+    the same actions give the same features as the env that renders."""
+    cfg = make_cfg(relabelled_dir, "obs=both", "obs.policy=features", "task.max_steps=50")
+    schemas = validate(cfg)
+    env = make_policy_env(schemas["task"], schemas["obs"], schemas["agent"], seed=5)
+    assert not [key for key in env.observation_spec.keys() if str(key).startswith("pixels")]
+    rendering = make_env("lift", obs="both", seed=5)
+    generator = torch.Generator().manual_seed(1)
+    actions = torch.rand(8, env.action_spec.shape[-1], generator=generator) * 2 - 1
+    plain = env.rollout(8, Replay(actions), break_when_any_done=False)
+    rendered = rendering.rollout(8, Replay(actions), break_when_any_done=False)
+    env.close(), rendering.close()
+    assert "pixels_front" in rendered.keys()
+    for key in (FEATURES_KEY, PROPRIO_KEY):
+        torch.testing.assert_close(plain.get(("next", key)), rendered.get(("next", key)))
