@@ -512,11 +512,15 @@ class TrajectoryStorage(TensorStorage):
         missing = [key for key in keys if unravel_key(key) not in stored]
         if missing:
             raise KeyError(f"rows: {missing} are not stored keys ({sorted(map(str, stored))}).")
-        if index.numel() and (index.min() < 0 or index.max() >= len(self)):
-            raise IndexError(
-                out_of_range("storage row", index, len(self), "the dataset", "rows", "rows")
-            )
+        self._check_rows(index)
         return gather(self._storage.select(*keys), index)
+
+    def _check_rows(self, idx: torch.Tensor) -> None:
+        """Raises ``IndexError`` naming the rows of the 1-D ``idx`` out of range."""
+        if idx.numel() and (idx.min() < 0 or idx.max() >= len(self)):
+            raise IndexError(
+                out_of_range("storage row", idx, len(self), "the dataset", "rows", "rows")
+            )
 
     @property
     def row_episodes(self) -> torch.Tensor:
@@ -536,10 +540,7 @@ class TrajectoryStorage(TensorStorage):
             index = index[0]
         shape_index = torch.as_tensor(index, dtype=torch.long)
         idx = shape_index.reshape(-1)
-        if idx.numel() and (idx.min() < 0 or idx.max() >= len(self)):
-            raise IndexError(
-                out_of_range("storage row", idx, len(self), "the dataset", "rows", "rows")
-            )
+        self._check_rows(idx)
         rows = gather(self._sampled, idx)
         if self._next_keys:
             following = (idx + 1).clamp(max=len(self) - 1)

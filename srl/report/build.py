@@ -66,17 +66,28 @@ def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult
     return runs, errors
 
 
+def _records(root: Path) -> list[dict]:
+    """The readable ``record.json`` files under ``root`` (:mod:`srl.pipeline.records`), in
+    path order; a damaged one is left out here (the pipeline refuses it where it reads it)."""
+    records = []
+    for path in sorted(Path(root).rglob("record.json")):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(record, dict):
+            records.append(record)
+    return records
+
+
 def compute_lines(root: Path) -> list[str]:
     """The compute of the recorded methods under ``root`` (``record.json``'s
     ``stage_seconds``, :mod:`srl.pipeline.records`), summed per stage, as markdown lines;
     ``[]`` when there is no record."""
     totals: dict[str, float] = {}
     n = 0
-    for path in sorted(Path(root).rglob("record.json")):
-        try:
-            seconds = json.loads(path.read_text()).get("stage_seconds") or {}
-        except (OSError, ValueError):
-            continue
+    for record in _records(root):
+        seconds = record.get("stage_seconds") or {}
         n += 1
         for stage, value in seconds.items():
             totals[stage] = totals.get(stage, 0.0) + float(value)
@@ -259,11 +270,8 @@ def provenance(root: Path) -> str:
     made the runs under ``root``, from their records' ``record.json`` (``pipeline.records``)
     or, without records, from nothing: said so."""
     commits = set()
-    for path in sorted(Path(root).rglob("record.json")):
-        try:
-            code = json.loads(path.read_text()).get("code")
-        except (OSError, ValueError, AttributeError):
-            continue  # a damaged record: srl.pipeline.records refuses it where it is read
+    for record in _records(root):
+        code = record.get("code")
         revision = code.get("revision") if isinstance(code, dict) else code
         if isinstance(revision, str) and revision:
             commits.add(revision)

@@ -83,7 +83,7 @@ class FrameHistory:
     episode. The earlier steps are read from the storage and go through ``transform`` first
     (e.g. :class:`~srl.envs.HandFrame`, which the batch's rows went through).
 
-    For :class:`SampleBatch`'s ``transform``; :func:`srl.jobs.train.policy_transform` builds
+    For :class:`SampleBatch`'s ``transform``; :func:`srl.jobs.train.make_policy_env` builds
     the env side, so that a policy reads the same window offline and in the env.
 
     Args:
