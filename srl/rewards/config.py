@@ -44,6 +44,8 @@ __all__ = [
     "LEARNED_METHODS",
     "METHODS",
     "METHOD_OPTIONS",
+    "NETLESS_METHODS",
+    "NET_OPTIONS",
     "OT_INPUTS",
     "RECORDED_FROM",
     "REGULARIZERS",
@@ -57,9 +59,19 @@ __all__ = [
 LEARNED_METHODS: tuple[str, ...] = (
     "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat", "oril_i", "ot", "tgr_and_sup",
 )  # fmt: skip
-#: Options only some methods read; every other option (``lr``, ``batch_size``,
-#: ``weight_decay``, ``hidden_dims``, ``steps``, ``augment``, ...) every learned reward reads.
+#: The learned methods that fit no net: SQIL memorises D_E (eq. 1), OT solves transport
+#: problems; neither reads the net-training options (:data:`NET_OPTIONS`).
+NETLESS_METHODS: tuple[str, ...] = ("sqil", "ot")
+#: The options of training a reward net: read by every learned method that has one.
+NET_OPTIONS: tuple[str, ...] = (
+    "balance", "lr", "weight_decay", "steps", "batch_size", "eval_every", "patience",
+    "metric", "hidden_dims", "augment", "pixel_channels", "pixel_precision",
+)  # fmt: skip
+_NET_METHODS = tuple(m for m in LEARNED_METHODS if m not in NETLESS_METHODS) + ("gt",)
+#: Options only some methods read; every other option (``threshold``, ``relabel``, ...)
+#: every method reads. ``gt`` reads the net options for ``learned=true``.
 METHOD_OPTIONS: dict[str, tuple[str, ...]] = {
+    **dict.fromkeys(NET_OPTIONS, _NET_METHODS),
     "regularizer": ("oril", "oril_i"),
     "candidates": ("oril", "oril_i"),
     "eta": ("oril", "oril_i"),

@@ -26,6 +26,9 @@ def test_candidates_are_the_product_of_the_options_each_method_reads():
     ]  # fmt: skip
     assert select.candidates("oril") == [{"lr": 1e-4}, {"lr": 3e-4}]  # ORIL has no t0
     assert SelectConfig(metrics=["auc_pr"], grid={"t0": [5]}).candidates("sqil") == [{}]
+    # SQIL memorises D_E and OT solves transport problems: no net, so no lr grid to train
+    assert select.candidates("sqil") == [{}] and select.candidates("ot") == [{}]
+    assert select.candidates("sup_demo") == [{"lr": 1e-4}, {"lr": 3e-4}]
     assert select.selects("tgr_i") and not select.selects("gt") and not select.selects("bc")
     assert not SelectConfig().active and SelectConfig().candidates("tgr") == [{}]
     assert setting_tag({"lr": 1e-4, "t0": 5}) == "lr=0.0001,t0=5"
