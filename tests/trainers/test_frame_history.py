@@ -103,6 +103,12 @@ def test_frame_history_refuses_one_frame_and_names_missing_keys(relabelled_dir):
     batch = TensorDict({"index": torch.tensor([0, 1]), "no_such_key": torch.zeros(2, 1)}, [2])
     with pytest.raises(KeyError, match="no_such_key"):
         history(batch)
+    storage = data.storage  # its key set is read once: later calls still check it
+    assert storage.rows(torch.tensor([0, 1]), [FEATURES_KEY]).batch_size == (2,)
+    with pytest.raises(KeyError, match="no_such_key"):
+        storage.rows(torch.tensor([0]), ["no_such_key"])
+    with pytest.raises(IndexError, match="storage row"):
+        storage.rows(torch.tensor([len(storage)]), [FEATURES_KEY])
 
 
 @pytest.mark.parametrize(
