@@ -48,6 +48,7 @@ obs:
   policy: features
   image_size: 64
   encoder: null
+  policy_frames: 1
 scale:
   name: cpu
   demo_episodes: 10
@@ -90,7 +91,7 @@ reward:
   ot_beta: 5.0
   ot_input: features
   balance: true
-  lr: 0.0001
+  lr: 0.0003
   weight_decay: 0.0
   steps: null
   batch_size: null
@@ -177,7 +178,7 @@ data:
   name: box-both-cpu-seed0
   verify: true
 train:
-  dataset: /work/frozen/multirun/pipeline/fig3_episode_level/task=box,obs=both,method=sqil,agent=crr_mc,supervision=episode,budget=1,scale=cpu,seed=0/sqil/candidates/lr=0.0001/relabel/dataset
+  dataset: /work/frozen/multirun/pipeline/fig3_episode_level/task=box,obs=both,method=sqil,agent=crr_mc,supervision=episode,budget=1,scale=cpu,seed=0/sqil/candidates/as-configured/relabel/dataset
   episodes: null
   steps: 30000
   batch: 512
