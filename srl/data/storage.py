@@ -461,7 +461,8 @@ class TrajectoryStorage(TensorStorage):
         self._episode = torch.as_tensor(steps.get("episode")).clone().reshape(-1)
         self._last = torch.ones_like(self._episode, dtype=torch.bool)
         self._last[:-1] = self._episode[1:] != self._episode[:-1]
-        self._stored_leaves: set | None = None  # the stored leaf keys, for rows()
+        # the stored leaf keys rows() may read (the storage is read-only: they never change)
+        self._stored_leaves = set(visible.keys(include_nested=True, leaves_only=True))
 
     def sample_only(self, keys) -> None:
         """Gathers only ``keys`` in row-indexed reads (what samplers make): the stored step
@@ -510,10 +511,6 @@ class TrajectoryStorage(TensorStorage):
             KeyError: naming the keys that are not stored.
         """
         stored = self._stored_leaves
-        if stored is None:  # read-only storage: its keys are read once
-            stored = self._stored_leaves = set(
-                self._storage.keys(include_nested=True, leaves_only=True)
-            )
         missing = [key for key in keys if unravel_key(key) not in stored]
         if missing:
             raise KeyError(f"rows: {missing} are not stored keys ({sorted(map(str, stored))}).")
