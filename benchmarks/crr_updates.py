@@ -19,6 +19,11 @@ its conv trunk in bfloat16 autocast (``agent.model.pixel_precision=bf16``), agai
 update under the same autocast (d3rlpy has no precision option; the wrapper is ours) and
 against d3rlpy in fp32, with GFLOP/s against a bf16 ``torch.mm`` peak.
 
+The ``study`` case is the study's own update (``agent=crr_mc scale=cpu``) against d3rlpy;
+``study_history`` the same update with ``obs.policy_frames=4`` (each row's three earlier
+steps read back from the storage by ``FrameHistory``) against it with one frame, in the
+same ABBA rounds, with each one's sampling share of the update.
+
     python benchmarks/crr_updates.py [--seconds 8] [--rounds 3] [--threads 1] [--no-compile] [--obs pixels]
     python benchmarks/crr_updates.py --device cuda --obs pixels --batch 256   # on a GPU machine
 
@@ -62,6 +67,7 @@ FEATURES_FALLBACK = Path("data/lift-features-cpu-seed0")
 GENERATED = Path("data/lift-features-bench60-seed0")  # made here when neither exists
 GENERATED_EPISODES = 60
 HIDDEN = (256, 256)
+HISTORY_FRAMES = 4  # the study_history case's obs.policy_frames (the capacity study's)
 DEVICE = torch.device("cpu")  # --device
 
 
@@ -135,19 +141,23 @@ def srl_update(path: Path, obs: str, batch: int, compile: bool = False, precisio
     return step
 
 
-def study_update(path: Path, eager: bool = False):
+def study_update(path: Path, eager: bool = False, frames: int = 1):
     """The study's own update: ``srl.jobs.train.build`` on the lift features dataset with
     ``agent=crr_mc scale=cpu`` (its batch, nets, compile and precision), sampled through
     the trainer's own batch hook (``HandFrame`` and ``ReturnToGo`` included); ``eager``:
-    the same uncompiled (to count its FLOPs)."""
+    the same uncompiled (to count its FLOPs); ``frames``: ``obs.policy_frames`` (above 1,
+    the trainer's ``FrameHistory`` reads each row's earlier steps from the storage)."""
     from srl.config import compose
+    from srl.data import Manifest
     from srl.jobs.train import build
 
+    obs = Manifest.read(path).obs  # features, or both (a features policy on it)
     cfg = compose([
-        "task=lift", "obs=features", "agent=crr_mc", "scale=cpu", "reward=gt",
-        f"train.dataset={path}", "train.progress=false", "train.logger=none",
+        "task=lift", f"obs={obs}", "obs.policy=features", "agent=crr_mc", "scale=cpu",
+        "reward=gt", f"train.dataset={path}", "train.progress=false", "train.logger=none",
         f"train.gt_dir={tempfile.mkdtemp(prefix='crr_bench_gt_')}", f"device={DEVICE}",
         *(["train.compile=false"] if eager else []),
+        *([f"obs.policy_frames={frames}"] if frames != 1 else []),
     ])  # fmt: skip
     trainer, _ = build(cfg, Path(tempfile.mkdtemp(prefix="crr_bench_run_")))
     hooks = trainer._process_optim_batch_ops
@@ -167,6 +177,7 @@ def study_update(path: Path, eager: bool = False):
     step.batch = int(cfg.train.batch)
     step.config = {k: str(cfg.train[k]) for k in ("batch", "compile", "precision", "steps")}
     step.config["hidden_dims"] = list(cfg.agent.model.hidden_dims)
+    step.config["policy_frames"] = frames
     return step
 
 
@@ -316,6 +327,11 @@ def case_steps(obs: str, batch: int, path: Path, args, have_d3rlpy: bool) -> dic
         study = study_update(path)
         d3 = d3rlpy_update(path, "features", study.batch) if have_d3rlpy else None
         return {"srl_study": study, "d3rlpy": d3}
+    if obs == "study_history":  # its baseline: the same update with one frame
+        return {
+            "srl_study": study_update(path),
+            "srl_study_history": study_update(path, frames=HISTORY_FRAMES),
+        }
     steps = {"srl": srl_update(path, obs, batch)}
     if not args.no_compile:
         if obs == "features":
@@ -334,10 +350,13 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--rounds", type=int, default=3, help="ABBA rounds per case (median speedup)")
     p.add_argument("--no-compile", action="store_true", help="skip the compiled srl rows")
-    p.add_argument("--obs", choices=("features", "pixels", "study"), action="append",
+    p.add_argument("--obs", choices=("features", "pixels", "study", "study_history"), action="append",
                    help="only these cases (repeatable; default: all)")  # fmt: skip
     p.add_argument("--batch", type=int, action="append",
                    help="only these batch sizes of the features and pixels cases (repeatable)")  # fmt: skip
+    p.add_argument("--features", default=None,
+                   help="the lift features (or both) dataset with ground-truth rewards to time on "
+                        "(default: the first of FEATURES, FEATURES_FALLBACK; generated if neither)")  # fmt: skip
     p.add_argument("--device", default="cpu", help="cpu or cuda[:N] (default: cpu)")
     p.add_argument("--out", default="benchmarks/results/crr_updates.json")
     args = p.parse_args()
@@ -357,13 +376,18 @@ def main() -> None:
         have_d3rlpy = False
     tmp = Path(tempfile.mkdtemp(prefix="crr_bench_"))
     pixels = pixel_dataset(tmp / "pixels")
-    cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256), ("study", 0)]
+    cases = [("features", 256), ("features", 1024), ("pixels", 64), ("pixels", 256), ("study", 0),
+             ("study_history", 0)]  # fmt: skip
     cases = [case for case in cases if args.obs is None or case[0] in args.obs]
     cases = [
-        case for case in cases if args.batch is None or case[0] == "study" or case[1] in args.batch
+        case
+        for case in cases
+        if args.batch is None or case[0].startswith("study") or case[1] in args.batch
     ]
     features, generated = (None, False)
-    if any(obs in ("features", "study") for obs, _ in cases):
+    if args.features is not None:
+        features = Path(args.features)
+    elif any(obs in ("features", "study", "study_history") for obs, _ in cases):
         features, generated = features_dataset()
     load_before = os.getloadavg()[0]
     peak_before, bf16_peak_before = mm_peak(), mm_peak(dtype=torch.bfloat16)
@@ -383,6 +407,10 @@ def main() -> None:
                  if name in ("srl", "d3rlpy")}  # fmt: skip
         if "srl_study" in steps:
             flops["srl_study"] = flops_of(study_update(path, eager=True))
+        if "srl_study_history" in steps:
+            flops["srl_study_history"] = flops_of(
+                study_update(path, eager=True, frames=HISTORY_FRAMES)
+            )
         for name in steps:
             if name.startswith("srl") and name not in flops:
                 flops[name] = flops["srl"]  # compiled or bf16: the same matmuls
@@ -413,8 +441,13 @@ def main() -> None:
         if obs == "pixels" and "srl_bf16" in steps:
             conv = conv_rate(batch, seconds / 2)
             row["conv_bf16_gflop_per_s"] = conv["per_s"] * conv["flops"] / 1e9
-        if obs == "study":
+        if obs.startswith("study"):
             row["study_config"] = steps["srl_study"].config
+        if "srl_study_history" in steps:
+            row["history_config"] = steps["srl_study_history"].config
+            row["history_vs_one_frame"] = median(ratios(rounds, "srl_study_history", "srl_study"))
+            print(f"study with policy_frames={HISTORY_FRAMES}: "
+                  f"{row['history_vs_one_frame']:.2f}x the one-frame update rate")  # fmt: skip
         results.append(row)
         print(f"{obs:8s} batch {batch:5d}: " + ", ".join(
             f"{name} {value:.2f} upd/s" for name, value in ups.items()
