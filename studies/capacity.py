@@ -21,7 +21,7 @@ for the actor and the critic) and seed, three ``srl-train`` runs (``scale=cpu``,
   V of 2.5%, which the records were made with, not ``scale=cpu``'s raised amounts;
   ``<out>/<task>/annotations-s<seed>.json``).
 
-With ``--methods crr_gt_embedding crr_gt_keypoints`` (not in the default), pixel policies
+With ``--methods crr_gt_embedding crr_gt_keypoints crr_gt_state`` (not in the default), pixel policies
 beside them: CRR-GT with ``obs=embedding obs.env=both`` on the ground-truth copy of the
 task's ``both`` dataset (the same episodes with both cameras,
 ``<out>/<task>/gt-both-dataset``), reading the cameras through a frozen encoder made once
@@ -32,7 +32,11 @@ per task (:data:`ENCODERS`), whose embedding cache is computed before any run
   (:data:`ENCODER_REWARD`, seed :data:`ENCODER_SEED`; ``<out>/<task>/encoder/``), the trunk
   of a success classifier;
 - ``crr_gt_keypoints``: the encoder is srl-encoder's label-free keypoints, trained on the
-  dataset's frames alone (``<out>/<task>/encoder-keypoints/``).
+  dataset's frames alone (``<out>/<task>/encoder-keypoints/``);
+- ``crr_gt_state``: the encoder is srl-encoder's state-regression encoder, trained to read
+  the dataset's stored object features from the frames (``<out>/<task>/encoder-state/``):
+  the simulator's state enters its training, so it bounds what a frozen encoder can give
+  the policy rather than being a method for a real robot's log.
 
 The report's pixel table sets each against ``crr_gt`` on features (issue 18's 0.8x).
 
@@ -202,20 +206,18 @@ class RewardNetEncoder:
         ]  # fmt: skip
 
 
-class KeypointEncoder:
-    """``crr_gt_keypoints``'s encoder: srl-encoder's feature points (the deep spatial
-    autoencoder), trained on the ``both`` dataset's frames without labels, seed
-    :data:`ENCODER_SEED`, into ``<task>/encoder-keypoints``."""
+class SrlEncoder:
+    """A pixel method's encoder made by ``srl-encoder --method <method>`` on the ``both``
+    dataset's frames, seed :data:`ENCODER_SEED`, into ``<task>/<folder>``."""
 
     model_file = "encoder.pt"
-    description = (
-        "srl-encoder's label-free keypoints (16 image points per camera, learned by "
-        f"reconstructing the frames; no labels), its defaults, seed {ENCODER_SEED}, "
-        "`<task>/encoder-keypoints/`"
-    )
+
+    def __init__(self, method: str, folder: str, description: str) -> None:
+        self.method, self.folder = method, folder
+        self.description = f"{description}, seed {ENCODER_SEED}, `<task>/{folder}/`"
 
     def model_dir(self, task_dir: Path) -> Path:
-        return task_dir / "encoder-keypoints"
+        return task_dir / self.folder
 
     def log(self, task_dir: Path) -> Path:
         return self.model_dir(task_dir) / "encoder.log"
@@ -224,13 +226,28 @@ class KeypointEncoder:
         dataset = dataset_path(args.data_root, task, args.data_scale, "both")
         steps = [] if args.encoder_steps is None else ["--steps", str(args.encoder_steps)]
         return [
-            "srl-encoder", str(dataset), "--out", str(self.model_dir(args.out / task)),
-            "--seed", str(ENCODER_SEED), "--threads", "1", *steps,
+            "srl-encoder", str(dataset), "--method", self.method,
+            "--out", str(self.model_dir(args.out / task)), "--seed", str(ENCODER_SEED),
+            "--threads", "1", *steps,
         ]  # fmt: skip
 
 
 #: Each pixel method's frozen encoder, made once per task.
-ENCODERS = {"crr_gt_embedding": RewardNetEncoder(), "crr_gt_keypoints": KeypointEncoder()}
+ENCODERS = {
+    "crr_gt_embedding": RewardNetEncoder(),
+    "crr_gt_keypoints": SrlEncoder(
+        "keypoints", "encoder-keypoints",
+        "srl-encoder's label-free keypoints (16 image points per camera, learned by "
+        "reconstructing the frames; no labels), its defaults",
+    ),
+    "crr_gt_state": SrlEncoder(
+        "state", "encoder-state",
+        "srl-encoder's state-regression encoder (the reward nets' pixel encoder trained to "
+        "regress the dataset's stored object features, the simulator's state, from the "
+        "cameras: a bound on what a frozen encoder can hand the policy, not a method for "
+        "real data), its defaults",
+    ),
+}  # fmt: skip
 
 
 def hidden_dims(net: str) -> str:
@@ -575,8 +592,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument(
         "--methods", nargs="+", default=list(METHODS), choices=ALL_METHODS,
         help=f"default: {' '.join(METHODS)}; {', '.join(PIXEL_METHODS)}: CRR-GT on a frozen "
-        "pixel encoder's embedding (obs=embedding; a reward net's trunk, or label-free "
-        "keypoints), on the task's both dataset",
+        "pixel encoder's embedding (obs=embedding; a reward net's trunk, label-free "
+        "keypoints, or the state-regression encoder), on the task's both dataset",
     )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time (default: 2)")
     parser.add_argument("--data-root", type=Path, default=Path("data"))
@@ -608,7 +625,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )  # fmt: skip
     parser.add_argument(
         "--encoder-steps", type=int, default=None,
-        help="crr_gt_keypoints: srl-encoder's --steps (default: its own)",
+        help="crr_gt_keypoints, crr_gt_state: srl-encoder's --steps (default: its own)",
     )  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="print the commands only")
     args = parser.parse_args(argv)

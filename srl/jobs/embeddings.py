@@ -1,6 +1,6 @@
 """The frozen pixel encoder of ``obs.policy=embedding``: a learned reward net's conv trunk
-or srl-encoder's label-free keypoint encoder, and the dataset's cache of its embeddings,
-computed when it is missing.
+or an srl-encoder run's encoder (label-free keypoints, or the state-regression encoder), and
+the dataset's cache of its embeddings, computed when it is missing.
 
 :func:`frozen_encoder` loads an ``srl-reward`` run's ``reward_model.pt`` or an
 ``srl-encoder`` run's ``encoder.pt`` (weights only) as an :class:`ImageEmbedding`;
@@ -27,7 +27,7 @@ from srl.data.embeddings import (
     open_embeddings,
     write_embeddings,
 )
-from srl.jobs.encoder import ENCODER_FILE, EncoderRunError, load_keypoint_encoder
+from srl.jobs.encoder import ENCODER_FILE, EncoderRunError, load_encoder
 from srl.jobs.paths import writable_problem
 from srl.nets import PixelEncoder
 from srl.nets.keypoints import KeypointEncoder
@@ -112,7 +112,7 @@ def _model_file(path: str | Path) -> Path:
 def _load(path: Path, stamp: tuple[int, int]) -> ImageEmbedding:
     if path.name == ENCODER_FILE:
         try:
-            return ImageEmbedding([load_keypoint_encoder(path)])
+            return ImageEmbedding([load_encoder(path)])
         except EncoderRunError as error:
             raise ValueError(f"obs.encoder={error}") from None
     try:

@@ -47,14 +47,16 @@ log = logging.getLogger(__name__)
 #: The capacity table's methods, its columns.
 METHODS: tuple[str, ...] = ("crr_gt", "bc_solved", "bc_de")
 #: CRR-GT on a frozen pixel encoder's embedding (``obs=embedding``), the pixel-policy
-#: table: the encoder a reward net's trunk (``crr_gt_embedding``) or srl-encoder's
-#: label-free keypoints (``crr_gt_keypoints``).
-PIXEL_METHODS: tuple[str, ...] = ("crr_gt_embedding", "crr_gt_keypoints")
+#: table: the encoder a reward net's trunk (``crr_gt_embedding``), srl-encoder's
+#: label-free keypoints (``crr_gt_keypoints``) or its state-regression encoder
+#: (``crr_gt_state``: trained on the simulator's state, a bound, not a method for real data).
+PIXEL_METHODS: tuple[str, ...] = ("crr_gt_embedding", "crr_gt_keypoints", "crr_gt_state")
 ALL_METHODS: tuple[str, ...] = (*METHODS, *PIXEL_METHODS)
 METHOD_LABELS = {
     "crr_gt": "CRR-GT", "bc_solved": "BC-solved", "bc_de": "BC-D_E",
     "crr_gt_embedding": "CRR-GT, pixels (reward-net encoder)",
     "crr_gt_keypoints": "CRR-GT, pixels (keypoint encoder)",
+    "crr_gt_state": "CRR-GT, pixels (state-regression encoder)",
 }  # fmt: skip
 #: srl's default ``train.eval_seed``: the env seed of the reported figures.
 REPORT_SEED = 1000

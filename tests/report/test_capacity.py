@@ -497,12 +497,13 @@ def test_generate_makes_the_missing_datasets_first(tmp_path, monkeypatch, capsys
     assert made == [("lift", "features", "cpu")]
 
 
-# --- pixel policies: CRR-GT on a frozen encoder's embedding (crr_gt_embedding, _keypoints) ---
+# --- pixel policies: CRR-GT on a frozen encoder's embedding (crr_gt_embedding, _keypoints, _state) ---
 
 
 def test_the_pixel_policy_commands_read_the_both_dataset_through_the_encoder(tmp_path):
     args = _args(tmp_path, "--tasks", "box", "--nets", "256x2", "--seeds", "2",
-                 "--methods", "crr_gt", "crr_gt_embedding", "crr_gt_keypoints")  # fmt: skip
+                 "--methods", "crr_gt", "crr_gt_embedding", "crr_gt_keypoints",
+                 "crr_gt_state")  # fmt: skip
     jobs = {job.method: job for job in study.build_jobs(args)}
     cap, data = tmp_path / "cap", tmp_path / "data"
     pixels = jobs["crr_gt_embedding"]
@@ -532,9 +533,17 @@ def test_the_pixel_policy_commands_read_the_both_dataset_through_the_encoder(tmp
     assert keypoints.inputs["encoder"] == cap / "box" / "encoder-keypoints"
     assert f"obs.encoder='{cap}/box/encoder-keypoints'" in keypoints.train
     assert study.ENCODERS["crr_gt_keypoints"].command("box", args) == [
-        "srl-encoder", f"{data}/box-both-cpu-seed0", "--out", f"{cap}/box/encoder-keypoints",
-        "--seed", "0", "--threads", "1",
+        "srl-encoder", f"{data}/box-both-cpu-seed0", "--method", "keypoints",
+        "--out", f"{cap}/box/encoder-keypoints", "--seed", "0", "--threads", "1",
     ]  # fmt: skip
+    # the state-regression encoder: the same command with its method, in its own folder
+    state = jobs["crr_gt_state"]
+    assert state.inputs["encoder"] == cap / "box" / "encoder-state"
+    assert f"obs.encoder='{cap}/box/encoder-state'" in state.train
+    assert "obs=embedding" in state.train
+    assert study.ENCODERS["crr_gt_state"].command("box", args)[2:6] == [
+        "--method", "state", "--out", f"{cap}/box/encoder-state",
+    ]
 
 
 def test_a_failed_encoder_fails_the_pixel_jobs_only_and_is_tried_once(tmp_path, monkeypatch):
