@@ -72,6 +72,18 @@ class EncoderRunError(ValueError):
     file that is no srl-encoder encoder."""
 
 
+def _check_settings(cfg) -> None:
+    """Refuses a setting out of range, naming it: the floats in ``cfg.above_zero`` must be
+    above 0, every other setting but the seed at least 1."""
+    for field in dataclasses.fields(cfg):
+        name, value = field.name, getattr(cfg, field.name)
+        if name in cfg.above_zero:
+            if not value > 0:
+                raise ValueError(f"encoder.{name} must be > 0, got {value}.")
+        elif name != "seed" and value < 1:
+            raise ValueError(f"encoder.{name} must be >= 1, got {value}.")
+
+
 @dataclass
 class KeypointTrainConfig:
     """How the keypoint encoder trains: reconstruction of each camera's downsampled
@@ -109,14 +121,10 @@ class KeypointTrainConfig:
     checkpoint_every: int = 500
     log_every: int = 250
 
+    above_zero: ClassVar[tuple[str, ...]] = ("lr", "sigma")
+
     def __post_init__(self) -> None:
-        for name in ("steps", "batch", "keypoints", "channels", "num_layers", "target_size",
-                     "decoder_channels", "checkpoint_every", "log_every"):  # fmt: skip
-            if getattr(self, name) < 1:
-                raise ValueError(f"encoder.{name} must be >= 1, got {getattr(self, name)}.")
-        for name in ("lr", "sigma"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"encoder.{name} must be > 0, got {getattr(self, name)}.")
+        _check_settings(self)
 
 
 @dataclass
@@ -152,13 +160,10 @@ class StateTrainConfig:
     checkpoint_every: int = 500
     log_every: int = 250
 
+    above_zero: ClassVar[tuple[str, ...]] = ("lr",)
+
     def __post_init__(self) -> None:
-        for name in ("steps", "batch", "channels", "num_layers", "feature_dim",
-                     "checkpoint_every", "log_every"):  # fmt: skip
-            if getattr(self, name) < 1:
-                raise ValueError(f"encoder.{name} must be >= 1, got {getattr(self, name)}.")
-        if not self.lr > 0:
-            raise ValueError(f"encoder.lr must be > 0, got {self.lr}.")
+        _check_settings(self)
 
 
 #: ``--method`` -> its settings.
