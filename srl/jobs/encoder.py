@@ -316,7 +316,7 @@ def train_encoder(
         raise EncoderRunError(
             f"{dataset.root} stores no {', '.join(missing)} (obs={dataset.manifest.obs!r}); the "
             f"{cfg.method} encoder learns from the cameras: give a dataset made with "
-            "obs=pixels or obs=both."
+            + ("obs=both." if cfg.method == "state" else "obs=pixels or obs=both.")
         )
     out = Path(out)
     record_path = out / ENCODER_RECORD
