@@ -137,12 +137,14 @@ class _Runner:
             run.hashes[stage.name] = digest
             return
         started = read_marker(out, "started.json")
-        if stage.name == "train" and started and started.get("hash") == digest and not done:
-            run.resume = (out / "checkpoints" / "last.pt").exists()
-        if not run.resume:
+        # An interrupted stage of this configuration that checkpoints continues; any other
+        # is emptied first (a stage whose key changed, or one that cannot resume).
+        resume = stage.resumable and not done and bool(started) and started.get("hash") == digest
+        run.resume = resume and stage.name == "train" and (out / "checkpoints/last.pt").exists()
+        if not resume:
             _clear(out, self.job.dir)
         mark_started(out, stage.name, digest)
-        log.info("%s: %s%s -> %s", label, stage.name, " (resumed)" if run.resume else "", out)
+        log.info("%s: %s%s -> %s", label, stage.name, " (resumed)" if resume else "", out)
         start = time.perf_counter()
         extra = stage.run(run)
         mark_done(out, stage.name, digest, time.perf_counter() - start, **extra)

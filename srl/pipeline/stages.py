@@ -107,6 +107,9 @@ class Stage:
 
     name: ClassVar[str]
     upstream: ClassVar[str | None]  # the stage whose output (and hash) this one reads
+    #: its work checkpoints as it goes: an interrupted run of the same key continues in its
+    #: folder (the others are emptied and run again).
+    resumable: ClassVar[bool] = False
 
     def applies(self, run) -> bool:
         """Whether ``run`` has this stage at all (BC has no reward and relabel stages)."""
@@ -201,6 +204,7 @@ class RewardStage(Stage):
     (:func:`srl.jobs.reward.reward_inputs`): another encoder is another reward."""
 
     name, upstream = "reward", "annotate"
+    resumable = True  # every head checkpoints (srl.rewards.training.train_reward)
 
     def applies(self, run: MethodRun) -> bool:
         return run.reads_reward
@@ -275,6 +279,7 @@ class TrainStage(Stage):
     every ``train.eval_every`` updates and at the end; an interrupted stage resumes."""
 
     name, upstream = "train", "relabel"
+    resumable = True
 
     def upstream_of(self, run: MethodRun) -> str:
         return "relabel" if run.reads_reward else "annotate"

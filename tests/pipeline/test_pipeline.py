@@ -83,6 +83,50 @@ def test_a_second_run_skips_every_finished_stage(data_root, tmp_path):
     assert "tgr:reward" in forced["ran"] and "tgr:train" not in forced["ran"]
 
 
+def test_an_interrupted_reward_stage_resumes_from_its_models_checkpoints(
+    data_root, tmp_path, monkeypatch, caplog
+):
+    """TGR-i killed while its second model trains: the re-run loads the first from its
+    checkpoint, continues the second at its last evaluation, and ends where a run that
+    was never stopped ends."""
+    import srl.rewards.training as training
+
+    overrides = tiny(data_root) + [
+        "pipeline.methods=[tgr_i]", "pipeline.stages=[annotate,reward]", "reward.eval_every=10",
+        "reward.patience=0",
+    ]  # fmt: skip
+    run(overrides, tmp_path / "straight")
+    real_step, calls = training.train_step, []
+
+    def killed(*args, **kwargs):  # SIGINT at the second model's 25th step (40 per model)
+        calls.append(1)
+        if len(calls) == 40 + 25:
+            raise KeyboardInterrupt
+        return real_step(*args, **kwargs)
+
+    monkeypatch.setattr(training, "train_step", killed)
+    with pytest.raises(KeyboardInterrupt):
+        run(overrides, tmp_path / "stopped")
+    monkeypatch.setattr(training, "train_step", real_step)
+    with caplog.at_level("INFO"):
+        again = run(overrides, tmp_path / "stopped")
+    assert again["ran"] == ["tgr_i:reward"]  # annotate was done; reward continued
+    assert "tgr_i: reward (resumed)" in caplog.text
+    assert "tgr_i-A0: resumed from" in caplog.text and "at step 40" in caplog.text
+    assert "tgr_i-B0: resumed from" in caplog.text and "at step 20" in caplog.text
+
+    def models(job):
+        (metrics,) = job.glob("tgr_i/reward/*/metrics.json")
+        return json.loads(metrics.read_text())["models"]
+
+    assert models(tmp_path / "stopped") == models(tmp_path / "straight")
+    # a stage whose key changed starts afresh: its checkpoints are not reused
+    caplog.clear()
+    with caplog.at_level("INFO"):
+        run(overrides + ["reward.lr=0.002"], tmp_path / "stopped")
+    assert "resumed" not in caplog.text
+
+
 def test_stages_run_alone_given_earlier_outputs(data_root, tmp_path):
     base = tiny(data_root) + ["pipeline.methods=[sqil]"]
     run(base + ["pipeline.stages=[generate,annotate,reward,relabel]"], tmp_path)

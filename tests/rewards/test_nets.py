@@ -76,3 +76,34 @@ def test_pixel_precision_auto_builds_the_conv_trunk_in_what_the_cpu_runs_nativel
         assert found == {expected}, (native, found)
     with pytest.raises(ValueError, match="pixel_precision"):
         RewardConfig(pixel_precision="fp16")
+
+
+def test_a_stopped_pixel_reward_resumes_to_the_weights_of_one_that_never_stopped(tmp_path):
+    """The random shifts draw from torch's global generator: its state is checkpointed
+    with the model, so the shifts after a resume are the ones the run would have drawn."""
+    root = write_toy_dataset(tmp_path / "pix", EPISODES, pixels=True)
+    a = annotate(root, supervision="timestep", probability=1.0, reward_fraction=1.0,
+                 validation_fraction=1 / 16, seed=SEED)  # fmt: skip
+    cfg = RewardConfig(
+        method="sup_and_flat", eval_every=5, patience=0, hidden_dims=[16], pixel_channels=8
+    )
+
+    def fit(out, steps):
+        method = make_reward_method(
+            cfg, obs="pixels", steps=steps, batch_size=8, progress=False, out_dir=out
+        )
+        method.fit(a)
+        return method.reports[0].result
+
+    straight = fit(tmp_path / "straight", 20)
+    fit(tmp_path / "stopped", 10)  # stops at step 10, as a killed run's last checkpoint
+    torch.manual_seed(1234)  # a new process: its generator is in another state
+    resumed = fit(tmp_path / "stopped", 20)
+    assert [h["step"] for h in resumed.history] == [5, 10, 15, 20]
+    assert resumed.history == straight.history
+
+    def last(out):
+        return torch.load(out / "checkpoints" / "sup_and_flat.pt", weights_only=True)["model"]
+
+    final, again = last(tmp_path / "straight"), last(tmp_path / "stopped")
+    assert all(torch.equal(final[k], again[k]) for k in final)
