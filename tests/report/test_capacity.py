@@ -542,7 +542,10 @@ def test_the_pixel_policy_commands_read_the_both_dataset_through_the_encoder(tmp
     assert f"obs.encoder='{cap}/box/encoder-state'" in state.train
     assert "obs=embedding" in state.train
     assert study.ENCODERS["crr_gt_state"].command("box", args)[2:6] == [
-        "--method", "state", "--out", f"{cap}/box/encoder-state",
+        "--method",
+        "state",
+        "--out",
+        f"{cap}/box/encoder-state",
     ]
 
 
