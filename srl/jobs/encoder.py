@@ -173,6 +173,8 @@ METHODS = {cfg.method: cfg for cfg in (KeypointTrainConfig, StateTrainConfig)}
 class _Keypoints:
     """``keypoints``: the encoder and its decoder; the loss is the frames' reconstruction."""
 
+    datasets: ClassVar[str] = "obs=pixels or obs=both"  # what it learns from: the cameras
+
     def __init__(self, cfg: KeypointTrainConfig, dataset: TrajectoryDataset) -> None:
         self.cfg = cfg
         self.encoder = KeypointEncoder(
@@ -201,12 +203,14 @@ class _State:
     """``state``: a :class:`PixelEncoder` and a linear head; the loss is the regression of
     the standardised ``features``."""
 
+    datasets: ClassVar[str] = "obs=both"  # the cameras and the stored features
+
     def __init__(self, cfg: StateTrainConfig, dataset: TrajectoryDataset) -> None:
         if FEATURES_KEY not in dataset.manifest.keys["steps"]:
             raise EncoderRunError(
                 f"{dataset.root} stores no {FEATURES_KEY} (obs={dataset.manifest.obs!r}); the "
                 "state-regression encoder learns to read them from the cameras: give a "
-                "dataset made with obs=both."
+                f"dataset made with {self.datasets}."
             )
         self.cfg = cfg
         self.settings = {"channels": cfg.channels, "num_layers": cfg.num_layers,
@@ -251,8 +255,8 @@ class _State:
     @torch.no_grad()
     def report(self, frames) -> dict:
         """The regression's R² on the held-out episodes' rows, per kept feature and their
-        mean (1: the state read exactly; 0: no better than its mean)."""
-        self.encoder.eval()
+        mean (1: the state read exactly; 0: no better than its mean). ``train_encoder``
+        calls it with the encoder in eval mode."""
         preds, targets = [], []
         for chunk in self.held_out.split(256):
             preds.append(self.predict(frames, chunk))
@@ -266,8 +270,8 @@ class _State:
         }
 
 
-def _method(cfg, dataset: TrajectoryDataset):
-    return (_Keypoints if cfg.method == "keypoints" else _State)(cfg, dataset)
+#: ``--method`` -> what trains it (its nets, loss and record).
+_TRAINERS = {"keypoints": _Keypoints, "state": _State}
 
 
 def _run_record(dataset: TrajectoryDataset, cfg) -> dict:
@@ -316,7 +320,7 @@ def train_encoder(
         raise EncoderRunError(
             f"{dataset.root} stores no {', '.join(missing)} (obs={dataset.manifest.obs!r}); the "
             f"{cfg.method} encoder learns from the cameras: give a dataset made with "
-            + ("obs=both." if cfg.method == "state" else "obs=pixels or obs=both.")
+            f"{_TRAINERS[cfg.method].datasets}."
         )
     out = Path(out)
     record_path = out / ENCODER_RECORD
@@ -337,7 +341,8 @@ def train_encoder(
             "which run made it; it is left as it is: give another output folder."
         )
     torch.manual_seed(cfg.seed)
-    method = _method(cfg, dataset)  # refuses a dataset it cannot learn from, before writing
+    # refuses a dataset it cannot learn from, before anything is written
+    method = _TRAINERS[cfg.method](cfg, dataset)
     out.mkdir(parents=True, exist_ok=True)
     record_path.write_text(json.dumps({"run": run, "finished": False}, indent=1))
 
