@@ -654,7 +654,7 @@ def make_reward_method(config: RewardConfig, **kwargs) -> RewardMethod:
 
 
 def validation_quality(
-    transform, annotations: Annotations, *, batch_size: int = 4096
+    transform, annotations: Annotations, *, batch_size: int | None = None
 ) -> RewardQuality:
     """The :mod:`srl.metrics` scores of a relabelling transform's R on V's step labels.
 

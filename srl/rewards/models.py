@@ -17,6 +17,10 @@ from torch import Tensor, nn
 from srl.rewards.nets import RewardHead, input_keys
 
 FORMAT = "srl.reward_model/1"
+#: Rows per chunk when a pixel head scores many on a CPU: a chunk's conv maps (32 channels,
+#: 31x31, both cameras: 31 MB at 128 rows) stay near a last-level cache. 4096-row chunks
+#: scored 1.7x fewer frames/s on a 2-core EPYC (``benchmarks/relabel_throughput.py``).
+PIXEL_CPU_CHUNK = 128
 _REGISTRY: dict[str, type[RewardModel]] = {}
 
 __all__ = [
@@ -101,6 +105,10 @@ class RewardModel(nn.Module):
 
     def reward(self, td: TensorDictBase) -> Tensor:
         raise NotImplementedError
+
+    def chunk_rows(self) -> int:
+        """Rows per no-grad chunk when scoring many (V, or a whole dataset to relabel)."""
+        return 4096
 
     def config(self) -> dict:
         raise NotImplementedError
@@ -194,6 +202,11 @@ class NetReward(RewardModel):
     def reward(self, td: TensorDictBase) -> Tensor:
         return torch.sigmoid(self.head(*(td.get(("next", k)) for k in self.keys)))
 
+    def chunk_rows(self) -> int:
+        """:data:`PIXEL_CPU_CHUNK` rows for a pixel head on a CPU, else 4096."""
+        on_cpu = self.head.proprio_mean.device.type == "cpu"
+        return PIXEL_CPU_CHUNK if self.obs == "pixels" and on_cpu else super().chunk_rows()
+
     def config(self) -> dict:
         return {
             "obs": self.obs, "features_dim": self.features_dim, "image_size": self.image_size,
@@ -230,6 +243,9 @@ class MeanReward(RewardModel):
 
     def reward(self, td: TensorDictBase) -> Tensor:
         return torch.stack([m.reward(td) for m in self.members]).mean(0)
+
+    def chunk_rows(self) -> int:
+        return min(m.chunk_rows() for m in self.members)
 
     def config(self) -> dict:
         return {"member_configs": [{"kind": m.kind, "config": m.config()} for m in self.members]}

@@ -65,7 +65,7 @@ def relabel_dataset(
     source: str | Path | TrajectoryDataset,
     dest: str | Path,
     *,
-    batch_size: int = 4096,
+    batch_size: int | None = None,
     note: str = "",
 ) -> TrajectoryDataset:
     """Writes ``dest``, a copy of ``source`` whose ``("next", "reward")`` is the model's.

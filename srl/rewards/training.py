@@ -97,10 +97,12 @@ class TrainResult:
 
 
 @torch.no_grad()
-def score_rows(model: NetReward, cache: RowCache, rows: Tensor, chunk: int = 4096) -> Tensor:
-    """R of ``rows``' next states, ``(n,)``, in eval mode and batched chunks."""
+def score_rows(model: NetReward, cache: RowCache, rows: Tensor, chunk: int | None = None) -> Tensor:
+    """R of ``rows``' next states, ``(n,)``, in eval mode and batched chunks (``None``: the
+    model's :meth:`~srl.rewards.models.RewardModel.chunk_rows`)."""
     was_training = model.training
     model.eval()
+    chunk = chunk or model.chunk_rows()
     out = [
         torch.sigmoid(model.logits(*cache.get(rows[i : i + chunk]))).reshape(-1).cpu()
         for i in range(0, len(rows), chunk)

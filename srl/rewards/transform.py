@@ -136,7 +136,7 @@ class RewardRelabel(Transform):
         self,
         storage,
         *,
-        batch_size: int = 4096,
+        batch_size: int | None = None,
         rows: Tensor | None = None,
         write: bool = False,
     ) -> Tensor:
@@ -145,7 +145,8 @@ class RewardRelabel(Transform):
         Args:
             storage: a TorchRL storage or replay buffer (``TrajectoryDataset`` included)
                 whose rows hold the model's keys (e.g. ``("next", "features")``).
-            batch_size: rows per chunk.
+            batch_size: rows per chunk; ``None``: the model's
+                (:meth:`~srl.rewards.models.RewardModel.chunk_rows`).
             rows: the rows to relabel (all by default).
             write: also write the rewards into the storage's ``("next", reward_key)``
                 (keeping the old ones under ``original_key``); a read-only dataset
@@ -160,6 +161,7 @@ class RewardRelabel(Transform):
         n = len(store)
         rows = torch.arange(n) if rows is None else torch.as_tensor(rows, dtype=torch.long)
         out = torch.empty(len(rows), 1)
+        batch_size = batch_size or self.model.chunk_rows()
         for start in range(0, len(rows), batch_size):
             idx = rows[start : start + batch_size]
             out[start : start + len(idx)] = self.rewards(store.get(idx)).reshape(-1, 1).cpu()

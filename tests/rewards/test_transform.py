@@ -182,3 +182,32 @@ def test_the_model_is_never_trained():
     r = t.rewards(transitions())
     assert not r.requires_grad and not any(p.requires_grad for p in t.model.parameters())
     assert not t.model.training
+
+
+def test_bulk_scoring_chunks_by_the_model(monkeypatch):
+    """A pixel head on a CPU scores many rows in PIXEL_CPU_CHUNK-row chunks (its conv maps
+    near a last-level cache), a features head and what else reads few bytes a row in
+    4096; a mean of models in its members' smallest; a given batch_size wins."""
+    from srl.rewards import MeanReward
+    from srl.rewards.models import PIXEL_CPU_CHUNK
+
+    pixels, features = NetReward("pixels", hidden_dims=[8]), NetReward("features", features_dim=3)
+    assert (pixels.chunk_rows(), features.chunk_rows()) == (PIXEL_CPU_CHUNK, 4096)
+    assert MeanReward([features, pixels]).chunk_rows() == PIXEL_CPU_CHUNK
+    n = 300
+    td = TensorDict(
+        {"next": {"features": torch.randn(n, 3), "proprio": torch.randn(n, 36)}}, batch_size=[n]
+    )
+    transform, seen = RewardRelabel(MeanReward([features])), []
+    real = transform.rewards
+    monkeypatch.setattr(transform, "rewards", lambda batch: seen.append(len(batch)) or real(batch))
+    storage = LazyTensorStorage(n)
+    storage.set(torch.arange(n), td)
+    whole = transform.relabel(storage)
+    assert seen == [n]
+    seen.clear()
+    monkeypatch.setattr(features, "chunk_rows", lambda: 128)
+    assert torch.equal(transform.relabel(storage), whole) and seen == [128, 128, 44]
+    seen.clear()
+    transform.relabel(storage, batch_size=100)
+    assert seen == [100, 100, 100]
