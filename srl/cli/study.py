@@ -15,7 +15,10 @@ cache and checkpoints. After each figure, ``srl-report`` writes its results page
 records into ``<report dir>/<figure>/`` (a failed cell is listed as failed there). At
 ``--scale cpu`` the reward nets learn from pixels and the policies from features
 (``obs=both``); ``--scale paper`` keeps the experiments' pixels throughout (a GPU cluster:
-``-- hydra/launcher=slurm``). See docs/pipeline.md, "The study".
+``-- hydra/launcher=slurm``). Before a figure's multiruns it writes its plan,
+``<records>/<figure>/plan.json``: every cell of its sweeps (overrides after ``--`` on a
+swept key narrow what runs, not the plan), which the report lists as done, failed or not
+run. See docs/pipeline.md, "The study".
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ import shlex
 import subprocess
 import sys
 from pathlib import Path
+
+from srl.report.plan import PLAN, write_plan
 
 __all__ = ["FIGURES", "main", "study_commands"]
 
@@ -120,6 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.report_only:
         commands = [(f, c) for f, c in commands if c[2] == "srl.cli.report"]
     failed: list[str] = []
+    planned: set[str] = set()
     for figure, command in commands:
         shown = shlex.join(["srl-study:", *command[2:]])
         print(shown, flush=True)
@@ -130,6 +136,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"srl-study: {figure}: no finished cell in {args.records / figure} yet; "
                   "no report", flush=True)  # fmt: skip
             continue
+        if figure not in planned:  # every cell of its sweeps, for the report to list
+            planned.add(figure)
+            cells = write_plan(
+                args.records / figure, figure, FIGURES[figure],
+                [*scale_overrides(args.scale), *extra],
+            )  # fmt: skip
+            print(f"srl-study: {figure}: {len(cells)} cells planned "
+                  f"({args.records / figure / PLAN})", flush=True)  # fmt: skip
         if reporting:
             (args.report_dir / figure).mkdir(parents=True, exist_ok=True)
         status = subprocess.run(command).returncode

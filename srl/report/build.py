@@ -19,6 +19,7 @@ from srl.report.figures import (
     iteration_figure,
     metric_return_figure,
 )
+from srl.report.plan import PLAN, cell_status, read_plan
 from srl.report.results import (
     QUALITY_METRICS,
     Incomplete,
@@ -185,6 +186,9 @@ def build_report(
 
     notes: list[str] = []
     sections: list[tuple[str, list[Path], list[str]]] = []
+    planned = plan_lines(root)
+    if planned:
+        sections.append(("Planned cells", [], planned))
     curves = curve_figures(runs, fig_dir, value="return", note=note)
     curves += curve_figures(runs, fig_dir, value="success_rate", note=note)
     if curves:
@@ -263,6 +267,52 @@ def build_report(
         "incomplete": incomplete,
         "rank_correlations": rank_correlations(runs),
     }
+
+
+def plan_lines(root: Path) -> list[str]:
+    """Every cell of the study's plan beside the records (``plan.json``, written by
+    ``srl-study``): a table with a column per seed, each cell the recorded final success
+    rate (a selection: its AUC-PR pick), ``failed`` or ``not run``; ``[]`` without a plan."""
+    cells = read_plan(root)
+    if not cells:
+        return []
+    seeds = sorted({c.value("seed") or "" for c in cells}, key=lambda v: (len(v), v))
+    rows: dict[tuple[str, str], dict[str, str]] = {}
+    counts = {"done": 0, "failed": 0, "not run": 0}
+    for cell in cells:
+        values = []
+        for status, path in cell_status(root, cell).values():
+            counts[status] += 1
+            if status == "done":
+                try:
+                    values.append(f"{load_result(path).final['success_rate']:.0%}")
+                except (ResultError, KeyError, TypeError):
+                    values.append("unreadable")
+            else:
+                values.append(status)
+        swept = " ".join(o for o in cell.overrides if not o.startswith("seed="))
+        rows.setdefault((cell.experiment, swept), {})[cell.value("seed") or ""] = " / ".join(values)
+    total = sum(counts.values())
+    head = ["experiment", "sweep", *(f"seed {s}" if s else "cell" for s in seeds)]
+    lines = [
+        f"{counts['done']} of the plan's {total} method runs are recorded, {counts['failed']} "
+        f"failed, {counts['not run']} not recorded yet: not started, or running (`{PLAN}`, "
+        "written by srl-study: every cell "
+        "of the figure's sweeps). Each cell is its final success rate on the report "
+        "episodes; a selection's is its AUC-PR pick.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "| " + " | ".join("---" for _ in head) + " |",
+    ]
+    for (experiment, swept), by_seed in rows.items():
+        values = [by_seed.get(s, "") for s in seeds]
+        lines.append(f"| {experiment} | {swept or '-'} | " + " | ".join(values) + " |")
+    planned = {cell.job for cell in cells}
+    outside = sorted({p.relative_to(root).parts[0] for p in root.rglob("record.json")} - planned)
+    if outside:
+        lines += ["", "Recorded outside the plan (run with other values of its swept keys): "
+                  + ", ".join(f"`{job}`" for job in outside)]  # fmt: skip
+    return lines
 
 
 def provenance(root: Path) -> str:

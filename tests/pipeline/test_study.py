@@ -63,7 +63,11 @@ def test_a_study_runs_records_reports_and_skips_what_is_recorded(data_root, tmp_
     assert first.returncode == 0, first.stderr[-3000:]
     (result,) = records.joinpath("fig4").rglob("result.json")
     assert json.loads(result.read_text())["method"] == "gt"
-    assert (pages / "fig4" / "report.md").is_file()
+    # the plan is fig4's whole sweep (4 tasks x 4 methods x 3 seeds); task=lift is not in it
+    assert len(json.loads((records / "fig4" / "plan.json").read_text())["cells"]) == 48
+    page = (pages / "fig4" / "report.md").read_text()
+    assert "0 of the plan's 48 method runs are recorded, 0 failed, 48 not recorded yet" in page
+    assert "Recorded outside the plan (run with other values of its swept keys): `task=lift" in page
     again = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "gt: recorded in" in again.stderr + again.stdout

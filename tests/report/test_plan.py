@@ -1,0 +1,96 @@
+"""The study's plan (srl-study's plan.json): every cell of a figure's sweeps, named as the
+records name them, and the report's table of what is done, failed and not yet recorded."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from srl.report import build_report
+from srl.report.plan import PLAN, PLAN_FORMAT, cell_status, experiment_cells, read_plan
+from tests.report.synthetic import result
+
+
+def test_the_plan_is_the_whole_sweep_named_as_the_records_are():
+    # task and seed are swept by the experiment: given here, they narrow a sitting's run,
+    # not the plan; scale and obs name the folders
+    cells = experiment_cells("fig3_paper_crr", ["scale=cpu", "obs=both", "task=box", "seed=0"])
+    assert len(cells) == 4 * 3
+    assert {c.value("task") for c in cells} == {"box", "insertion", "slide", "stack_banana"}
+    first = cells[0]
+    assert first.job == (
+        "task=box,obs=both,method=gt,agent=crr,supervision=episode,budget=1,scale=cpu,seed=0"
+    )
+    assert first.methods == ("gt",) and first.value("seed") == "0"
+
+
+def _plan(root: Path, jobs: list[tuple[str, str, str]]) -> None:
+    cells = [
+        {"experiment": "fig3_episode_level", "job": job, "methods": [method],
+         "overrides": [f"pipeline.methods=[{method}]", f"seed={seed}"]}
+        for job, method, seed in jobs
+    ]  # fmt: skip
+    root.mkdir(parents=True, exist_ok=True)
+    (root / PLAN).write_text(json.dumps({"format": PLAN_FORMAT, "cells": cells}))
+
+
+def test_the_report_lists_every_planned_cell_done_failed_or_not_yet(tmp_path):
+    root = tmp_path / "fig3"
+    jobs = [("gt-0", "gt", "0"), ("gt-1", "gt", "1"), ("oril-0", "oril", "0"),
+            ("oril-1", "oril", "1"), ("tgr-0", "tgr", "0")]  # fmt: skip
+    _plan(root, jobs)
+    done = root / "gt-0" / "gt"
+    done.mkdir(parents=True)
+    (done / "result.json").write_text(json.dumps(result(method="gt", final_success=0.24)))
+    (done / "record.json").write_text("{}")
+    pick = root / "oril-0" / "oril" / "best-auc_pr"  # a selection: its AUC-PR pick
+    pick.mkdir(parents=True)
+    (pick / "result.json").write_text(json.dumps(result(method="oril", final_success=0.5)))
+    (pick / "record.json").write_text("{}")
+    (root / "oril-1" / "oril").mkdir(parents=True)
+    (root / "oril-1" / "oril" / "error.txt").write_text("ValueError: half B of D_E is empty\n")
+    # a result without its record.json is not recorded (save_method_records writes it last)
+    (root / "gt-1" / "gt").mkdir(parents=True)
+    (root / "gt-1" / "gt" / "result.json").write_text(json.dumps(result(method="gt")))
+    cells = read_plan(root)
+    assert [cell_status(root, c)[c.methods[0]][0] for c in cells] == [
+        "done", "not run", "done", "failed", "not run",
+    ]  # fmt: skip
+    text = build_report(root, tmp_path / "page", skip_invalid=True)["report_md"].read_text()
+    section = text.split("## Planned cells")[1].split("\n## ")[0]
+    assert "2 of the plan's 5 method runs are recorded, 1 failed, 2 not recorded yet" in section
+    assert "| fig3_episode_level | pipeline.methods=[gt] | 24% | not run |" in section
+    assert "| fig3_episode_level | pipeline.methods=[oril] | 50% | failed |" in section
+    assert "| fig3_episode_level | pipeline.methods=[tgr] | not run |  |" in section
+
+
+def test_a_damaged_plan_is_refused_naming_it(tmp_path):
+    assert read_plan(tmp_path) is None  # no plan: the report has no such section
+    (tmp_path / PLAN).write_text('{"format": "something else"}')
+    with pytest.raises(
+        ValueError, match=r"plan.json is not a study plan .*srl-study --report-only"
+    ):
+        read_plan(tmp_path)
+    (tmp_path / PLAN).write_text("{not json")
+    with pytest.raises(ValueError, match="is not a study plan"):
+        read_plan(tmp_path)
+
+
+def test_a_plan_of_the_same_inputs_is_kept_and_other_inputs_write_it_again(tmp_path, monkeypatch):
+    import srl.report.plan as plan
+
+    made = []
+
+    def cells(experiment, overrides):
+        made.append((experiment, tuple(overrides)))
+        return [plan.PlannedCell(experiment, ("seed=0",), f"{experiment}-job", ("gt",))]
+
+    monkeypatch.setattr(plan, "experiment_cells", cells)
+    first = plan.write_plan(tmp_path, "fig3", ["a", "b"], ["scale=cpu"])
+    assert [c.job for c in first] == ["a-job", "b-job"] and len(made) == 2
+    assert plan.write_plan(tmp_path, "fig3", ["a", "b"], ["scale=cpu"]) == first
+    assert len(made) == 2  # kept: nothing composed
+    plan.write_plan(tmp_path, "fig3", ["a", "b"], ["scale=paper"])
+    assert len(made) == 4 and read_plan(tmp_path)[0].job == "a-job"
