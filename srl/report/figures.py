@@ -195,8 +195,19 @@ def _panel_sets(runs: Sequence[RunResult]) -> tuple[dict[tuple, list[RunResult]]
         k for k in varying if k not in ("supervision", "budget")
     )
     sets: dict[tuple, list[RunResult]] = defaultdict(list)
+    # A method without a reward model to choose (constant, gt_demos) is drawn in every
+    # selection metric's figure of its set-up, not in a figure of its own.
+    splits = "selected_by" in keys
+    unselected = [r for r in learned if splits and r.selected_by is None]
     for run in learned:
-        sets[tuple(getattr(run, k) for k in keys)].append(run)
+        if not (splits and run.selected_by is None):
+            sets[tuple(getattr(run, k) for k in keys)].append(run)
+    at = keys.index("selected_by") if unselected else None
+    for run in unselected:
+        own = tuple(getattr(run, k) for k in keys)
+        same = [v for v in sets if v[:at] + v[at + 1 :] == own[:at] + own[at + 1 :]]
+        for values in same or [own]:
+            sets[values].append(run)
     return dict(sorted(sets.items(), key=lambda kv: tuple(map(str, kv[0])))), list(keys)
 
 

@@ -312,3 +312,22 @@ def test_the_report_names_the_commits_of_its_records(tmp_path, report):
         f"Provenance: `srl-report {tmp_path}`; the runs' code at commit `1111111`, `2222222`."
     )
     assert "Provenance: `srl-report" in report[1]["report_md"].read_text()
+
+
+def test_a_method_without_a_reward_model_to_choose_joins_every_selection_figure(tmp_path):
+    """constant (R = 1) has no reward model to select: it is drawn in each selection
+    metric's curve figure of its set-up, not in a figure of its own."""
+    from srl.report.figures import _panel_sets
+    from srl.report.results import load_result
+
+    runs = []
+    for method, selected_by in [("tgr", "auc_pr"), ("tgr", "precision"), ("constant", None)]:
+        data = result(method="tgr", final_success=0.1) | {"method": method}
+        if selected_by:
+            data |= {"selected_by": selected_by, "selection": {"setting": {"lr": 1e-4}}}
+        runs.append(load_result(write(tmp_path, f"{method}-{selected_by}", data)))
+    sets, keys = _panel_sets(runs)
+    assert "selected_by" in keys and len(sets) == 2
+    for values, members in sets.items():
+        assert sorted(r.method for r in members) == ["constant", "tgr"]
+        assert None not in values
