@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from scipy import stats
 
-from srl.report.results import RunResult, distinct_policies
+from srl.report.results import FIXED_REWARD_METHODS, RunResult, distinct_policies
 
 __all__ = [
     "CLAIMS",
@@ -153,7 +153,7 @@ def _claim5(runs, task, metric: str = "auc_pr") -> ClaimCell:
     pts = [
         (r.reward_quality[metric], r.final["return"])
         for r in distinct_policies(runs)
-        if r.task == task and r.reward_quality is not None and r.method not in ("gt", "bc")
+        if r.task == task and r.reward_quality is not None and r.method not in FIXED_REWARD_METHODS
     ]
     if len(pts) < 4:
         return ClaimCell(5, task, "too few seeds", f"{len(pts)} learned-reward runs (4 needed)")

@@ -19,7 +19,13 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from srl.metrics import pearson
-from srl.report.results import METHODS, REFERENCE_METHODS, RunResult, distinct_policies
+from srl.report.results import (
+    FIXED_REWARD_METHODS,
+    METHODS,
+    REFERENCE_METHODS,
+    RunResult,
+    distinct_policies,
+)
 from srl.report.stats import mean_ci
 
 __all__ = [
@@ -336,13 +342,14 @@ def curve_figures(
 
 
 def _scored(runs: Sequence[RunResult], metric: str) -> list[RunResult]:
-    """The runs with a reward score, one per policy (a model picked by several metrics
-    trained one policy, which counts once)."""
+    """The runs of a learned reward with its score, one per policy (a model picked by
+    several metrics trained one policy, which counts once)."""
     return [
         r
         for r in distinct_policies(runs)
         if r.reward_quality is not None and metric in r.reward_quality
-    ]
+        and r.method not in FIXED_REWARD_METHODS
+    ]  # fmt: skip
 
 
 def correlations(

@@ -22,6 +22,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "SUPERVISIONS",
     "Incomplete",
+    "FIXED_REWARD_METHODS",
     "distinct_policies",
     "ResultError",
     "RunResult",
@@ -51,6 +52,10 @@ METHODS: tuple[str, ...] = (
     "tgr_and_sup",
 )
 REFERENCE_METHODS: tuple[str, ...] = ("gt", "bc")
+#: Methods whose reward is fixed by the labels, not learned: the true reward, BC (none),
+#: SQIL's lookup of D_E, a constant, the true reward on D_E only. Their scores on V are no
+#: model's, so the reward metric against return (Fig. 5, claim 5) leaves them out.
+FIXED_REWARD_METHODS: tuple[str, ...] = ("gt", "bc", "sqil", "constant", "gt_demos")
 AGENTS: tuple[str, ...] = ("crr", "crr_mc", "bc", "d4pg")
 #: ``active_<chooser>``: supervision=active (its ``budget`` is the episodes shown;
 #: srl.data.annotate.SupervisionConfig.result_tag). ``mixed`` is named with its share and

@@ -83,3 +83,18 @@ def test_the_report_has_the_claims_table(tmp_path):
     assert "## The paper's claims" in text
     assert "| 1. Offline RL with learnt rewards outperforms BC" in text
     assert claims_markdown(report["rows"][0].runs).startswith("| claim | box |")
+
+
+def test_claim_5_reads_learned_rewards_only():
+    """SQIL's lookup, constant and gt_demos score V by the labels, not by a model: four
+    learned-reward runs make claim 5's r, whatever those add."""
+    learned = runs_of({"tgr": [0.2, 0.4], "oril": [0.3, 0.5]})
+    fixed = []
+    for method in ("sqil", "constant", "gt_demos"):
+        data = result(method="tgr", final_success=0.9) | {"method": method}
+        data["reward_quality"] = {k: 0.04 for k in data["reward_quality"]}
+        fixed.append(parse_result(data, Path(f"box/{method}/0/result.json")))
+    (alone,) = [c for c in claim_cells(learned) if c.claim == 5]
+    (mixed,) = [c for c in claim_cells(learned + fixed) if c.claim == 5]
+    assert "over 4 runs" in alone.text and mixed.text == alone.text
+    assert "(4 needed)" in [c for c in claim_cells(learned[:3] + fixed) if c.claim == 5][0].text
