@@ -29,7 +29,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from srl.report.plan import PLAN, write_plan
+from srl.pipeline.plan import write_plan
+from srl.report.plan import PLAN
 
 __all__ = ["FIGURES", "main", "study_commands"]
 

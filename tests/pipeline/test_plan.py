@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from srl.pipeline.plan import experiment_cells
 from srl.report import build_report
-from srl.report.plan import PLAN, PLAN_FORMAT, cell_status, experiment_cells, read_plan
+from srl.report.plan import PLAN, PLAN_FORMAT, cell_status, read_plan
 from tests.report.synthetic import result
 
 
@@ -79,7 +80,7 @@ def test_a_damaged_plan_is_refused_naming_it(tmp_path):
 
 
 def test_a_plan_of_the_same_inputs_is_kept_and_other_inputs_write_it_again(tmp_path, monkeypatch):
-    import srl.report.plan as plan
+    import srl.pipeline.plan as plan
 
     made = []
 
