@@ -2,10 +2,11 @@
 
 ``srl-study`` writes ``<records>/<figure>/plan.json`` before a figure's multiruns
 (:func:`srl.pipeline.plan.write_plan`): the job folder name (Hydra's ``run_name``, the
-records' job folder) and the methods of every job of every experiment's whole sweep, whatever subset a sitting runs (``-- task=box seed=0``
-narrows the commands, not the plan). ``srl-report`` reads it beside the records and lists
-each planned cell as done, failed or not run, so that a page of a study that has not
-finished says which cells it lacks.
+records' job folder) and the methods of every job of every experiment's whole sweep,
+whatever subset a sitting runs (``-- task=box seed=0`` narrows the commands, not the
+plan). ``srl-report`` reads it beside the records and lists each planned cell as done,
+failed or not run, so that a page of a study that has not finished says which cells it
+lacks.
 """
 
 from __future__ import annotations
