@@ -14,18 +14,20 @@ import pytest
 
 SRL = Path(__file__).resolve().parents[1] / "srl"
 
-#: What each package may import (besides itself). ``optim`` is a one-file utility.
+#: What each package may import (besides itself). ``optim`` and ``rng`` are one-file
+#: utilities.
 ALLOWED = {
     "envs": set(),
     "optim": set(),
+    "rng": set(),  # the checkpoints' torch generator state: torch only
     "records": set(),  # a run's small files: the standard library only
     "metrics": {"envs", "data"},
     "data": {"envs"},
     "nets": {"envs"},
     "evaluation": {"envs"},
-    "rewards": {"envs", "data", "nets", "metrics", "optim"},
+    "rewards": {"envs", "data", "nets", "metrics", "optim", "rng"},
     "objectives": {"envs", "nets"},
-    "trainers": {"envs", "data", "nets", "objectives", "evaluation", "optim"},
+    "trainers": {"envs", "data", "nets", "objectives", "evaluation", "optim", "rng"},
     "report": {"envs", "metrics"},
     "config": {"envs", "data", "nets", "rewards", "objectives", "trainers", "metrics"},
     "jobs": {

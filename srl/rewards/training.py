@@ -31,6 +31,7 @@ from srl.rewards.losses import LossFn, pooled_bce
 from srl.rewards.models import NetReward
 from srl.rewards.nets import input_keys
 from srl.rewards.pools import Pool, PoolSampler, RowCache
+from srl.rng import set_torch_rng_state, torch_rng_state
 
 log = logging.getLogger(__name__)
 
@@ -190,22 +191,10 @@ def _save_checkpoint(path: Path, model, optimizer, sampler: PoolSampler, progres
             "generator": sampler.generator.get_state(), "best_state": progress.best_state,
             "history": progress.history, "step": progress.step,
             "best_value": progress.best_value, "best_step": progress.best_step,
-            "since_best": progress.since_best, "rng": _rng_state(),
+            "since_best": progress.since_best, "rng": torch_rng_state(),
         },
         path,
     )  # fmt: skip
-
-
-def _rng_state() -> dict:
-    """The global torch generators (the pixel heads' random shifts draw from them)."""
-    cuda = torch.cuda.get_rng_state_all() if torch.cuda.is_initialized() else []
-    return {"cpu": torch.get_rng_state(), "cuda": cuda}
-
-
-def _set_rng_state(state: dict) -> None:
-    torch.set_rng_state(state["cpu"])
-    for device, cuda in enumerate(state["cuda"][: torch.cuda.device_count()]):
-        torch.cuda.set_rng_state(cuda, device)
 
 
 def _resume(path: Path, model, optimizer, sampler: PoolSampler) -> _Progress:
@@ -214,7 +203,7 @@ def _resume(path: Path, model, optimizer, sampler: PoolSampler) -> _Progress:
     optimizer.load_state_dict(saved["optimizer"])
     sampler.generator.set_state(saved["generator"])
     if "rng" in saved:  # checkpoints written before it resume with the seeded generators
-        _set_rng_state(saved["rng"])
+        set_torch_rng_state(saved["rng"])
     return _Progress(
         best_state=saved["best_state"], step=saved["step"], best_value=saved["best_value"],
         best_step=saved["best_step"], since_best=saved["since_best"], history=saved["history"],

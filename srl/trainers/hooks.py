@@ -23,6 +23,7 @@ from torchrl.objectives.utils import TargetNetUpdater
 from torchrl.trainers.trainers import OptimizationStepper, Trainer, TrainerHookBase
 
 from srl.evaluation import evaluate
+from srl.rng import set_torch_rng_state, torch_rng_state
 from srl.trainers.update import UpdateStep
 
 log = logging.getLogger(__name__)
@@ -241,19 +242,16 @@ class RNGState(TrainerHookBase):
     device's), numpy and random states."""
 
     def state_dict(self) -> dict[str, Any]:
+        torch_state = torch_rng_state()
         return {
-            "torch": torch.get_rng_state(),
-            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+            "torch": torch_state["cpu"],
+            "cuda": torch_state["cuda"],
             "numpy": np.random.get_state(),
             "random": random.getstate(),
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        torch.set_rng_state(state_dict["torch"])
-        if torch.cuda.is_available():  # saved on as many devices as there are here, or fewer
-            cuda = state_dict.get("cuda", [])[: torch.cuda.device_count()]
-            for device, state in enumerate(cuda):
-                torch.cuda.set_rng_state(state, device)
+        set_torch_rng_state({"cpu": state_dict["torch"], "cuda": state_dict.get("cuda", [])})
         np.random.set_state(state_dict["numpy"])
         random.setstate(state_dict["random"])
 

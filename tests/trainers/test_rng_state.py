@@ -27,6 +27,7 @@ class FakeCuda:
 def test_the_cuda_generators_are_saved_and_restored(monkeypatch):
     fake = FakeCuda()
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "is_initialized", lambda: True)
     monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
     monkeypatch.setattr(torch.cuda, "get_rng_state_all", fake.get_rng_state_all)
     monkeypatch.setattr(torch.cuda, "set_rng_state", fake.set_rng_state)
