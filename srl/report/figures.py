@@ -206,7 +206,7 @@ def _panel_sets(runs: Sequence[RunResult]) -> tuple[dict[tuple, list[RunResult]]
     splits = "selected_by" in keys
     unselected = [r for r in learned if splits and r.selected_by is None]
     for run in learned:
-        if not (splits and run.selected_by is None):
+        if run not in unselected:
             sets[tuple(getattr(run, k) for k in keys)].append(run)
     at = keys.index("selected_by") if unselected else None
     for run in unselected:

@@ -72,12 +72,11 @@ def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path |
     out = {}
     for method in cell.methods:
         folder = Path(records) / cell.job / method
-        picks = sorted(
-            folder.glob("best-*/record.json"), key=lambda p: p.parent.name != "best-auc_pr"
-        )
         if (folder / "record.json").is_file():
             out[method] = ("done", folder / "result.json")
-        elif picks:
+        elif picks := sorted(
+            folder.glob("best-*/record.json"), key=lambda p: p.parent.name != "best-auc_pr"
+        ):
             out[method] = ("done", picks[0].parent / "result.json")
         elif errors := sorted(folder.rglob("error.txt")):
             out[method] = ("failed", errors[0])
