@@ -1,0 +1,15 @@
+- agent=crr_mc
+- reward=gt
+- train.gt_dir=runs/capacity/lift/gt-both-dataset
+- obs.encoder='runs/capacity/lift/encoder-state'
+- obs.env=both
+- task=lift
+- obs=embedding
+- scale=cpu
+- seed=2
+- train.dataset=data/lift-both-cpu-seed0
+- agent.model.hidden_dims=[256,256]
+- train.eval_seed=2000
+- train.threads=1
+- train.progress=false
+- resume=true
