@@ -238,8 +238,9 @@ class LRSchedule(TrainerHookBase):
 
 
 class RNGState(TrainerHookBase):
-    """Not a hook: a checkpointed component holding the torch (CPU and every CUDA
-    device's), numpy and random states."""
+    """Not a hook: a checkpointed component holding the torch (CPU and, where this process
+    initialised CUDA, every CUDA device's: :func:`srl.rng.torch_rng_state`), numpy and
+    random states."""
 
     def state_dict(self) -> dict[str, Any]:
         torch_state = torch_rng_state()
