@@ -16,7 +16,8 @@ changed: what a learned reward's policy loses to (issue 19, box: TGR's reward at
 - ``OUT/train``: ``srl-train`` with the run's own config and the ``--override`` options
   (dot-list ``key=value``) on it, resumed when interrupted;
 - its report evaluation, the pipeline's: final weights, ``--episodes`` episodes of env seed
-  ``--seed`` (``eval_final_<N>ep_seed<S>.json`` in ``OUT/train``), and
+  ``--seed`` (``eval_final_<N>ep_seed<S>.json`` in ``OUT/train``; one newer than the
+  weights is read, not made again), and
   ``OUT/retrain_probe.json``.
 
 Thresholding takes no reward model: the pipeline's relabel with ``reward.threshold``
@@ -34,7 +35,7 @@ import torch
 
 from srl.data import TrajectoryDataset
 from srl.data.schema import MANIFEST, Manifest
-from srl.jobs.evaluate import evaluate_run, run_config
+from srl.jobs.evaluate import evaluate_run, evaluation_path, run_config
 from srl.jobs.train import run_train
 from srl.rewards.relabel import relabel_dataset
 
@@ -90,9 +91,14 @@ def main() -> None:
     cfg.train.dataset = str(dataset)
     cfg.resume = True  # an interrupted probe continues from its checkpoint
     train_dir = args.out / "train"
-    if not (train_dir / "final.pt").exists():
+    final = train_dir / "final.pt"
+    if not final.exists():
         run_train(cfg, train_dir)
-    report = evaluate_run(train_dir, episodes=args.episodes, seed=args.seed)
+    done = evaluation_path(train_dir, final, args.episodes, args.seed)
+    if done.is_file() and done.stat().st_mtime >= final.stat().st_mtime:  # as the pipeline's
+        report = json.loads(done.read_text())  # evaluate stage: these weights' own report
+    else:
+        report = evaluate_run(train_dir, episodes=args.episodes, seed=args.seed)
     summary = {
         "source_run": str(args.run_dir), "threshold": args.threshold,
         "overrides": args.override, "dataset": str(dataset),

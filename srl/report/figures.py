@@ -204,9 +204,11 @@ def _panel_sets(runs: Sequence[RunResult]) -> tuple[dict[tuple, list[RunResult]]
     # A method without a reward model to choose (constant, gt_demos) is drawn in every
     # selection metric's figure of its set-up, not in a figure of its own.
     splits = "selected_by" in keys
-    unselected = [r for r in learned if splits and r.selected_by is None]
+    unselected: list[RunResult] = []
     for run in learned:
-        if run not in unselected:
+        if splits and run.selected_by is None:
+            unselected.append(run)
+        else:
             sets[tuple(getattr(run, k) for k in keys)].append(run)
     at = keys.index("selected_by") if unselected else None
     for run in unselected:
