@@ -89,8 +89,8 @@ pipeline:
 # The methods a job runs, joined by "+" (srl.pipeline.job_methods), for run_name.
 run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${reward.method},${agent.name}}
 # A run's folder names the group choices, the methods, the supervision budget and the seed,
-# then any other override of the command line (the keys named here are left out of it).
-run_name: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},method=${run_methods},agent=${srl_agent:${agent.name},${run_methods}},supervision=${srl_supervision:${supervision.kind},${run_methods}},budget=${supervision.budget},scale=${scale.name},seed=${seed}${srl_extra:${hydra:job.override_dirname}}
+# the relabelling's threshold where one applies (srl_relabel), then any other override of the command line (the keys named here are left out of it).
+run_name: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},method=${run_methods},agent=${srl_agent:${agent.name},${run_methods}},supervision=${srl_supervision:${supervision.kind},${run_methods}},budget=${supervision.budget},scale=${scale.name},seed=${seed}${srl_relabel:${reward.threshold},${run_methods}}${srl_extra:${hydra:job.override_dirname}}
 
 hydra:
   callbacks:
@@ -103,7 +103,7 @@ hydra:
         exclude_keys: [task, obs, reward, agent, supervision, supervision.budget, scale, seed,
                        experiment, generate, pipeline.methods, pipeline.stages, pipeline.skip,
                        pipeline.force, pipeline.records, data.root, train.progress, reward.progress,
-                       resume]
+                       reward.threshold, resume]
   run:
     dir: runs/${hydra:job.name}/${run_name}
   sweep:

@@ -10,6 +10,7 @@ from typing import Literal, get_args, get_origin, get_type_hints
 import pytest
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
 
 from srl.config import BCAgentConfig, CRRAgentConfig, D4PGAgentConfig, validate
 from srl.config.agent import AGENT_SCHEMAS, CRRLossSchema, D4PGLossSchema
@@ -278,3 +279,15 @@ def test_agent_keys_and_options_are_checked_at_composition(overrides, key):
 def test_agent_values_are_validated_naming_the_key(overrides, match):
     with pytest.raises(ValueError, match=match):
         validate(make(overrides))
+
+
+@pytest.mark.parametrize(
+    ("threshold", "methods", "tag"),
+    [("0.5", "tgr", ",threshold=0.5"), ("0.25", "gt+tgr_i", ",threshold=0.25"),
+     ("null", "tgr", ""), ("0.5", "sqil", ""), ("0.5", "gt+bc+constant+gt_demos", "")],
+)  # fmt: skip
+def test_a_thresholded_job_is_a_folder_of_its_own(threshold, methods, tag):
+    """run_name's ``srl_relabel``: a job whose relabelling thresholds a method is named so
+    (its records then sit beside the R ones); BC and {0, 1} rewards take no threshold."""
+    node = OmegaConf.create({"name": "${srl_relabel:" + threshold + "," + methods + "}"})
+    assert node.name == tag

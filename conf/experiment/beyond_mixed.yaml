@@ -17,6 +17,8 @@ defaults:
 
 data:
   seed: 0
+reward:  # thresholded relabelling (ours): CRR-MC's filter needs R = 0 off success
+  threshold: 0.5  # [R >= 0.5], not the paper's R (docs/training.md)
 pipeline:
   methods: [bc, tgr_and_sup]
 hydra:

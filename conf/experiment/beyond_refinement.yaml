@@ -12,6 +12,8 @@ defaults:
 
 data:
   seed: 0
+reward:  # thresholded relabelling (ours): CRR-MC's filter needs R = 0 off success
+  threshold: 0.5  # [R >= 0.5], not the paper's R (docs/training.md)
 hydra:
   sweep:
     dir: multirun/pipeline/beyond_refinement

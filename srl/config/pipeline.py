@@ -16,7 +16,7 @@ from typing import Any, Optional
 from omegaconf import OmegaConf
 
 from srl.metrics import METRICS
-from srl.rewards.config import LEARNED_METHODS, RewardConfig, reads_option
+from srl.rewards.config import BINARY_METHODS, LEARNED_METHODS, RewardConfig, reads_option
 
 log = logging.getLogger(__name__)
 
@@ -328,6 +328,16 @@ def _supervision_tag(kind: str, methods_tag: str) -> str:
     return kind
 
 
+def _relabel_tag(threshold, methods_tag: str) -> str:
+    """``,threshold=<t>`` where ``reward.threshold`` thresholds a method of the job (BC's
+    and the {0, 1} rewards' of :data:`~srl.rewards.config.BINARY_METHODS` take none): a
+    thresholded cell is a folder and a record of its own, beside the R one."""
+    methods = methods_tag.split("+")
+    if threshold is None or all(m in BINARY_METHODS or m == "bc" for m in methods):
+        return ""
+    return f",threshold={float(threshold):g}"
+
+
 #: Longer override lists are named by a hash: a folder name must stay under 255 bytes.
 MAX_EXTRA = 100
 
@@ -352,4 +362,5 @@ def _extra(override_dirname: str) -> str:
 OmegaConf.register_new_resolver("srl_methods", _methods_tag, replace=True)
 OmegaConf.register_new_resolver("srl_agent", _agent_tag, replace=True)
 OmegaConf.register_new_resolver("srl_supervision", _supervision_tag, replace=True)
+OmegaConf.register_new_resolver("srl_relabel", _relabel_tag, replace=True)
 OmegaConf.register_new_resolver("srl_extra", _extra, replace=True)

@@ -210,9 +210,9 @@ def run_reward(
         fit_on = _embedded(annotations, encoder, device=str(device), verify=data.verify)
         inputs = {"encoder": str(encoder), "encoder_hash": fit_on.dataset.encoder_hash}
     model = method.fit(fit_on)
-    transform = RewardRelabel(model, threshold=reward.threshold)
+    transform = RewardRelabel(model, threshold=reward.relabel_threshold)
     transform.save(out / "reward_model.pt")
-    quality = validation_quality(transform, annotations)
+    quality = validation_quality(RewardRelabel(model), annotations)  # R's, thresholded or not
     metrics = {
         "task": groups["task"].name, "dataset": str(dataset.root), "method": reward.method,
         # named as results name them: active's chooser, mixed's share and cost join the kind

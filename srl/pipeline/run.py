@@ -357,6 +357,11 @@ def run_pipeline(
             for candidate in candidates:  # its reward model only; the picks train policies
                 for stage in METHOD_STAGES[:2]:
                     runner.stage(stage, candidate, candidate.label)
+            if candidates and "reward" not in selected:  # e.g. pipeline.stages=[annotate]
+                log.info(
+                    "%s: no reward stage, so no reward model to pick: picks not run", base.method
+                )
+                continue
             if candidates:
                 choose(base, candidates, unit_targets)
             for run in unit_targets:

@@ -214,6 +214,7 @@ class RewardStage(Stage):
         obs = str(groups["obs"].reward)
         steps, batch = groups["scale"].reward_budget(obs)
         reward = groups["reward"].record()  # an option added since: only off its old value
+        reward["threshold"] = None  # the relabel stage's (the model is R's either way)
         return {
             "reward": {k: v for k, v in reward.items() if k not in _COSMETIC["reward"]},
             "obs": obs,
@@ -230,6 +231,7 @@ class RewardStage(Stage):
     def run(self, run: MethodRun) -> dict:
         cfg = run.cfg.copy()
         cfg.reward.relabel = False  # the relabel stage writes the copy
+        cfg.reward.threshold = None  # and thresholds it: the model and its V scores are R's
         annotations = Annotations.load(AnnotateStage.annotations(run), run.job.dataset)
         metrics = run_reward(cfg, self.out_dir(run), annotations=annotations)
         log.info("%s: V %s", run.method, json.dumps(metrics["quality"]))
@@ -237,22 +239,31 @@ class RewardStage(Stage):
 
 
 class RelabelStage(Stage):
-    """4. A copy of the dataset whose ``("next", "reward")`` is the learned reward's."""
+    """4. A copy of the dataset whose ``("next", "reward")`` is the learned reward's: R, or
+    ``[R >= reward.threshold]`` (:attr:`~srl.rewards.config.RewardConfig.relabel_threshold`;
+    none for a reward that is {0, 1} already). One reward model relabels under any threshold."""
 
     name, upstream = "relabel", "reward"
 
     def applies(self, run: MethodRun) -> bool:
         return run.reads_reward
 
+    @staticmethod
+    def threshold(run: MethodRun) -> float | None:
+        return validate(run.cfg)["reward"].relabel_threshold
+
     def config(self, run: MethodRun) -> dict:
-        return {}
+        threshold = self.threshold(run)  # only where set: the keys made before it stay
+        return {} if threshold is None else {"threshold": threshold}
 
     @staticmethod
     def dataset(run: MethodRun) -> Path:
         return run.stage_dir("relabel") / "dataset"
 
     def run(self, run: MethodRun) -> dict:
-        transform = RewardRelabel.load(RewardStage.reward_dir(run) / "reward_model.pt")
+        transform = RewardRelabel.load(
+            RewardStage.reward_dir(run) / "reward_model.pt", threshold=self.threshold(run)
+        )
         relabelled = relabel_dataset(
             transform, run.job.dataset, self.dataset(run), note=reward_dir_name(run.cfg)
         )
@@ -448,6 +459,8 @@ def method_result(run: MethodRun, report: dict | None = None, *, ope: dict | Non
         "seed": int(cfg.seed),
         "scale": str(cfg.scale.name),
         "reward_quality": quality,
+        # the relabelling's [R >= threshold] (None: R itself)
+        "threshold": RelabelStage.threshold(run) if run.reads_reward else None,
         "reward_iterations": iterations,
         "evaluations": evaluations,
         "final": {k: float(final[k]) for k in ("success_rate", "return")},

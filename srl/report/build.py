@@ -10,7 +10,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from srl.report.claims import CLAIM_PICK, claim_cells, claims_markdown
+from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_markdown
 from srl.report.figures import (
     METRIC_LABELS,
     budget_figures,
@@ -21,6 +21,7 @@ from srl.report.figures import (
 )
 from srl.report.plan import PLAN, cell_status, read_plan
 from srl.report.results import (
+    FIXED_REWARD_METHODS,
     QUALITY_METRICS,
     Incomplete,
     ResultError,
@@ -35,6 +36,18 @@ from srl.report.table import OPTIONAL_KEYS, group_runs, markdown_table, write_cs
 __all__ = ["build_report", "load_runs"]
 
 log = logging.getLogger(__name__)
+
+
+def _relabel_note(runs: Sequence[RunResult]) -> str:
+    """Which relabelling of the learned rewards the claims read, where runs hold two."""
+    learned = {r.relabel for r in runs if r.method not in FIXED_REWARD_METHODS}
+    if len(learned) < 2:
+        return ""
+    chosen = {r.relabel for r in claim_runs(runs) if r.method not in FIXED_REWARD_METHODS}
+    return (
+        f" The learned rewards' runs relabelled with {' and '.join(sorted(learned))}: the "
+        f"claims read those with {', '.join(sorted(chosen))}, the most common."
+    )
 
 
 def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult], list[str]]:
@@ -403,7 +416,8 @@ def _markdown(
                 "metrics' picks are in the table above)."
                 if any(r.selected_by for r in runs)
                 else ""
-            ),
+            )
+            + _relabel_note(runs),
             "",
             claims_markdown(runs),
         ]

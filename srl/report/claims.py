@@ -22,7 +22,8 @@ and 4 say "as good as": they hold when the difference's interval lies above
 -:data:`MATCH_MARGIN` (TGR-i at most that far below), fail when it lies below 0 and reaches
 past it, and are within noise otherwise. A comparison with fewer than two seeds on a side
 has no interval: "too few seeds". A method with no run: "not run". The claims read the 1x
-budget's runs of the study's RL agent and BC (:func:`claim_runs`).
+budget's runs of the study's RL agent and BC, with the learned rewards of one relabelling
+(R, or ``[R >= threshold]``: :func:`claim_runs`).
 """
 
 from __future__ import annotations
@@ -34,7 +35,12 @@ from dataclasses import dataclass
 
 from scipy import stats
 
-from srl.report.results import FIXED_REWARD_METHODS, RunResult, distinct_policies
+from srl.report.results import (
+    FIXED_REWARD_METHODS,
+    RunResult,
+    distinct_policies,
+    one_relabelling,
+)
 
 __all__ = [
     "CLAIMS",
@@ -173,20 +179,26 @@ def _claim5(runs, task, metric: str = "auc_pr") -> ClaimCell:
 CLAIM_PICK = "auc_pr"
 
 
-def claim_runs(runs: Sequence[RunResult], agent: str | None = None) -> list[RunResult]:
+def claim_runs(
+    runs: Sequence[RunResult], agent: str | None = None, relabel: str | None = None
+) -> list[RunResult]:
     """The runs the claims read: budget 1x, BC's and those of one RL ``agent`` (default the
     most common among the runs that are not BC's: the study's, not a side comparison's),
-    and of a selection's picks those by :data:`CLAIM_PICK`."""
+    of one relabelling of the learned rewards (:func:`~srl.report.results.one_relabelling`:
+    ``relabel``, default the most common), and of a selection's picks those by
+    :data:`CLAIM_PICK`."""
     runs = [r for r in runs if r.budget == 1 and r.selected_by in (None, CLAIM_PICK)]
     if agent is None:
         agents = Counter(r.agent for r in runs if r.method != "bc")
         agent = agents.most_common(1)[0][0] if agents else None
-    return [r for r in runs if r.agent in (agent, "bc")]
+    return one_relabelling([r for r in runs if r.agent in (agent, "bc")], relabel)
 
 
-def claim_cells(runs: Sequence[RunResult], agent: str | None = None) -> list[ClaimCell]:
+def claim_cells(
+    runs: Sequence[RunResult], agent: str | None = None, relabel: str | None = None
+) -> list[ClaimCell]:
     """Every claim on every task of :func:`claim_runs` (final success rates and returns)."""
-    runs = claim_runs(runs, agent)
+    runs = claim_runs(runs, agent, relabel)
     cells = []
     for task in sorted({r.task for r in runs}):
         cells += [
@@ -199,10 +211,12 @@ def claim_cells(runs: Sequence[RunResult], agent: str | None = None) -> list[Cla
     return cells
 
 
-def claims_markdown(runs: Sequence[RunResult], agent: str | None = None) -> str:
+def claims_markdown(
+    runs: Sequence[RunResult], agent: str | None = None, relabel: str | None = None
+) -> str:
     """The claims table: a row per claim, a column per task, each cell its verdict and
     numbers (differences of final success in points with their 95% interval)."""
-    cells = claim_cells(runs, agent)
+    cells = claim_cells(runs, agent, relabel)
     tasks = sorted({c.task for c in cells})
     lines = [
         "| claim | " + " | ".join(tasks) + " |",

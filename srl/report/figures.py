@@ -25,6 +25,7 @@ from srl.report.results import (
     REFERENCE_METHODS,
     RunResult,
     distinct_policies,
+    one_relabelling,
 )
 from srl.report.stats import mean_ci
 
@@ -90,9 +91,12 @@ PANEL_KEYS: tuple[str, ...] = (
 )  # fmt: skip
 
 
-def _label(method: str, agent: str) -> str:
+def _label(method: str, agent: str, relabel: str = "R") -> str:
+    """``TGR``, ``TGR (crr)`` off the method's default agent, ``TGR [R>=0.5]`` when the
+    relabelling thresholded R (:attr:`~srl.report.results.RunResult.relabel`)."""
     name = METHOD_LABELS.get(method, method)
-    return name if agent == DEFAULT_AGENT.get(method) else f"{name} ({agent})"
+    name = name if agent == DEFAULT_AGENT.get(method) else f"{name} ({agent})"
+    return name if relabel == "R" else f"{name} {relabel}"
 
 
 def _grid(n_panels: int, extra_height: float = 0.0) -> tuple[Figure, list[Axes]]:
@@ -306,11 +310,11 @@ def curve_figures(
         fig, axes = _grid(len(tasks), extra_height=0.6)
         for ax, task in zip(axes, tasks):
             mine = [r for r in learned if r.task == task and r.method not in REFERENCE_METHODS]
-            groups: dict[tuple[str, str], list[RunResult]] = defaultdict(list)
+            groups: dict[tuple[str, str, str], list[RunResult]] = defaultdict(list)
             for run in mine + reference_runs(runs, panel, task):
-                groups[(run.method, run.agent)].append(run)
-            for (method, agent), members in sorted(
-                groups.items(), key=lambda kv: (METHODS.index(kv[0][0]), kv[0][1])
+                groups[(run.method, run.agent, run.relabel)].append(run)
+            for (method, agent, relabel), members in sorted(
+                groups.items(), key=lambda kv: (METHODS.index(kv[0][0]), *kv[0][1:])
             ):
                 reference = method in REFERENCE_METHODS
                 nondefault = agent != DEFAULT_AGENT.get(method)
@@ -318,7 +322,7 @@ def curve_figures(
                     ax,
                     [[(e["step"], e[value]) for e in r.evaluations] for r in members],
                     color=METHOD_COLORS.get(method, "#17becf"),
-                    label=_label(method, agent),
+                    label=_label(method, agent, relabel),
                     linestyle=":" if nondefault else ("--" if reference else "-"),
                     lw=1.6 if reference else 2.0,
                     bounds=(0.0, 1.0) if value == "success_rate" else None,
@@ -348,7 +352,7 @@ def _scored(runs: Sequence[RunResult], metric: str) -> list[RunResult]:
     several metrics trained one policy, which counts once)."""
     return [
         r
-        for r in distinct_policies(runs)
+        for r in distinct_policies(one_relabelling(runs))  # one protocol's policies
         if r.reward_quality is not None and metric in r.reward_quality
         and r.method not in FIXED_REWARD_METHODS
     ]  # fmt: skip
@@ -517,7 +521,7 @@ def budget_figures(
     groups: dict[tuple, dict[int, list[float]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
         if r.method != "gt":
-            key = (r.supervision, r.task, r.method, r.agent)
+            key = (r.supervision, r.task, r.method, r.agent, r.relabel)
             groups[key][r.budget].append(r.final["return"])
     swept = {k: v for k, v in groups.items() if len(v) > 1}
     written = []
@@ -528,10 +532,10 @@ def budget_figures(
         fig, axes = _grid(len(tasks), extra_height=0.6)
         for ax, task in zip(axes, tasks):
             lines = sorted(
-                (k for k in mine if k[0] == task), key=lambda k: (METHODS.index(k[1]), k[2])
+                (k for k in mine if k[0] == task), key=lambda k: (METHODS.index(k[1]), *k[2:])
             )
-            for i, (_, method, agent) in enumerate(lines):
-                by_budget = mine[(task, method, agent)]
+            for i, (_, method, agent, relabel) in enumerate(lines):
+                by_budget = mine[(task, method, agent, relabel)]
                 xs = sorted(by_budget)
                 cis = [mean_ci(by_budget[b]) for b in xs]
                 nudge = 2.0 ** (0.05 * (i - (len(lines) - 1) / 2))
@@ -544,7 +548,7 @@ def budget_figures(
                     marker="o",
                     capsize=3,
                     linewidth=1.8,
-                    label=_label(method, agent),
+                    label=_label(method, agent, relabel),
                 )
             gt = [r.final["return"] for r in runs if r.method == "gt" and r.task == task]
             if gt:

@@ -24,6 +24,7 @@ __all__ = [
     "Incomplete",
     "FIXED_REWARD_METHODS",
     "distinct_policies",
+    "one_relabelling",
     "ResultError",
     "RunResult",
     "find_incomplete",
@@ -102,6 +103,14 @@ class RunResult:
     #: off-policy evaluation (``pipeline.ope``): ``{"fqe", "signal", ...}``, the ope stage's
     #: normalised FQE estimate and the reward it was fitted on; ``None`` without it.
     ope: dict[str, Any] | None = None
+    #: the relabelling's ``[R >= threshold]`` (``reward.threshold``); ``None``: R itself
+    #: (and in result files before it).
+    threshold: float | None = None
+
+    @property
+    def relabel(self) -> str:
+        """How the policy's data was relabelled: ``"R"`` or ``"[R>=<threshold>]"``."""
+        return "R" if self.threshold is None else f"[R>={self.threshold:g}]"
 
 
 def _supervision(c: _Checker, data: Mapping[str, Any]) -> str:
@@ -236,6 +245,12 @@ def parse_result(data: Any, path: Path) -> RunResult:
         fqe, signal = c.number(ope, "fqe", "ope."), c.string(ope, "signal", "ope.")
         ope = {**ope, "fqe": fqe, "signal": signal}
 
+    threshold = data.get("threshold")  # optional: result files before it have none
+    if threshold is not None:
+        threshold = c.number(data, "threshold")
+        if not 0.0 < threshold < 1.0:
+            raise c.fail("threshold", f"must lie in (0, 1) or be null, got {threshold!r}")
+
     reward_dir = c.get(data, "reward_dir", "")
     if reward_dir is not None and not isinstance(reward_dir, str):
         raise c.fail("reward_dir", f"must be a string or null, got {reward_dir!r}")
@@ -261,7 +276,20 @@ def parse_result(data: Any, path: Path) -> RunResult:
         selected_by=selected_by,
         setting=setting,
         ope=ope,
+        threshold=threshold,
     )
+
+
+def one_relabelling(runs: Sequence[RunResult], relabel: str | None = None) -> list[RunResult]:
+    """``runs`` with the learned rewards' runs of one relabelling only (``"R"`` or
+    ``"[R>=0.5]"``, :attr:`RunResult.relabel`; default the most common among them, ties to
+    the first in sorted order, so ``"R"``, the paper's), and every run whose reward is
+    fixed (:data:`FIXED_REWARD_METHODS`: no threshold changes it). A comparison of methods
+    (the claims, Fig. 5's correlation) reads one protocol, not a mix of two."""
+    learned = sorted(r.relabel for r in runs if r.method not in FIXED_REWARD_METHODS)
+    if relabel is None and learned:
+        relabel = max(sorted(set(learned)), key=learned.count)
+    return [r for r in runs if r.method in FIXED_REWARD_METHODS or r.relabel == relabel]
 
 
 def distinct_policies(runs: Sequence[RunResult]) -> list[RunResult]:

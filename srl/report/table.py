@@ -1,7 +1,7 @@
 """Runs grouped over seeds into table rows, written as markdown and CSV.
 
 A row is one (task, obs_policy, supervision, budget, agent, method) cell of the paper's
-figures, with the final success rate, return and reward metrics averaged over its seeds;
+figures (and relabelling: R or ``[R >= threshold]``, shown where it varies), with the final success rate, return and reward metrics averaged over its seeds;
 under model selection (``pipeline.select``) each metric's pick is a row of its own
 (``selected_by``).
 """
@@ -28,12 +28,13 @@ GROUP_KEYS: tuple[str, ...] = (
     "budget",
     "agent",
     "method",
+    "relabel",
     "obs_reward",
     "scale",
     "selected_by",
 )
 SHOWN_KEYS: tuple[str, ...] = ("task", "obs_policy", "supervision", "budget", "agent", "method")
-OPTIONAL_KEYS: tuple[str, ...] = ("obs_reward", "scale", "selected_by")
+OPTIONAL_KEYS: tuple[str, ...] = ("relabel", "obs_reward", "scale", "selected_by")
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ def _order(row_key: dict[str, object]) -> tuple:
         row_key["scale"],
         rank,
         row_key["agent"],
+        row_key["relabel"],
         str(row_key["selected_by"] or ""),
     )
 

@@ -42,6 +42,7 @@ OT_INPUTS: tuple[str, ...] = get_args(OtInput)
 __all__ = [
     "COMBINES",
     "LEARNED_METHODS",
+    "BINARY_METHODS",
     "METHODS",
     "METHOD_OPTIONS",
     "NETLESS_METHODS",
@@ -59,6 +60,11 @@ __all__ = [
 LEARNED_METHODS: tuple[str, ...] = (
     "sqil", "oril", "tgr", "tgr_i", "sup_demo", "sup_and_flat", "oril_i", "ot", "tgr_and_sup",
 )  # fmt: skip
+#: The methods whose R is {0, 1} by construction: SQIL's lookup of D_E (eq. 1), the true
+#: reward (``gt`` unless ``learned``), the true reward on D_E only (``gt_demos``), and
+#: ``constant``'s 1. ``[R >= threshold]`` is R itself for every threshold in (0, 1), so their
+#: relabelling applies none (:attr:`RewardConfig.relabel_threshold`).
+BINARY_METHODS: tuple[str, ...] = ("sqil", "gt", "gt_demos", "constant")
 #: The learned methods that fit no net: SQIL memorises D_E (eq. 1), OT solves transport
 #: problems; neither reads the net-training options (:data:`NET_OPTIONS`).
 NETLESS_METHODS: tuple[str, ...] = ("sqil", "ot")
@@ -161,7 +167,11 @@ class RewardConfig:
             about 2x faster on CPUs with AMX, docs/results/speed.md; emulated, many times
             slower, on CPUs without native bfloat16), or ``auto``: ``bf16`` where the device
             has it natively (:func:`~srl.nets.precision.resolve_precision`).
-        threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself).
+        threshold: relabel with {0, 1} = [R >= threshold] (``None``: R itself), a
+            departure of ours from the paper's r = R(s) (docs/results/training.md,
+            "Learned rewards under CRR-MC's filter"). The model is trained and scored on V
+            as R either way; only the relabelled copy is thresholded
+            (:attr:`relabel_threshold`).
         relabel: ``srl-reward`` also writes a relabelled copy of the whole dataset D'.
         progress: tqdm bars.
         threads: torch threads while training.
@@ -248,6 +258,22 @@ class RewardConfig:
             )
         if any(width < 1 for width in self.hidden_dims):
             raise ValueError(f"reward.hidden_dims must be positive, got {self.hidden_dims}.")
+
+    @property
+    def relabel_threshold(self) -> float | None:
+        """The threshold the relabelling applies: ``threshold``, or ``None`` for the methods
+        of :data:`BINARY_METHODS`, whose R it would leave as it is.
+
+        Examples:
+            >>> RewardConfig(method="tgr", threshold=0.5).relabel_threshold
+            0.5
+            >>> RewardConfig(method="sqil", threshold=0.5).relabel_threshold is None
+            True
+            >>> RewardConfig(method="gt", learned=True, threshold=0.5).relabel_threshold
+            0.5
+        """
+        binary = self.method in BINARY_METHODS and not (self.method == "gt" and self.learned)
+        return None if binary else self.threshold
 
     @property
     def reads_embedding(self) -> bool:

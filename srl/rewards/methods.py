@@ -658,8 +658,9 @@ def validation_quality(
 ) -> RewardQuality:
     """The :mod:`srl.metrics` scores of a relabelling transform's R on V's step labels.
 
-    R is what the transform writes (thresholded if it thresholds), so a thresholded
-    model's AUC-PR is that of its {0, 1} rewards.
+    R is what the transform writes (thresholded if it thresholds, so a thresholded
+    transform's AUC-PR is that of its {0, 1} rewards; ``srl-reward`` and the pipeline score
+    the model's R itself).
     """
     rows = annotations.rows(annotations.validation)
     source = source_for(transform, annotations.dataset)

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 from srl.pipeline import PipelineError, run_pipeline
 from srl.report import build_report, find_incomplete, load_result
@@ -244,3 +245,31 @@ def test_records_in_a_file_are_refused_before_any_compute(data_root, tmp_path):
     with pytest.raises(PipelineError, match=f"pipeline.records={blocker}/fig3: cannot keep"):
         run(overrides, tmp_path / "job")
     assert not (tmp_path / "job" / "gt").exists() and blocker.read_text() == "not a folder"
+
+
+def test_a_threshold_relabels_the_same_reward_model_and_names_itself(data_root, tmp_path):
+    """``reward.threshold`` is the relabel stage's: the reward model (and its V scores) stay
+    R's and are not retrained, the copy holds [R >= 0.5], result.json says so and the report
+    shows it as a row of its own; SQIL's {0, 1} reward takes no threshold and keeps its runs."""
+    from srl.data.dataset import TrajectoryDataset
+    from srl.rewards import RewardRelabel
+
+    def rewards(job, method):
+        data = TrajectoryDataset(job / method / "relabel" / "dataset")
+        return data.storage.get(slice(None)).get(("next", "reward")).reshape(-1)
+
+    base = tiny(data_root) + ["pipeline.methods=[sqil,tgr]"]
+    run(base, tmp_path / "r")
+    plain = rewards(tmp_path / "r", "tgr")
+    out = run(base + ["reward.threshold=0.5"], tmp_path / "r")
+    assert sorted(out["ran"]) == ["report", "tgr:evaluate", "tgr:relabel", "tgr:train"]
+    (model,) = (tmp_path / "r" / "tgr" / "reward").glob("*/reward_model.pt")
+    assert RewardRelabel.load(model).threshold is None  # the stage saved R's model
+    assert not set(plain.unique().tolist()) <= {0.0, 1.0}
+    assert torch.equal(rewards(tmp_path / "r", "tgr"), (plain >= 0.5).float())
+    learned = load_result(tmp_path / "r" / "tgr" / "result.json")
+    assert learned.threshold == 0.5 and learned.relabel == "[R>=0.5]"
+    assert load_result(tmp_path / "r" / "sqil" / "result.json").threshold is None
+    build_report(tmp_path / "r", tmp_path / "report")
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "| tgr | [R>=0.5] |" in report and "| sqil | R |" in report  # a column of its own

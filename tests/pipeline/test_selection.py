@@ -185,3 +185,13 @@ def test_choose_gives_each_metric_its_own_best_and_shares_a_policy_between_ties(
         assert float(pick.cfg.reward.lr) == float(tag.removeprefix("lr="))
         assert pick.selection["setting"] == {"lr": float(tag.removeprefix("lr="))}
     assert json.loads((base.dir / "selection.json").read_text())["picks"] == summary["picks"]
+
+
+def test_a_selection_without_the_reward_stage_stops_after_its_candidates(data_root, tmp_path):
+    """``pipeline.stages=[annotate]`` under selection: the candidates are annotated, and
+    with no reward model to pick from, no pick runs and nothing fails."""
+    overrides = tiny(data_root) + SELECT + ["pipeline.methods=[tgr]", "pipeline.stages=[annotate]"]
+    out = run_pipeline(make(overrides), tmp_path, overrides=overrides)
+    assert not out["failed"] and not out["results"]
+    assert sorted(out["ran"]) == ["tgr/candidates/t0=1:annotate", "tgr/candidates/t0=3:annotate"]
+    assert not (tmp_path / "tgr" / "selection.json").exists()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from srl.report import build_report
-from srl.report.claims import MATCH_MARGIN, claim_cells, claims_markdown
+from srl.report.claims import MATCH_MARGIN, claim_cells, claim_runs, claims_markdown
 from srl.report.results import parse_result
 from tests.report.synthetic import result, write
 
@@ -98,3 +98,35 @@ def test_claim_5_reads_learned_rewards_only():
     (mixed,) = [c for c in claim_cells(learned + fixed) if c.claim == 5]
     assert "over 4 runs" in alone.text and mixed.text == alone.text
     assert "(4 needed)" in [c for c in claim_cells(learned[:3] + fixed) if c.claim == 5][0].text
+
+
+def test_claims_read_one_relabelling_of_the_learned_rewards():
+    """Learned rewards run both as R and as [R >= 0.5]: the claims read the most common
+    relabelling (or the one asked for), never a mean over both; SQIL (a {0, 1} reward no
+    threshold changes) and BC count under either."""
+    base = runs_of({"bc": [0.1, 0.12, 0.08], "sqil": [0.2, 0.22, 0.18]})
+    plain = runs_of({"tgr": [0.0, 0.01, 0.02]})
+    thresholded = []
+    for seed, success in enumerate([0.5, 0.52, 0.48, 0.5]):
+        data = result(method="tgr", seed=seed, final_success=success) | {
+            "threshold": 0.5,
+            "agent": "crr_mc",
+        }
+        thresholded.append(parse_result(data, Path(f"box/tgr-t/{seed}/result.json")))
+    assert {r.relabel for r in thresholded} == {"[R>=0.5]"}
+    (cell,) = [c for c in claim_cells(base + plain + thresholded) if c.claim == 1]
+    assert cell.verdict == "holds" and cell.text.startswith("tgr − bc: +40 pts")  # 0.5 − 0.1
+    (cell,) = [c for c in claim_cells(base + plain + thresholded, relabel="R") if c.claim == 1]
+    assert cell.verdict == "fails"
+    with_sqil = [r.method for r in claim_runs(base + thresholded)]
+    assert with_sqil.count("sqil") == 3 and with_sqil.count("bc") == 3
+
+
+def test_a_threshold_outside_0_1_is_refused():
+    import pytest
+
+    from srl.report.results import ResultError
+
+    for bad in (0.0, 1.0, 1.5, "0.5"):
+        with pytest.raises(ResultError, match="'threshold'"):
+            parse_result(result() | {"threshold": bad}, Path("r/result.json"))

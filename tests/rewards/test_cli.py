@@ -152,3 +152,26 @@ def test_mixed_supervision_trains_tgr_and_sup_on_both_kinds_of_label(toy_dir, tm
     assert len(saved["labelled"]) == counts["labelled"] and saved["timestep_share"] == 0.5
     assert set(saved["labelled"]) <= set(saved["demos"])
     assert type(RewardRelabel.load(out / "reward_model.pt").model).__name__ == "NetReward"
+
+
+@pytest.mark.parametrize("method", ["tgr", "sqil"])
+def test_a_threshold_relabels_with_its_0_1_reward_and_scores_r_on_v(toy_dir, tmp_path, method):
+    """``reward.threshold=0.5``: the saved transform and the relabelled copy write
+    [R >= 0.5]; V's scores are the model's R (the same as without it); SQIL's reward is
+    {0, 1} already and takes none."""
+    runs = {}
+    for name, extra in (("plain", []), ("cut", ["reward.threshold=0.5"])):
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            cfg = compose("config", overrides=overrides(toy_dir, method, "episode") + extra)
+        runs[name] = run_reward(cfg, tmp_path / name)
+        (out,) = (tmp_path / name).glob("reward=*")
+        data = TrajectoryDataset(out / "relabelled").storage.get(slice(None))
+        runs[name]["rewards"] = data.get(("next", "reward")).reshape(-1)
+        runs[name]["transform"] = RewardRelabel.load(out / "reward_model.pt")
+    assert runs["cut"]["quality"] == runs["plain"]["quality"]
+    plain, cut = runs["plain"]["rewards"], runs["cut"]["rewards"]
+    expected = 0.5 if method == "tgr" else None
+    assert runs["cut"]["transform"].threshold == expected
+    assert torch.equal(cut, (plain >= 0.5).float() if expected else plain)
+    if method == "tgr":
+        assert not set(plain.unique().tolist()) <= {0.0, 1.0}
