@@ -35,7 +35,7 @@ import torch
 
 from srl.data import TrajectoryDataset
 from srl.data.schema import MANIFEST, Manifest
-from srl.jobs.evaluate import evaluate_run, evaluation_path, run_config
+from srl.jobs.evaluate import evaluate_run, run_config
 from srl.jobs.train import run_train
 from srl.rewards.relabel import relabel_dataset
 
@@ -94,11 +94,8 @@ def main() -> None:
     final = train_dir / "final.pt"
     if not final.exists():
         run_train(cfg, train_dir)
-    done = evaluation_path(train_dir, final, args.episodes, args.seed)
-    if done.is_file() and done.stat().st_mtime >= final.stat().st_mtime:  # as the pipeline's
-        report = json.loads(done.read_text())  # evaluate stage: these weights' own report
-    else:
-        report = evaluate_run(train_dir, episodes=args.episodes, seed=args.seed)
+    # these weights' own report, if made (as the pipeline's evaluate stage reuses one)
+    report = evaluate_run(train_dir, episodes=args.episodes, seed=args.seed, reuse=True)
     summary = {
         "source_run": str(args.run_dir), "threshold": args.threshold,
         "overrides": args.override, "dataset": str(dataset),

@@ -114,6 +114,30 @@ def evaluation_path(run_dir: str | Path, weights: str | Path, episodes: int, see
     return Path(run_dir) / f"eval_{Path(weights).stem}_{episodes}ep_seed{seed}.json"
 
 
+def _saved_evaluation(run_dir: Path, weights: Path, episodes: int, seed: int) -> dict | None:
+    """:func:`evaluate_run`'s file for these arguments where it is newer than the weights
+    and says it evaluated them (a file that does not is evaluated again, not trusted)."""
+    path = evaluation_path(run_dir, weights, episodes, seed)
+    weights_file = weights if weights.is_absolute() else run_dir / weights
+    if not path.is_file() or not weights_file.is_file():
+        return None
+    if path.stat().st_mtime < weights_file.stat().st_mtime:
+        return None
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if not isinstance(saved, dict) or (saved.get("episodes"), saved.get("seed")) != (
+        episodes,
+        seed,
+    ):
+        return None
+    if saved.get("weights") != str(weights) or len(saved.get("successes", ())) != episodes:
+        return None
+    log.info("%s: reused (written after %s)", path, weights_file)
+    return {**saved, "output": str(path)}
+
+
 def evaluate_run(
     run_dir: str | Path,
     *,
@@ -121,6 +145,7 @@ def evaluate_run(
     seed: int | None = None,
     weights: str | Path | None = None,
     overrides: Sequence[str] = (),
+    reuse: bool = False,
 ) -> dict:
     """Evaluates a trained run's deterministic policy on ``episodes`` episodes.
 
@@ -134,6 +159,10 @@ def evaluate_run(
             evaluation) or ``checkpoints/step_<N>.pt``; not ``checkpoints/last.pt``, the
             trainer's state.
         overrides: Hydra overrides applied after the run's own (see :func:`run_config`).
+        reuse: return the evaluation already in the file this call would write, where it
+            was written after the weights and holds these weights, episodes and seed (the
+            pipeline's picks that share a policy; ``studies/retrain_probe.py``); not with
+            ``overrides``, which that file does not record.
 
     Returns:
         What the JSON file holds: ``run_dir``, ``weights``, ``episodes``, ``seed``,
@@ -154,8 +183,14 @@ def evaluate_run(
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}.")
+    if reuse and overrides:
+        raise ValueError("reuse=True with overrides: the saved evaluation does not record them.")
     run_dir = Path(run_dir)
     weights = Path(weights if weights is not None else "final.pt")
+    if reuse and seed is not None:
+        done = _saved_evaluation(run_dir, weights, episodes, seed)
+        if done is not None:
+            return done
     schemas, agent = load_agent(run_dir, weights, overrides)
     seed = schemas["train"].eval_seed if seed is None else seed
     # the env as the run's own evaluations saw it (with the policy's observation transform)

@@ -399,27 +399,20 @@ class EvaluateStage(Stage):
         return {"report_episodes": settings.report_episodes, "report_seed": settings.report_seed}
 
     def run(self, run: MethodRun) -> dict:
-        from srl.jobs.evaluate import evaluate_run, evaluation_path
+        from srl.jobs.evaluate import evaluate_run
 
         settings = validate(run.cfg)["pipeline"]
         report = None
         if settings.report_episodes:
             train_dir = run.stage_dir("train")
             episodes, seed = settings.report_episodes, settings.report_seed
-            done = evaluation_path(train_dir, "final.pt", episodes, seed)
-            if run.selection is not None and _newer(done, train_dir / "final.pt"):
-                # another metric picked the same candidate: its policy is evaluated already
-                report = {**json.loads(done.read_text()), "output": str(done)}
-            else:
-                report = evaluate_run(train_dir, episodes=episodes, seed=seed)
+            # under selection another metric may have picked the same candidate: its
+            # policy is evaluated already
+            reuse = run.selection is not None
+            report = evaluate_run(train_dir, episodes=episodes, seed=seed, reuse=reuse)
         result = method_result(run, report, ope=_ope_entry(run))
         (run.dir / "result.json").write_text(json.dumps(result, indent=1))
         return {"final": result["final"]}
-
-
-def _newer(path: Path, than: Path) -> bool:
-    """Whether ``path`` exists and was written after ``than`` (which exists)."""
-    return path.is_file() and than.is_file() and path.stat().st_mtime >= than.stat().st_mtime
 
 
 def method_result(run: MethodRun, report: dict | None = None, *, ope: dict | None = None) -> dict:

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -125,3 +127,24 @@ def test_console_script_on_a_run_srl_train_made(tmp_path):
     proc = subprocess.run(evaluate, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert json.loads(proc.stdout)["output"] == str(run / f"eval_final_2ep_seed{EVAL_SEED}.json")
+
+
+def test_reuse_returns_a_saved_evaluation_of_the_same_weights_only(run_dir, monkeypatch):
+    """``reuse=True``: the file of these weights, episodes and seed, written after the
+    weights, is returned without an episode run; an older, foreign or damaged one is not."""
+    first = evaluate_run(run_dir, episodes=2, seed=EVAL_SEED + 7)
+    output = Path(first["output"])
+    calls = []
+    real = srl.jobs.evaluate.evaluate
+    monkeypatch.setattr(srl.jobs.evaluate, "evaluate", lambda *a: calls.append(1) or real(*a))
+    again = evaluate_run(run_dir, episodes=2, seed=EVAL_SEED + 7, reuse=True)
+    assert again == first and not calls
+    os.utime(output, (1, 1))  # written before the weights: evaluated again
+    assert evaluate_run(run_dir, episodes=2, seed=EVAL_SEED + 7, reuse=True) == first
+    assert len(calls) == 1
+    for damaged in ("{not json", json.dumps({**first, "episodes": 3}), "[]"):
+        output.write_text(damaged)
+        evaluate_run(run_dir, episodes=2, seed=EVAL_SEED + 7, reuse=True)
+    assert len(calls) == 4 and json.loads(output.read_text())["episodes"] == 2
+    with pytest.raises(ValueError, match="overrides"):
+        evaluate_run(run_dir, episodes=2, reuse=True, overrides=["device=cpu"])
