@@ -23,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 __all__ = [
+    "COMPLETE",
     "MAX_RECORD_BYTES",
     "RECORD_PATTERNS",
     "RecordError",
@@ -32,6 +33,9 @@ __all__ = [
     "write_record",
 ]
 
+#: The file that says a pipeline method's records are complete, and for which settings
+#: (:mod:`srl.pipeline.records` writes it; ``srl-report`` reads which cells have one).
+COMPLETE = "record.json"
 RECORD_PATTERNS = (
     "config.yaml",  # the run's resolved config (srl-train)
     ".hydra/overrides.yaml",  # its command line

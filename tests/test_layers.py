@@ -28,7 +28,7 @@ ALLOWED = {
     "rewards": {"envs", "data", "nets", "metrics", "optim", "rng"},
     "objectives": {"envs", "nets"},
     "trainers": {"envs", "data", "nets", "objectives", "evaluation", "optim", "rng"},
-    "report": {"envs", "metrics"},
+    "report": {"envs", "metrics", "records"},
     "config": {"envs", "data", "nets", "rewards", "objectives", "trainers", "metrics"},
     "jobs": {
         "envs",

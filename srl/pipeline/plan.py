@@ -10,7 +10,7 @@ from pathlib import Path
 
 from srl.config import CONF_DIR
 from srl.pipeline.cache import source_hash
-from srl.report.plan import PLAN, PLAN_FORMAT, PlannedCell, read_plan
+from srl.report.plan import PLAN, PLAN_FORMAT, PlannedCell, plan_cells
 
 __all__ = ["experiment_cells", "write_plan"]
 
@@ -73,9 +73,10 @@ def write_plan(
     key = hashlib.sha256(blob.encode()).hexdigest()
     folder = Path(folder)
     try:
-        if json.loads((folder / PLAN).read_text()).get("key") == key:
-            return read_plan(folder)
-    except (OSError, ValueError):  # none yet, or damaged: written again
+        data = json.loads((folder / PLAN).read_text())
+        if data.get("key") == key:
+            return plan_cells(data, folder / PLAN)
+    except (OSError, ValueError, AttributeError):  # none yet, or damaged: written again
         pass
     cells = [cell for e in experiments for cell in experiment_cells(e, overrides)]
     folder.mkdir(parents=True, exist_ok=True)

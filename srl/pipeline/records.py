@@ -30,7 +30,7 @@ from pathlib import Path
 
 from srl.jobs.generate import generate_config
 from srl.pipeline.cache import code_version, read_marker
-from srl.records import save_records, write_record
+from srl.records import COMPLETE, save_records, write_record
 from srl.report.results import ResultError, load_result
 
 log = logging.getLogger(__name__)
@@ -46,7 +46,7 @@ __all__ = [
 ]
 
 #: The file that says a method's records are complete, and for which settings.
-RECORD = "record.json"
+RECORD = COMPLETE
 
 
 def cell_key(run) -> tuple[str, dict]:

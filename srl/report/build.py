@@ -10,6 +10,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
+from srl.records import COMPLETE
 from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_markdown
 from srl.report.figures import (
     METRIC_LABELS,
@@ -84,7 +85,7 @@ def _records(root: Path) -> list[dict]:
     """The readable ``record.json`` files under ``root`` (:mod:`srl.pipeline.records`), in
     path order; a damaged one is left out here (the pipeline refuses it where it reads it)."""
     records = []
-    for path in sorted(Path(root).rglob("record.json")):
+    for path in sorted(Path(root).rglob(COMPLETE)):
         try:
             record = json.loads(path.read_text())
         except (OSError, ValueError):
@@ -321,7 +322,7 @@ def plan_lines(root: Path) -> list[str]:
         values = [by_seed.get(s, "") for s in seeds]
         lines.append(f"| {experiment} | {swept or '-'} | " + " | ".join(values) + " |")
     planned = {cell.job for cell in cells}
-    outside = sorted({p.relative_to(root).parts[0] for p in root.rglob("record.json")} - planned)
+    outside = sorted({p.relative_to(root).parts[0] for p in root.rglob(COMPLETE)} - planned)
     if outside:
         lines += ["", "Recorded outside the plan (run with other values of its swept keys): "
                   + ", ".join(f"`{job}`" for job in outside)]  # fmt: skip

@@ -14,13 +14,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+from srl.records import COMPLETE
 from srl.report.results import ResultError
 
 PLAN = "plan.json"
 PLAN_FORMAT = "srl.study_plan/1"
 
-__all__ = ["PLAN", "PLAN_FORMAT", "PlannedCell", "cell_status", "read_plan"]
+__all__ = ["PLAN", "PLAN_FORMAT", "PlannedCell", "cell_status", "plan_cells", "read_plan"]
 
 
 @dataclass(frozen=True)
@@ -53,17 +55,33 @@ def read_plan(folder: Path) -> list[PlannedCell] | None:
         return None
     try:
         data = json.loads(path.read_text())
+    except ValueError as error:
+        raise _not_a_plan(path, error) from None
+    return plan_cells(data, path)
+
+
+def plan_cells(data: Any, path: Path) -> list[PlannedCell]:
+    """The cells of a decoded ``plan.json`` (read from ``path``, which errors name).
+
+    Raises:
+        ResultError: ``data`` is not a plan of :data:`PLAN_FORMAT`.
+    """
+    try:
         if data.get("format") != PLAN_FORMAT:
             raise ValueError(f"format {data.get('format')!r}, not {PLAN_FORMAT!r}")
         return [
             PlannedCell(c["experiment"], tuple(c["overrides"]), c["job"], tuple(c["methods"]))
             for c in data["cells"]
         ]
-    except (ValueError, KeyError, TypeError) as error:
-        raise ResultError(
-            f"{path} is not a study plan ({error}); srl-study writes it: run "
-            "`srl-study --report-only` with the study's figures to write it again."
-        ) from None
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
+        raise _not_a_plan(path, error) from None
+
+
+def _not_a_plan(path: Path, error: Exception) -> ResultError:
+    return ResultError(
+        f"{path} is not a study plan ({error}); srl-study writes it: run "
+        "`srl-study --report-only` with the study's figures to write it again."
+    )
 
 
 def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path | None]]:
@@ -72,7 +90,7 @@ def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path |
     out = {}
     for method in cell.methods:
         folder = Path(records) / cell.job / method
-        if (folder / "record.json").is_file():
+        if (folder / COMPLETE).is_file():
             out[method] = ("done", folder / "result.json")
         elif picks := sorted(
             folder.glob("best-*/record.json"), key=lambda p: p.parent.name != "best-auc_pr"

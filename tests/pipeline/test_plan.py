@@ -95,3 +95,10 @@ def test_a_plan_of_the_same_inputs_is_kept_and_other_inputs_write_it_again(tmp_p
     assert len(made) == 2  # kept: nothing composed
     plan.write_plan(tmp_path, "fig3", ["a", "b"], ["scale=paper"])
     assert len(made) == 4 and read_plan(tmp_path)[0].job == "a-job"
+    # a kept plan whose cells are damaged (or not an object at all) is composed again
+    path = tmp_path / "plan.json"
+    data = json.loads(path.read_text())
+    for damaged in ({**data, "cells": [{"job": "x"}]}, [data]):
+        path.write_text(json.dumps(damaged))
+        assert plan.write_plan(tmp_path, "fig3", ["a", "b"], ["scale=paper"])[0].job == "a-job"
+    assert len(made) == 8
