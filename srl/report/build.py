@@ -324,7 +324,9 @@ def plan_lines(root: Path) -> list[str]:
     planned = {cell.job for cell in cells}
     outside = sorted({p.relative_to(root).parts[0] for p in root.rglob(COMPLETE)} - planned)
     if outside:
-        lines += ["", "Recorded outside the plan (run with other values of its swept keys): "
+        lines += ["", "Recorded outside the plan (run with settings the experiment files no longer "
+                  "give: another value of a swept key, or another relabelling; their runs are in "
+                  "the table above): "
                   + ", ".join(f"`{job}`" for job in outside)]  # fmt: skip
     return lines
 

@@ -67,7 +67,7 @@ def test_a_study_runs_records_reports_and_skips_what_is_recorded(data_root, tmp_
     assert len(json.loads((records / "fig4" / "plan.json").read_text())["cells"]) == 48
     page = (pages / "fig4" / "report.md").read_text()
     assert "0 of the plan's 48 method runs are recorded, 0 failed, 48 not recorded yet" in page
-    assert "Recorded outside the plan (run with other values of its swept keys): `task=lift" in page
+    assert "Recorded outside the plan (run with settings" in page and ": `task=lift" in page
     again = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "gt: recorded in" in again.stderr + again.stdout
