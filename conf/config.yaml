@@ -74,6 +74,7 @@ pipeline:
   report_episodes: ${scale.report_episodes}  # each policy's figure: final weights on this many episodes (0: the last training evaluation)
   report_seed: 3000   # their env seed: never train.eval_seed (the training evaluations)
   records: null       # e.g. results/study/fig3: keep each finished method's records there, skip recorded ones
+  share: null         # e.g. multirun/shared: copy a stage another job folder finished with the same hash
   select:            # reward-model selection on V (paper Sec. 4.4; srl.config.pipeline.SelectConfig)
     metrics: []       # e.g. [precision, f_score, auc_pr]: per metric, the grid's best reward model trains a policy
     grid:             # the values to try (null: as the reward group sets it); candidates: the product of those a method reads
@@ -102,7 +103,7 @@ hydra:
       override_dirname:
         exclude_keys: [task, obs, reward, agent, supervision, supervision.budget, scale, seed,
                        experiment, generate, pipeline.methods, pipeline.stages, pipeline.skip,
-                       pipeline.force, pipeline.records, data.root, train.progress, reward.progress,
+                       pipeline.force, pipeline.records, pipeline.share, data.root, train.progress, reward.progress,
                        reward.threshold, resume]
   run:
     dir: runs/${hydra:job.name}/${run_name}

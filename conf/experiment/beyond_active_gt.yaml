@@ -11,6 +11,8 @@ defaults:
 
 data:
   seed: 0
+pipeline:
+  share: multirun/shared  # a stage another cell finished with the same hash is copied (docs/pipeline.md)
 hydra:
   sweep:
     dir: multirun/pipeline/beyond_active_gt

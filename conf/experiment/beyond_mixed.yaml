@@ -20,6 +20,7 @@ data:
 reward:  # thresholded relabelling (ours): CRR-MC's filter needs R = 0 off success
   threshold: 0.5  # [R >= 0.5], not the paper's R (docs/training.md)
 pipeline:
+  share: multirun/shared  # a stage another cell finished with the same hash is copied (docs/pipeline.md)
   methods: [bc, tgr_and_sup]
 hydra:
   sweep:

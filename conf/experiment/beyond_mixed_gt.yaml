@@ -12,6 +12,7 @@ defaults:
 data:
   seed: 0
 pipeline:
+  share: multirun/shared  # a stage another cell finished with the same hash is copied (docs/pipeline.md)
   methods: [gt]
 hydra:
   sweep:

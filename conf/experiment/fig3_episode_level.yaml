@@ -19,6 +19,7 @@ data:
 reward:  # thresholded relabelling (ours): CRR-MC's filter needs R = 0 off success
   threshold: 0.5  # [R >= 0.5], not the paper's R (docs/training.md)
 pipeline:
+  share: multirun/shared  # a stage another cell finished with the same hash is copied (docs/pipeline.md)
   select:  # Sec. 4.4: per metric, the best reward model on V trains a policy (docs/pipeline.md)
     metrics: [precision, f_score, auc_pr]
     grid:

@@ -12,6 +12,8 @@ data:
   seed: 0
 reward:  # thresholded relabelling (ours): CRR-MC's filter needs R = 0 off success
   threshold: 0.5  # [R >= 0.5], not the paper's R (docs/training.md)
+pipeline:
+  share: multirun/shared  # a stage another cell finished with the same hash is copied (docs/pipeline.md)
 hydra:
   sweep:
     dir: multirun/pipeline/supp_crr_vs_d4pg

@@ -254,6 +254,10 @@ class PipelineConfig:
         records: a folder (e.g. ``results/study/fig3``) that keeps each finished method's
             records and whose records skip a method already done with the same settings,
             on any machine (:mod:`srl.pipeline.records`); ``null``: none.
+        share: a folder of pointers to finished stage outputs that other job folders
+            copy instead of computing a stage of the same hash again
+            (:mod:`srl.pipeline.share`; the experiment files set ``multirun/shared``);
+            ``null``: none.
         select: reward-model selection on V (:class:`SelectConfig`); off by default.
         ope: off-policy evaluation of each policy (:class:`OPEConfig`); off by default.
     """
@@ -265,6 +269,7 @@ class PipelineConfig:
     report_episodes: int = 0
     report_seed: int = 3000
     records: Optional[str] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
+    share: Optional[str] = None  # noqa: UP045
     select: SelectConfig = field(default_factory=SelectConfig)
     ope: OPEConfig = field(default_factory=OPEConfig)
 

@@ -26,6 +26,7 @@ from srl.jobs.generate import dataset_folder_problem, dataset_path
 from srl.metrics import select_best
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
 from srl.pipeline.records import read_record, save_method_failure, save_method_records
+from srl.pipeline.share import SharedOutputs
 from srl.pipeline.stages import (
     METHOD_STAGES,
     GenerateStage,
@@ -106,10 +107,13 @@ def _clear(path: Path, job_dir: Path) -> None:
 
 
 class _Runner:
-    def __init__(self, job: Job, selected: list[str], force: list[str]):
-        self.job, self.selected, self.force = job, selected, force
+    def __init__(
+        self, job: Job, selected: list[str], force: list[str], share: SharedOutputs | None = None
+    ):
+        self.job, self.selected, self.force, self.share = job, selected, force, share
         self.skipped: list[str] = []
         self.ran: list[str] = []
+        self.shared: list[str] = []
 
     def stage(self, stage: Stage, run, label: str) -> None:
         if not stage.applies(run):
@@ -135,6 +139,20 @@ class _Runner:
             log.info("%s: %s is done (%s), skipped", label, stage.name, out)
             self.skipped.append(f"{label}:{stage.name}")
             run.hashes[stage.name] = digest
+            if self.share is not None:
+                self.share.add(stage.name, digest, out)
+            return
+        source = None
+        if self.share is not None and stage.name not in self.force:
+            source = self.share.find(stage.name, digest, out)
+        if source is not None:  # another job folder made this output: copied, not computed
+            _clear(out, self.job.dir)
+            seconds = self.share.copy(stage.name, source, out)
+            mark_done(out, stage.name, digest, seconds, shared_from=str(source))
+            log.info("%s: %s shared from %s -> %s", label, stage.name, source, out)
+            self.shared.append(f"{label}:{stage.name}")
+            run.hashes[stage.name] = digest
+            self.share.add(stage.name, digest, out)  # kept if the source's entry is still good
             return
         started = read_marker(out, "started.json")
         # An interrupted stage of this configuration that checkpoints continues; any other
@@ -151,6 +169,8 @@ class _Runner:
         run.resume = False
         run.hashes[stage.name] = digest
         self.ran.append(f"{label}:{stage.name}")
+        if self.share is not None:
+            self.share.add(stage.name, digest, out)
 
     def generate(self) -> None:
         job, stage = self.job, GenerateStage()
@@ -296,7 +316,8 @@ def run_pipeline(
 
     Returns:
         ``{"methods", "results" (method -> result.json path), "failed" (method -> error),
-        "ran", "skipped" (stage labels), "report" (the srl-report dict, or None)}``.
+        "ran", "skipped", "shared" (stage labels; shared: copied from another job folder,
+        :mod:`srl.pipeline.share`), "report" (the srl-report dict, or None)}``.
 
     Raises:
         PipelineError: a selected stage whose input is missing or stale, or failed methods
@@ -324,7 +345,8 @@ def run_pipeline(
     job = Job(cfg=cfg, dir=Path(job_dir), dataset=dataset_path(cfg))
     job.dir.mkdir(parents=True, exist_ok=True)
     selected = settings.selected
-    runner = _Runner(job, selected, list(settings.force))
+    share = SharedOutputs(settings.share) if settings.share else None
+    runner = _Runner(job, selected, list(settings.force), share)
     # Every method's config (and every selection candidate's) composes and validates
     # before the first stage runs.
     select = settings.select
@@ -401,7 +423,7 @@ def run_pipeline(
         runner.ran.append("report")
     out = {
         "methods": methods, "results": results, "failed": failed, "ran": runner.ran,
-        "skipped": runner.skipped, "report": report,
+        "skipped": runner.skipped, "shared": runner.shared, "report": report,
     }  # fmt: skip
     if failed:
         lines = "; ".join(f"{m}: {e}" for m, e in failed.items())

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -273,3 +274,39 @@ def test_a_threshold_relabels_the_same_reward_model_and_names_itself(data_root, 
     build_report(tmp_path / "r", tmp_path / "report")
     report = (tmp_path / "report" / "report.md").read_text()
     assert "| tgr | [R>=0.5] |" in report and "| sqil | R |" in report  # a column of its own
+
+
+def test_a_shared_stage_is_copied_from_the_job_folder_that_made_it(data_root, tmp_path, caplog):
+    """``pipeline.share``: a second job folder with the same stage hashes copies the first's
+    annotate, reward, relabel and train outputs (the relabelled dataset hard-linked) and
+    ends with the same result; a thresholded job shares the R job's reward model only; an
+    entry whose folder no longer holds that output is ignored."""
+    share = tmp_path / "shared"
+    base = tiny(data_root) + ["pipeline.methods=[tgr]", f"pipeline.share={share}"]
+    first = run(base, tmp_path / "a")
+    assert first["shared"] == [] and "tgr:reward" in first["ran"]
+    again = run(base, tmp_path / "b")
+    assert again["shared"] == ["tgr:annotate", "tgr:reward", "tgr:relabel", "tgr:train"]
+    assert sorted(again["ran"]) == ["report", "tgr:evaluate"]
+    a, b = (load_result(tmp_path / job / "tgr" / "result.json") for job in "ab")
+    assert (a.final, a.reward_quality, a.evaluations) == (b.final, b.reward_quality, b.evaluations)
+    done = json.loads((tmp_path / "b" / "tgr" / "reward" / "done.json").read_text())
+    assert done["shared_from"] == str((tmp_path / "a" / "tgr" / "reward").resolve())
+
+    def inode(job, rel):
+        (path,) = (tmp_path / job / "tgr").glob(rel)
+        return path.stat().st_ino
+
+    assert inode("a", "relabel/dataset/manifest.json") == inode(
+        "b", "relabel/dataset/manifest.json"
+    )
+    assert inode("a", "train/final.pt") != inode("b", "train/final.pt")  # copied, not linked
+    # the thresholded job: reward shared, relabel onward its own
+    cut = run(base + ["reward.threshold=0.5"], tmp_path / "c")
+    assert cut["shared"] == ["tgr:annotate", "tgr:reward"]
+    assert "tgr:relabel" in cut["ran"] and "tgr:train" in cut["ran"]
+    # a stale entry (its folder gone) is not trusted: the stage runs
+    shutil.rmtree(tmp_path / "a")
+    shutil.rmtree(tmp_path / "b" / "tgr" / "train")
+    fresh = run(base, tmp_path / "b")
+    assert "tgr:train" in fresh["ran"] and "tgr:train" not in fresh["shared"]
