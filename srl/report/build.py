@@ -47,7 +47,8 @@ def _relabel_note(runs: Sequence[RunResult]) -> str:
     chosen = {r.relabel for r in claim_runs(runs) if r.method not in FIXED_REWARD_METHODS}
     return (
         f" The learned rewards' runs relabelled with {' and '.join(sorted(learned))}: the "
-        f"claims read those with {', '.join(sorted(chosen))}, the most common."
+        f"claims read those with {', '.join(sorted(chosen))}, the most common (a tie: R, "
+        "the paper's)."
     )
 
 

@@ -91,6 +91,11 @@ PANEL_KEYS: tuple[str, ...] = (
 )  # fmt: skip
 
 
+#: The marker of a curve whose learned reward was thresholded (``TGR [R>=0.5]``): the same
+#: method's R curve has its colour and line.
+RELABEL_MARKER = "^"
+
+
 def _label(method: str, agent: str, relabel: str = "R") -> str:
     """``TGR``, ``TGR (crr)`` off the method's default agent, ``TGR [R>=0.5]`` when the
     relabelling thresholded R (:attr:`~srl.report.results.RunResult.relabel`)."""
@@ -148,6 +153,7 @@ def _draw_mean(
     lw: float,
     bounds: tuple[float, float] | None = None,
     band_alpha: float = 0.22,
+    marker: str | None = None,
 ) -> None:
     x, mean, low, high = mean_band(series)
     if bounds is not None:
@@ -160,7 +166,8 @@ def _draw_mean(
         linestyle=linestyle,
         linewidth=lw,
         label=label,
-        marker="o" if len(x) == 1 else None,
+        marker=marker or ("o" if len(x) == 1 else None),
+        markersize=5,
     )
     if np.isfinite(low).any():
         alpha = band_alpha / 2 if linestyle == "--" else band_alpha
@@ -323,6 +330,7 @@ def curve_figures(
                     [[(e["step"], e[value]) for e in r.evaluations] for r in members],
                     color=METHOD_COLORS.get(method, "#17becf"),
                     label=_label(method, agent, relabel),
+                    marker=RELABEL_MARKER if relabel != "R" else None,
                     linestyle=":" if nondefault else ("--" if reference else "-"),
                     lw=1.6 if reference else 2.0,
                     bounds=(0.0, 1.0) if value == "success_rate" else None,
@@ -545,7 +553,7 @@ def budget_figures(
                     yerr=[0.0 if ci.half_width is None else ci.half_width for ci in cis],
                     color=METHOD_COLORS.get(method, "#17becf"),
                     linestyle="--" if method in REFERENCE_METHODS else "-",
-                    marker="o",
+                    marker=RELABEL_MARKER if relabel != "R" else "o",
                     capsize=3,
                     linewidth=1.8,
                     label=_label(method, agent, relabel),
