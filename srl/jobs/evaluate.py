@@ -127,12 +127,10 @@ def _saved_evaluation(run_dir: Path, weights: Path, episodes: int, seed: int) ->
         saved = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
-    if not isinstance(saved, dict) or (saved.get("episodes"), saved.get("seed")) != (
-        episodes,
-        seed,
-    ):
+    if not isinstance(saved, dict):
         return None
-    if saved.get("weights") != str(weights) or len(saved.get("successes", ())) != episodes:
+    said = (saved.get("weights"), saved.get("episodes"), saved.get("seed"))
+    if said != (str(weights), episodes, seed) or len(saved.get("successes", ())) != episodes:
         return None
     log.info("%s: reused (written after %s)", path, weights_file)
     return {**saved, "output": str(path)}
@@ -161,8 +159,8 @@ def evaluate_run(
         overrides: Hydra overrides applied after the run's own (see :func:`run_config`).
         reuse: return the evaluation already in the file this call would write, where it
             was written after the weights and holds these weights, episodes and seed (the
-            pipeline's picks that share a policy; ``studies/retrain_probe.py``); not with
-            ``overrides``, which that file does not record.
+            pipeline's picks that share a policy; ``studies/retrain_probe.py``), with
+            ``seed`` given; not with ``overrides``, which that file does not record.
 
     Returns:
         What the JSON file holds: ``run_dir``, ``weights``, ``episodes``, ``seed``,

@@ -152,7 +152,6 @@ class _Runner:
             log.info("%s: %s shared from %s -> %s", label, stage.name, source, out)
             self.shared.append(f"{label}:{stage.name}")
             run.hashes[stage.name] = digest
-            self.share.add(stage.name, digest, out)  # kept if the source's entry is still good
             return
         started = read_marker(out, "started.json")
         # An interrupted stage of this configuration that checkpoints continues; any other

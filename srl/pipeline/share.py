@@ -21,15 +21,12 @@ counts the work once.
 from __future__ import annotations
 
 import json
-import logging
 import os
 import shutil
 import time
 from pathlib import Path
 
 from srl.pipeline.cache import is_done
-
-log = logging.getLogger(__name__)
 
 __all__ = ["SHARED_STAGES", "SharedOutputs"]
 
