@@ -91,7 +91,7 @@ pipeline:
 run_methods: ${srl_methods:${oc.select:pipeline.methods,null},${reward.method},${agent.name}}
 # A run's folder names the group choices, the methods, the supervision budget and the seed,
 # the relabelling's threshold where one applies (srl_relabel), then any other override of the command line (the keys named here are left out of it).
-run_name: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},method=${run_methods},agent=${srl_agent:${agent.name},${run_methods}},supervision=${srl_supervision:${supervision.kind},${run_methods}},budget=${supervision.budget},scale=${scale.name},seed=${seed}${srl_relabel:${reward.threshold},${run_methods}}${srl_extra:${hydra:job.override_dirname}}
+run_name: task=${hydra:runtime.choices.task},obs=${hydra:runtime.choices.obs},method=${run_methods},agent=${srl_agent:${agent.name},${run_methods}},supervision=${srl_supervision:${supervision.kind},${run_methods}},budget=${supervision.budget},scale=${scale.name},seed=${seed}${srl_relabel:${reward.threshold},${run_methods},${reward.learned}}${srl_extra:${hydra:job.override_dirname}}
 
 hydra:
   callbacks:

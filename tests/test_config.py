@@ -15,6 +15,7 @@ from omegaconf import OmegaConf
 from srl.config import BCAgentConfig, CRRAgentConfig, D4PGAgentConfig, validate
 from srl.config.agent import AGENT_SCHEMAS, CRRLossSchema, D4PGLossSchema
 from srl.objectives import CRRConfig, D4PGConfig
+from srl.rewards.config import RewardConfig
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -282,12 +283,23 @@ def test_agent_values_are_validated_naming_the_key(overrides, match):
 
 
 @pytest.mark.parametrize(
-    ("threshold", "methods", "tag"),
-    [("0.5", "tgr", ",threshold=0.5"), ("0.25", "gt+tgr_i", ",threshold=0.25"),
-     ("null", "tgr", ""), ("0.5", "sqil", ""), ("0.5", "gt+bc+constant+gt_demos", "")],
+    ("threshold", "methods", "learned", "tag"),
+    [("0.5", "tgr", "false", ",threshold=0.5"), ("0.25", "gt+tgr_i", "false", ",threshold=0.25"),
+     ("null", "tgr", "false", ""), ("0.5", "sqil", "false", ""),
+     ("0.5", "gt+bc+constant+gt_demos", "false", ""), ("0.5", "gt", "true", ",threshold=0.5"),
+     ("0.5", "sqil", "true", "")],
 )  # fmt: skip
-def test_a_thresholded_job_is_a_folder_of_its_own(threshold, methods, tag):
+def test_a_thresholded_job_is_a_folder_of_its_own(threshold, methods, learned, tag):
     """run_name's ``srl_relabel``: a job whose relabelling thresholds a method is named so
-    (its records then sit beside the R ones); BC and {0, 1} rewards take no threshold."""
-    node = OmegaConf.create({"name": "${srl_relabel:" + threshold + "," + methods + "}"})
+    (its records then sit beside the R ones); BC and {0, 1} rewards take no threshold, GT
+    learned as a classifier does. The name agrees with what the relabel stage applies."""
+    args = ",".join((threshold, methods, learned))
+    node = OmegaConf.create({"name": "${srl_relabel:" + args + "}"})
     assert node.name == tag
+    value = None if threshold == "null" else float(threshold)
+    applied = {
+        RewardConfig(method=m, threshold=value, learned=learned == "true").relabel_threshold
+        for m in methods.split("+")
+        if m != "bc"
+    }
+    assert (tag != "") == (applied != {None})

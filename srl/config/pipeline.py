@@ -16,7 +16,7 @@ from typing import Any, Optional
 from omegaconf import OmegaConf
 
 from srl.metrics import METRICS
-from srl.rewards.config import BINARY_METHODS, LEARNED_METHODS, RewardConfig, reads_option
+from srl.rewards.config import LEARNED_METHODS, RewardConfig, reads_option, takes_threshold
 
 log = logging.getLogger(__name__)
 
@@ -333,12 +333,12 @@ def _supervision_tag(kind: str, methods_tag: str) -> str:
     return kind
 
 
-def _relabel_tag(threshold, methods_tag: str) -> str:
-    """``,threshold=<t>`` where ``reward.threshold`` thresholds a method of the job (BC's
-    and the {0, 1} rewards' of :data:`~srl.rewards.config.BINARY_METHODS` take none): a
+def _relabel_tag(threshold, methods_tag: str, learned: bool = False) -> str:
+    """``,threshold=<t>`` where ``reward.threshold`` thresholds a method of the job
+    (:func:`~srl.rewards.config.takes_threshold`, as the relabel stage decides): a
     thresholded cell is a folder and a record of its own, beside the R one."""
     methods = methods_tag.split("+")
-    if threshold is None or all(m in BINARY_METHODS or m == "bc" for m in methods):
+    if threshold is None or not any(takes_threshold(m, learned) for m in methods):
         return ""
     return f",threshold={float(threshold):g}"
 

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from srl.records import COMPLETE
-from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_markdown
+from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_table
 from srl.report.figures import (
     METRIC_LABELS,
     budget_figures,
@@ -39,12 +39,13 @@ __all__ = ["build_report", "load_runs"]
 log = logging.getLogger(__name__)
 
 
-def _relabel_note(runs: Sequence[RunResult]) -> str:
-    """Which relabelling of the learned rewards the claims read, where runs hold two."""
+def _relabel_note(runs: Sequence[RunResult], claimed: Sequence[RunResult]) -> str:
+    """Which relabelling of the learned rewards the claims read (``claimed``, the runs'
+    :func:`~srl.report.claims.claim_runs`), where runs hold two."""
     learned = {r.relabel for r in runs if r.method not in FIXED_REWARD_METHODS}
     if len(learned) < 2:
         return ""
-    chosen = {r.relabel for r in claim_runs(runs) if r.method not in FIXED_REWARD_METHODS}
+    chosen = {r.relabel for r in claimed if r.method not in FIXED_REWARD_METHODS}
     return (
         f" The learned rewards' runs relabelled with {' and '.join(sorted(learned))}: the "
         f"claims read those with {', '.join(sorted(chosen))}, the most common (a tie: R, "
@@ -407,7 +408,8 @@ def _markdown(
     compute = compute_lines(root)
     if compute:
         lines += ["## Compute", "", *compute, ""]
-    cells = claim_cells(runs)
+    claimed = claim_runs(runs)
+    cells = claim_cells(claimed)  # claim_runs keeps its own output as it is
     if any(c.verdict != "not run" for c in cells):
         lines += [
             "## The paper's claims",
@@ -421,9 +423,9 @@ def _markdown(
                 if any(r.selected_by for r in runs)
                 else ""
             )
-            + _relabel_note(runs),
+            + _relabel_note(runs, claimed),
             "",
-            claims_markdown(runs),
+            claims_table(cells),
         ]
     if incomplete:
         lines += ["## Failed and missing jobs", ""]

@@ -49,6 +49,7 @@ __all__ = [
     "ClaimCell",
     "claim_cells",
     "claim_runs",
+    "claims_table",
     "claims_markdown",
 ]
 
@@ -214,9 +215,13 @@ def claim_cells(
 def claims_markdown(
     runs: Sequence[RunResult], agent: str | None = None, relabel: str | None = None
 ) -> str:
+    """The claims table of the runs' :func:`claim_cells` (:func:`claims_table`)."""
+    return claims_table(claim_cells(runs, agent, relabel))
+
+
+def claims_table(cells: Sequence[ClaimCell]) -> str:
     """The claims table: a row per claim, a column per task, each cell its verdict and
     numbers (differences of final success in points with their 95% interval)."""
-    cells = claim_cells(runs, agent, relabel)
     tasks = sorted({c.task for c in cells})
     lines = [
         "| claim | " + " | ".join(tasks) + " |",

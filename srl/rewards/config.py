@@ -43,6 +43,7 @@ __all__ = [
     "COMBINES",
     "LEARNED_METHODS",
     "BINARY_METHODS",
+    "takes_threshold",
     "METHODS",
     "METHOD_OPTIONS",
     "NETLESS_METHODS",
@@ -111,6 +112,18 @@ def _choice(key: str, value, allowed) -> None:
         raise ValueError(
             f"reward.{key}={value!r} is not allowed; choose one of: {', '.join(allowed)}."
         )
+
+
+def takes_threshold(method: str, learned: bool = False) -> bool:
+    """Whether ``reward.threshold`` applies to ``method``'s relabelling: not to BC (no
+    reward) nor to the {0, 1} rewards of :data:`BINARY_METHODS`, except GT learned as a
+    classifier (``reward.learned``), whose R is continuous.
+
+    Examples:
+        >>> takes_threshold("tgr"), takes_threshold("sqil"), takes_threshold("gt", learned=True)
+        (True, False, True)
+    """
+    return method != "bc" and (method not in BINARY_METHODS or (method == "gt" and learned))
 
 
 @dataclass
@@ -272,8 +285,7 @@ class RewardConfig:
             >>> RewardConfig(method="gt", learned=True, threshold=0.5).relabel_threshold
             0.5
         """
-        binary = self.method in BINARY_METHODS and not (self.method == "gt" and self.learned)
-        return None if binary else self.threshold
+        return self.threshold if takes_threshold(self.method, self.learned) else None
 
     @property
     def reads_embedding(self) -> bool:

@@ -60,6 +60,11 @@ def _refuse_foreign(path: Path) -> None:
     )
 
 
+def _relabelled_note(transform: RewardRelabel, note: str) -> str:
+    note = note or transform.model.kind
+    return note if transform.threshold is None else f"{note} [R>={transform.threshold:g}]"
+
+
 def relabel_dataset(
     transform: RewardRelabel,
     source: str | Path | TrajectoryDataset,
@@ -72,7 +77,8 @@ def relabel_dataset(
 
     The rewards are computed over every row in batched no-grad chunks
     (:meth:`RewardRelabel.relabel`); the manifest gets the new content hash and
-    ``generator["relabelled"] = note``.
+    ``generator["relabelled"] = note`` (by default the model's kind), followed by the
+    threshold where the transform applies one (``"tgr [R>=0.5]"``).
 
     Returns:
         ``dest`` opened as a :class:`TrajectoryDataset`.
@@ -101,7 +107,7 @@ def relabel_dataset(
     parts = [(p, load_part(tmp, p, manifest.keys[p], part_rows(manifest, p))) for p in PARTS]
     manifest.content_hash = content_hash(parts)
     manifest.files[key_file("steps", "next.reward")] = file_record(reward_file)
-    manifest.generator = {**manifest.generator, "relabelled": note or transform.model.kind}
+    manifest.generator = {**manifest.generator, "relabelled": _relabelled_note(transform, note)}
     manifest.write(tmp)
     shutil.rmtree(dest, ignore_errors=True)
     os.replace(tmp, dest)

@@ -120,6 +120,8 @@ def test_claims_read_one_relabelling_of_the_learned_rewards():
     assert cell.verdict == "fails"
     with_sqil = [r.method for r in claim_runs(base + thresholded)]
     assert with_sqil.count("sqil") == 3 and with_sqil.count("bc") == 3
+    claimed = claim_runs(base + plain + thresholded)
+    assert claim_runs(claimed) == claimed  # the report filters once and reads the cells of that
 
 
 def test_a_threshold_outside_0_1_is_refused():

@@ -19,6 +19,7 @@ from srl.rewards import (
     RewardRelabel,
     load_reward_model,
 )
+from srl.rewards.relabel import relabel_dataset
 from tests.rewards.toy import FEATURES_DIM
 
 
@@ -115,6 +116,19 @@ def test_threshold_gives_zero_one_rewards():
     assert torch.equal(hard, (soft >= 0.5).float())
     with pytest.raises(ValueError, match="threshold must lie in"):
         RewardRelabel(model, threshold=1.5)
+
+
+def test_a_thresholded_relabelling_says_so_in_the_manifest(toy_dir, tmp_path):
+    """The relabelled copy's manifest names the threshold beside the caller's note, so a
+    dataset of {0, 1} rewards is never taken for R."""
+    soft = relabel_dataset(RewardRelabel(net()), toy_dir, tmp_path / "soft", note="tgr")
+    hard = relabel_dataset(
+        RewardRelabel(net(), threshold=0.5), toy_dir, tmp_path / "hard", note="tgr"
+    )
+    assert soft.manifest.generator["relabelled"] == "tgr"
+    assert hard.manifest.generator["relabelled"] == "tgr [R>=0.5]"
+    rewards = lambda ds: ds.storage.get(slice(None)).get(("next", "reward"))
+    assert torch.equal(rewards(hard), (rewards(soft) >= 0.5).float())
 
 
 def test_gt_relabelling_writes_gt_success(toy_dir):
