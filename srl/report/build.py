@@ -32,7 +32,13 @@ from srl.report.results import (
     load_result,
 )
 from srl.report.selection import rank_correlations, selection_lines
-from srl.report.table import OPTIONAL_KEYS, group_runs, markdown_table, write_csv
+from srl.report.table import (
+    OPTIONAL_KEYS,
+    group_runs,
+    markdown_table,
+    merge_shared_picks,
+    write_csv,
+)
 
 __all__ = ["build_report", "load_runs"]
 
@@ -377,12 +383,13 @@ def _markdown(
         for key in OPTIONAL_KEYS
         if len({getattr(r, key) for r in runs}) == 1
     ]
+    shown = merge_shared_picks(rows)
     lines = ["# srl report", ""]
     if note:
         lines += [f"**{note}**", ""]
     failed = sum(item.status == "failed" for item in incomplete)
     lines += [
-        f"{len(runs)} runs from `{root}`, in {len(rows)} rows"
+        f"{len(runs)} runs from `{root}`, in {len(shown)} rows"
         + (f"; common to all: {', '.join(common)}" if common else "")
         + (
             f". **{failed} failed and {len(incomplete) - failed} missing** (listed below: "
@@ -401,7 +408,13 @@ def _markdown(
         f"Success rate and return are {final_source(runs)}; "
         f"`{metric}` is the reward model's score on the validation set V (`-` for GT and BC, "
         "which learn no reward). GT and BC are the references. `report.csv` has every "
-        "metric with its interval bounds.",
+        "metric with its interval bounds."
+        + (
+            " A `selected_by` naming several metrics: each of them picked the same reward "
+            "model, so the row is one policy per seed (`report.csv` has a row per metric)."
+            if len(shown) < len(rows)
+            else ""
+        ),
         "",
         markdown_table(rows, metric=metric),
     ]

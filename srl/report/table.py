@@ -3,7 +3,8 @@
 A row is one (task, obs_policy, supervision, budget, agent, method) cell of the paper's
 figures (and relabelling: R or ``[R >= threshold]``, shown where it varies), with the final success rate, return and reward metrics averaged over its seeds;
 under model selection (``pipeline.select``) each metric's pick is a row of its own
-(``selected_by``).
+(``selected_by``), and the markdown shows metrics that picked the same policies on every
+seed as one row (:func:`merge_shared_picks`).
 """
 
 from __future__ import annotations
@@ -11,13 +12,13 @@ from __future__ import annotations
 import csv
 from collections import defaultdict
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from srl.report.results import METHODS, QUALITY_METRICS, RunResult
 from srl.report.stats import Interval, mean_ci
 
-__all__ = ["GROUP_KEYS", "Row", "group_runs", "markdown_table", "write_csv"]
+__all__ = ["GROUP_KEYS", "Row", "group_runs", "markdown_table", "merge_shared_picks", "write_csv"]
 
 # The spec's grouping; obs_reward and scale join it so that different set-ups never share
 # a mean, and the markdown shows them only where they vary.
@@ -100,6 +101,33 @@ def group_runs(runs: Sequence[RunResult]) -> list[Row]:
     return rows
 
 
+def merge_shared_picks(rows: Sequence[Row]) -> list[Row]:
+    """``rows`` with the picks of one cell that trained the same policies (the same
+    ``train_dir`` on every seed: one candidate picked by several metrics) as one row whose
+    ``selected_by`` lists the metrics, ``"f_score, precision"``; other rows as they are.
+
+    Examples:
+        >>> merge_shared_picks([])
+        []
+    """
+    out: list[Row] = []
+    index: dict[tuple, int] = {}
+    for row in rows:
+        policies = tuple(r.train_dir for r in row.runs)
+        if row.key["selected_by"] is None or not all(policies):
+            out.append(row)
+            continue
+        cell = tuple((k, v) for k, v in row.key.items() if k != "selected_by") + (policies,)
+        if cell not in index:
+            index[cell] = len(out)
+            out.append(row)
+            continue
+        first = out[index[cell]]
+        picks = f"{first.key['selected_by']}, {row.key['selected_by']}"
+        out[index[cell]] = replace(first, key={**first.key, "selected_by": picks})
+    return out
+
+
 def format_interval(ci: Interval | None, digits: int = 3) -> str:
     """``mean ± half-width``, or ``value (n=1)`` for a single seed; ``-`` when absent."""
     if ci is None:
@@ -114,7 +142,9 @@ def _varying(rows: Sequence[Row], key: str) -> bool:
 
 
 def markdown_table(rows: Sequence[Row], *, metric: str = "auc_pr") -> str:
-    """The report's table: set-up columns, n, then mean ± 95% CI of each score."""
+    """The report's table: set-up columns, n, then mean ± 95% CI of each score; the picks
+    that share their policies are one row (:func:`merge_shared_picks`)."""
+    rows = merge_shared_picks(rows)
     keys = list(SHOWN_KEYS) + [k for k in OPTIONAL_KEYS if _varying(rows, k)]
     header = keys + ["n", "success rate", "return", metric]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]

@@ -331,3 +331,39 @@ def test_a_method_without_a_reward_model_to_choose_joins_every_selection_figure(
     for values, members in sets.items():
         assert sorted(r.method for r in members) == ["constant", "tgr"]
         assert None not in values
+
+
+def test_picks_that_share_their_policies_are_one_row(tmp_path):
+    """Metrics that picked the same candidate on every seed trained the same policies: the
+    table shows them as one row naming both; a pick that differs on any seed stays a row of
+    its own, and the CSV keeps a row per metric."""
+    from srl.report.results import load_result
+    from srl.report.table import group_runs, markdown_table, merge_shared_picks
+
+    picks = {0: {"auc_pr": "a", "f_score": "b", "precision": "b"},
+             1: {"auc_pr": "c", "f_score": "c", "precision": "d"}}  # fmt: skip
+    runs = []
+    for seed, chosen in picks.items():
+        for metric, candidate in chosen.items():
+            data = result(method="tgr", seed=seed) | {
+                "selected_by": metric,
+                "selection": {"candidate": candidate, "setting": {"lr": 1e-4}},
+                "train_dir": f"/runs/s{seed}/tgr/candidates/{candidate}/train",
+            }
+            runs.append(load_result(write(tmp_path / f"s{seed}", metric, data)))
+    assert [r.key["selected_by"] for r in merge_shared_picks(group_runs(runs))] == [
+        "auc_pr",
+        "f_score",
+        "precision",
+    ]  # fmt: skip (seed 1 parts f_score from precision)
+    seed0 = [r for r in runs if r.seed == 0]
+    rows = merge_shared_picks(group_runs(seed0))
+    assert [r.key["selected_by"] for r in rows] == ["auc_pr", "f_score, precision"]
+    assert "| f_score, precision |" in markdown_table(group_runs(seed0))
+    build_report(tmp_path / "s0", tmp_path / "out")
+    with open(tmp_path / "out" / "report.csv") as f:
+        assert [row["selected_by"] for row in csv.DictReader(f)] == [
+            "auc_pr", "f_score", "precision"
+        ]  # fmt: skip
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "3 runs" in text and "in 2 rows" in text and "picked the same reward model" in text
