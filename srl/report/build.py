@@ -20,7 +20,7 @@ from srl.report.figures import (
     iteration_figure,
     metric_return_figure,
 )
-from srl.report.plan import PLAN, cell_status, read_plan
+from srl.report.plan import PLAN, cell_status, read_plan, recorded_picks
 from srl.report.results import (
     FIXED_REWARD_METHODS,
     QUALITY_METRICS,
@@ -300,16 +300,19 @@ def plan_lines(root: Path) -> list[str]:
         return []
     seeds = sorted({c.value("seed") or "" for c in cells}, key=lambda v: (len(v), v))
     rows: dict[tuple[str, str], dict[str, str]] = {}
-    counts = {"done": 0, "failed": 0, "not run": 0}
+    counts = {"done": 0, "in part": 0, "failed": 0, "not run": 0}
     for cell in cells:
         values = []
         for status, path in cell_status(root, cell).values():
             counts[status] += 1
-            if status == "done":
+            if status in ("done", "in part"):
                 try:
-                    values.append(f"{load_result(path).final['success_rate']:.0%}")
+                    value = f"{load_result(path).final['success_rate']:.0%}"
                 except (ResultError, KeyError, TypeError):
-                    values.append("unreadable")
+                    value = "unreadable"
+                if status == "in part":
+                    value += f" (in part: {', '.join(recorded_picks(path))} picks)"
+                values.append(value)
             else:
                 values.append(status)
         swept = " ".join(o for o in cell.overrides if not o.startswith("seed="))
@@ -317,11 +320,18 @@ def plan_lines(root: Path) -> list[str]:
     total = sum(counts.values())
     head = ["experiment", "sweep", *(f"seed {s}" if s else "cell" for s in seeds)]
     lines = [
-        f"{counts['done']} of the plan's {total} method runs are recorded, {counts['failed']} "
-        f"failed, {counts['not run']} not recorded yet: not started, or running (`{PLAN}`, "
-        "written by srl-study: every cell "
-        "of the figure's sweeps). Each cell is its final success rate on the report "
-        "episodes; a selection's is its AUC-PR pick.",
+        f"{counts['done']} of the plan's {total} method runs are recorded, "
+        + (f"{counts['in part']} in part, " if counts["in part"] else "")
+        + f"{counts['failed']} failed, {counts['not run']} not recorded yet: not started, or "
+        f"running (`{PLAN}`, written by srl-study: every cell of the figure's sweeps). Each "
+        "cell is its final success rate on the report episodes; a selection's is its AUC-PR "
+        "pick"
+        + (
+            " (in part: a selection still running, some of its picks recorded; the AUC-PR "
+            "pick's rate where it is one of them, else the first's)."
+            if counts["in part"]
+            else "."
+        ),
         "",
         "| " + " | ".join(head) + " |",
         "| " + " | ".join("---" for _ in head) + " |",

@@ -5,7 +5,7 @@
 records' job folder) and the methods of every job of every experiment's whole sweep,
 whatever subset a sitting runs (``-- task=box seed=0`` narrows the commands, not the
 plan). ``srl-report`` reads it beside the records and lists each planned cell as done,
-failed or not run, so that a page of a study that has not finished says which cells it
+in part (a selection with some of its picks recorded), failed or not run, so that a page of a study that has not finished says which cells it
 lacks.
 """
 
@@ -22,7 +22,15 @@ from srl.report.results import ResultError
 PLAN = "plan.json"
 PLAN_FORMAT = "srl.study_plan/1"
 
-__all__ = ["PLAN", "PLAN_FORMAT", "PlannedCell", "cell_status", "plan_cells", "read_plan"]
+__all__ = [
+    "PLAN",
+    "PLAN_FORMAT",
+    "PlannedCell",
+    "cell_status",
+    "plan_cells",
+    "read_plan",
+    "recorded_picks",
+]
 
 
 @dataclass(frozen=True)
@@ -84,9 +92,24 @@ def _not_a_plan(path: Path, error: Exception) -> ResultError:
     )
 
 
+def _all_picks(folder: Path) -> set[str] | None:
+    """The metrics a selection picks by, from any recorded pick's ``selection.json``
+    (``None`` when none can be read)."""
+    for path in sorted(folder.glob("best-*/selection.json")):
+        try:
+            picks = json.loads(path.read_text()).get("picks")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(picks, dict) and picks:
+            return set(picks)
+    return None
+
+
 def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path | None]]:
     """Each method of ``cell``: ``("done", its result.json)`` when recorded (a selection:
-    its AUC-PR pick, else its first), ``("failed", error.txt)``, or ``("not run", None)``."""
+    every pick, and the path is its AUC-PR pick's), ``("in part", a recorded pick's
+    result.json)`` for a selection some of whose picks are recorded (the AUC-PR pick's where
+    it is one of them), ``("failed", error.txt)``, or ``("not run", None)``."""
     out = {}
     for method in cell.methods:
         folder = Path(records) / cell.job / method
@@ -95,9 +118,20 @@ def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path |
         elif picks := sorted(
             folder.glob("best-*/record.json"), key=lambda p: p.parent.name != "best-auc_pr"
         ):
-            out[method] = ("done", picks[0].parent / "result.json")
+            recorded = {p.parent.name.removeprefix("best-") for p in picks}
+            wanted = _all_picks(folder)
+            status = "done" if wanted is None or wanted <= recorded else "in part"
+            out[method] = (status, picks[0].parent / "result.json")
         elif errors := sorted(folder.rglob("error.txt")):
             out[method] = ("failed", errors[0])
         else:
             out[method] = ("not run", None)
     return out
+
+
+def recorded_picks(result: Path) -> list[str]:
+    """The metrics whose picks are recorded beside the pick ``result`` (its folder's
+    siblings ``best-<metric>/record.json``), sorted."""
+    return sorted(
+        p.parent.name.removeprefix("best-") for p in result.parent.parent.glob("best-*/record.json")
+    )

@@ -40,7 +40,7 @@ def _plan(root: Path, jobs: list[tuple[str, str, str]]) -> None:
 def test_the_report_lists_every_planned_cell_done_failed_or_not_yet(tmp_path):
     root = tmp_path / "fig3"
     jobs = [("gt-0", "gt", "0"), ("gt-1", "gt", "1"), ("oril-0", "oril", "0"),
-            ("oril-1", "oril", "1"), ("tgr-0", "tgr", "0")]  # fmt: skip
+            ("oril-1", "oril", "1"), ("tgr-0", "tgr", "0"), ("tgr-1", "tgr", "1")]  # fmt: skip
     _plan(root, jobs)
     done = root / "gt-0" / "gt"
     done.mkdir(parents=True)
@@ -55,16 +55,37 @@ def test_the_report_lists_every_planned_cell_done_failed_or_not_yet(tmp_path):
     # a result without its record.json is not recorded (save_method_records writes it last)
     (root / "gt-1" / "gt").mkdir(parents=True)
     (root / "gt-1" / "gt" / "result.json").write_text(json.dumps(result(method="gt")))
+    # a selection still running: two of its three picks recorded, not the AUC-PR one
+    picks = {"auc_pr": "lr=3e-4", "f_score": "lr=1e-4", "precision": "lr=1e-4"}
+    for metric in ("f_score", "precision"):
+        pick = root / "tgr-1" / "tgr" / f"best-{metric}"
+        pick.mkdir(parents=True)
+        data = result(method="tgr", seed=1, final_success=0.22)
+        (pick / "result.json").write_text(json.dumps(data))
+        (pick / "selection.json").write_text(json.dumps({"picks": picks, "scores": {}}))
+        (pick / "record.json").write_text("{}")
     cells = read_plan(root)
     assert [cell_status(root, c)[c.methods[0]][0] for c in cells] == [
-        "done", "not run", "done", "failed", "not run",
+        "done", "not run", "done", "failed", "not run", "in part",
     ]  # fmt: skip
     text = build_report(root, tmp_path / "page", skip_invalid=True)["report_md"].read_text()
     section = text.split("## Planned cells")[1].split("\n## ")[0]
-    assert "2 of the plan's 5 method runs are recorded, 1 failed, 2 not recorded yet" in section
+    assert (
+        "2 of the plan's 6 method runs are recorded, 1 in part, 1 failed, 2 not recorded yet"
+        in section
+    )
     assert "| fig3_episode_level | pipeline.methods=[gt] | 24% | not run |" in section
     assert "| fig3_episode_level | pipeline.methods=[oril] | 50% | failed |" in section
-    assert "| fig3_episode_level | pipeline.methods=[tgr] | not run |  |" in section
+    assert (
+        "| fig3_episode_level | pipeline.methods=[tgr] | not run | "
+        "22% (in part: f_score, precision picks) |" in section
+    )
+    # its last pick recorded, the cell is done and shows the AUC-PR pick
+    pick = root / "tgr-1" / "tgr" / "best-auc_pr"
+    pick.mkdir()
+    (pick / "result.json").write_text(json.dumps(result(method="tgr", seed=1, final_success=0.3)))
+    (pick / "record.json").write_text("{}")
+    assert cell_status(root, cells[-1])["tgr"] == ("done", pick / "result.json")
 
 
 def test_a_damaged_plan_is_refused_naming_it(tmp_path):
