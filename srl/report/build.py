@@ -214,7 +214,15 @@ def build_report(
     curves = curve_figures(runs, fig_dir, value="return", note=note)
     curves += curve_figures(runs, fig_dir, value="success_rate", note=note)
     if curves:
-        sections.append(("Training curves (cf. paper Figs. 3-4)", curves, []))
+        text = []
+        if any(r.report for r in runs):
+            text = [
+                "Each point is one of the run's evaluations during training (`train.eval_episodes` "
+                "episodes on the start states of `train.eval_seed`), not the report evaluation of "
+                "the table above, which ran the final weights on other start states: the last "
+                "point and the final success rate differ by that sampling."
+            ]
+        sections.append(("Training curves (cf. paper Figs. 3-4)", curves, text))
     else:
         notes.append("No training curves: no run has any evaluation.")
     scatter = metric_return_figure(runs, fig_dir, metric=metric, note=note)

@@ -367,3 +367,19 @@ def test_picks_that_share_their_policies_are_one_row(tmp_path):
         ]  # fmt: skip
     text = (tmp_path / "out" / "report.md").read_text()
     assert "3 runs" in text and "in 2 rows" in text and "picked the same reward model" in text
+
+
+def test_curves_say_they_are_training_evaluations_where_finals_are_report_ones(tmp_path):
+    """With report evaluations, the curves' last points and the table's finals come from
+    other episodes: the page says so; without them (finals are the last training
+    evaluation) it has nothing to add."""
+    for seed in (0, 1):
+        write(tmp_path / "a", f"{seed}", result(method="gt", seed=seed))
+        data = result(method="gt", seed=seed) | {"report": {"episodes": 50, "seed": 3000}}
+        write(tmp_path / "b", f"{seed}", data)
+    phrase = "not the report evaluation of the table above"
+    plain = build_report(tmp_path / "a", tmp_path / "out-a")["report_md"].read_text()
+    reported = build_report(tmp_path / "b", tmp_path / "out-b")["report_md"].read_text()
+    assert phrase not in plain
+    curves = reported.split("## Training curves")[1].split("\n## ")[0]
+    assert phrase in curves and "50 episodes of env seed 3000" in reported
