@@ -319,7 +319,7 @@ def plan_lines(root: Path) -> list[str]:
                 except (ResultError, KeyError, TypeError):
                     value = "unreadable"
                 if status == "in part":
-                    value += f" (in part: {', '.join(recorded_picks(path))} picks)"
+                    value += f" (in part: {', '.join(recorded_picks(path.parent.parent))} picks)"
                 values.append(value)
             else:
                 values.append(status)

@@ -5,8 +5,8 @@
 records' job folder) and the methods of every job of every experiment's whole sweep,
 whatever subset a sitting runs (``-- task=box seed=0`` narrows the commands, not the
 plan). ``srl-report`` reads it beside the records and lists each planned cell as done,
-in part (a selection with some of its picks recorded), failed or not run, so that a page of a study that has not finished says which cells it
-lacks.
+in part (a selection with some of its picks recorded), failed or not run, so that a page
+of a study that has not finished says which cells it lacks.
 """
 
 from __future__ import annotations
@@ -115,13 +115,11 @@ def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path |
         folder = Path(records) / cell.job / method
         if (folder / COMPLETE).is_file():
             out[method] = ("done", folder / "result.json")
-        elif picks := sorted(
-            folder.glob("best-*/record.json"), key=lambda p: p.parent.name != "best-auc_pr"
-        ):
-            recorded = {p.parent.name.removeprefix("best-") for p in picks}
+        elif recorded := recorded_picks(folder):
             wanted = _all_picks(folder)
-            status = "done" if wanted is None or wanted <= recorded else "in part"
-            out[method] = (status, picks[0].parent / "result.json")
+            status = "done" if wanted is None or wanted <= set(recorded) else "in part"
+            shown = "auc_pr" if "auc_pr" in recorded else recorded[0]
+            out[method] = (status, folder / f"best-{shown}" / "result.json")
         elif errors := sorted(folder.rglob("error.txt")):
             out[method] = ("failed", errors[0])
         else:
@@ -129,9 +127,7 @@ def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path |
     return out
 
 
-def recorded_picks(result: Path) -> list[str]:
-    """The metrics whose picks are recorded beside the pick ``result`` (its folder's
-    siblings ``best-<metric>/record.json``), sorted."""
-    return sorted(
-        p.parent.name.removeprefix("best-") for p in result.parent.parent.glob("best-*/record.json")
-    )
+def recorded_picks(folder: Path) -> list[str]:
+    """The metrics whose picks are recorded in a selection's method ``folder``
+    (``best-<metric>/record.json``), sorted."""
+    return sorted(p.parent.name.removeprefix("best-") for p in folder.glob("best-*/record.json"))
