@@ -18,6 +18,11 @@ run tries it again), and ``srl-report DIR`` lists it as failed, not dropped.
 
 A record made with other settings is not used: the method runs and its new record replaces
 the old one (version control keeps the old; a warning names it).
+
+The cell key holds the generator's settings, not the dataset's content: a fresh machine
+regenerates the dataset from them. If it generates other content (another MuJoCo build or
+CPU can), new cells would sit beside ones made on other data, so :func:`check_dataset`
+refuses the job before any method runs, naming the records and what to do.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ log = logging.getLogger(__name__)
 __all__ = [
     "RECORD",
     "cell_key",
+    "check_dataset",
     "read_record",
     "record_dir",
     "save_method_failure",
@@ -168,6 +174,43 @@ def stage_seconds(run) -> dict[str, float]:
             found = [_seconds(c / stage) for c in sorted((run.base.dir / CANDIDATES_DIR).iterdir())]
             out[stage] = sum(s for s in found if s is not None)
     return out
+
+
+def check_dataset(records: str | Path, job) -> None:
+    """Refuses ``job`` when ``records`` holds cells made with its generator settings on a
+    dataset of other content than ``job.dataset``'s (``job.content_hash``).
+
+    Raises:
+        ValueError: naming the dataset, both content hashes, a record made on the other
+            one, and the two ways on (the dataset those records were made on, or another
+            records folder).
+    """
+    if job.content_hash is None:
+        return
+    generate = json.loads(json.dumps(generate_config(job.cfg).content(), default=str))
+    others: dict[str, list[Path]] = {}
+    for marker in sorted(Path(records).rglob(RECORD)):
+        try:
+            saved = json.loads(marker.read_text())
+        except (OSError, ValueError):  # read_record says so when that cell comes up
+            continue
+        if not isinstance(saved, dict) or saved.get("settings", {}).get("generate") != generate:
+            continue
+        recorded = saved.get("dataset_hash")
+        if recorded and recorded != job.content_hash:
+            others.setdefault(recorded, []).append(marker.parent)
+    if not others:
+        return
+    recorded, folders = max(others.items(), key=lambda item: len(item[1]))
+    raise ValueError(
+        f"{job.dataset}: its content hash {job.content_hash[:12]} is not the one that "
+        f"{len(folders)} record(s) in {records} with the same generator settings were made "
+        f"on ({recorded[:12]}, e.g. {folders[0]}): this machine generated other data from "
+        "those settings (MuJoCo builds and CPUs can differ), and new cells would be compared "
+        "with cells on other data. Nothing was run. Run on the dataset those records were made "
+        "on (data.root=...), or keep this study's records in another folder "
+        "(pipeline.records=...)."
+    )
 
 
 def save_method_failure(records: str | Path, run, error_text: str) -> Path:

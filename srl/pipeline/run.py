@@ -25,7 +25,12 @@ from srl.config.pipeline import STEP_LABELLED, SelectConfig, folder_name
 from srl.jobs.generate import dataset_folder_problem, dataset_path
 from srl.metrics import select_best
 from srl.pipeline.cache import config_hash, is_done, mark_done, mark_started, read_marker
-from srl.pipeline.records import read_record, save_method_failure, save_method_records
+from srl.pipeline.records import (
+    check_dataset,
+    read_record,
+    save_method_failure,
+    save_method_records,
+)
 from srl.pipeline.share import SharedOutputs
 from srl.pipeline.stages import (
     METHOD_STAGES,
@@ -367,6 +372,11 @@ def run_pipeline(
     pending = [u for u in units if any(t.label not in recorded for t in u[2])]
     if pending:
         runner.generate()
+        if settings.records:
+            try:
+                check_dataset(settings.records, job)
+            except ValueError as error:
+                raise PipelineError(str(error)) from None
     failed: dict[str, str] = {}
     for base, candidates, unit_targets in pending:
         (base.dir / "error.txt").unlink(missing_ok=True)  # a past failure: not this run's

@@ -239,6 +239,37 @@ def test_report_evaluation_and_records_of_a_cell_on_a_fresh_machine(data_root, t
     assert load_result(records / "job" / "gt" / "result.json").report["episodes"] == 1
 
 
+def test_records_made_on_other_data_refuse_the_job_before_any_method_runs(data_root, tmp_path):
+    """The cell key names the generator's settings; the records also name the content hash
+    of the data they were made on. A machine that generates other content from the same
+    settings must not add cells beside them."""
+    records = tmp_path / "results"
+    overrides = tiny(data_root) + [f"pipeline.records={records}", "pipeline.report_episodes=2"]
+    run(overrides + ["pipeline.methods=[gt]"], tmp_path / "job")
+    marker = records / "job" / "gt" / "record.json"
+    saved = json.loads(marker.read_text())
+    assert len(saved["dataset_hash"]) == 64
+    # the same data: another method runs beside the record
+    out = run(overrides + ["pipeline.methods=[gt,bc]"], tmp_path / "job")
+    assert "gt:recorded" in out["skipped"] and "bc:train" in out["ran"]
+    # a record made on other content from the same generator settings
+    saved["dataset_hash"] = "0" * 64
+    marker.write_text(json.dumps(saved))
+    (records / "job" / "bc").rename(tmp_path / "bc-record")  # bc pending again
+    with pytest.raises(PipelineError, match="is not the one that 1 record") as refused:
+        run(overrides + ["pipeline.methods=[gt,bc]"], tmp_path / "other" / "job")
+    assert "Nothing was run" in str(refused.value) and "000000000000" in str(refused.value)
+    assert str(records / "job" / "gt") in str(refused.value)
+    assert not (tmp_path / "other" / "job" / "bc").exists()
+    assert json.loads(marker.read_text())["dataset_hash"] == "0" * 64  # records untouched
+    # another records folder: the job runs
+    elsewhere = tiny(data_root) + [
+        f"pipeline.records={tmp_path / 'other-records'}", "pipeline.report_episodes=2",
+    ]  # fmt: skip
+    run(elsewhere + ["pipeline.methods=[bc]"], tmp_path / "job")
+    assert (tmp_path / "other-records" / "job" / "bc" / "record.json").is_file()
+
+
 def test_records_in_a_file_are_refused_before_any_compute(data_root, tmp_path):
     blocker = tmp_path / "results"
     blocker.write_text("not a folder")
