@@ -362,17 +362,34 @@ def provenance(root: Path) -> str:
     made the runs under ``root``, from their records' ``record.json`` (``pipeline.records``)
     or, without records, from nothing: said so."""
     commits = set()
+    data: dict[str, dict[str, int]] = {}  # dataset folder name -> content hash -> records
     for record in _records(root):
         code = record.get("code")
         revision = code.get("revision") if isinstance(code, dict) else code
         if isinstance(revision, str) and revision:
             commits.add(revision)
+        name, content = record.get("dataset"), record.get("dataset_hash")
+        if isinstance(name, str) and isinstance(content, str) and content:
+            hashes = data.setdefault(Path(name).name, {})
+            hashes[content] = hashes.get(content, 0) + 1
     made = (
         "the runs' code at commit " + ", ".join(f"`{c}`" for c in sorted(commits))
         if commits
         else "the runs' commits not recorded (no record.json under the folder)"
     )
-    return f"Provenance: `srl-report {root}`; {made}."
+    text = f"Provenance: `srl-report {root}`; {made}."
+    if data:
+        text += (
+            " Data (content hash: records): "
+            + "; ".join(
+                f"`{name}` "
+                + ", ".join(f"`{content[:12]}`: {n}" for content, n in sorted(hashes.items()))
+                + (" (**records made on different data**)" if len(hashes) > 1 else "")
+                for name, hashes in sorted(data.items())
+            )
+            + "."
+        )
+    return text
 
 
 def incomplete_text(incomplete: Sequence[Incomplete]) -> str:

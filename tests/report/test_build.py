@@ -314,6 +314,30 @@ def test_the_report_names_the_commits_of_its_records(tmp_path, report):
     assert "Provenance: `srl-report" in report[1]["report_md"].read_text()
 
 
+def test_the_report_names_the_data_of_its_records_and_says_when_it_differs(tmp_path):
+    from srl.report.build import provenance
+
+    records = (("a", "box-both-cpu-seed0", "ab" * 32), ("b", "box-both-cpu-seed0", "ab" * 32),
+               ("c", "slide-both-cpu-seed0", "cd" * 32))  # fmt: skip
+    for name, dataset, content in records:
+        (tmp_path / name).mkdir()
+        record = {"dataset": f"data/{dataset}", "dataset_hash": content}
+        (tmp_path / name / "record.json").write_text(json.dumps(record))
+    line = provenance(tmp_path)
+    assert line.endswith(
+        "Data (content hash: records): `box-both-cpu-seed0` `abababababab`: 2; "
+        "`slide-both-cpu-seed0` `cdcdcdcdcdcd`: 1."
+    )
+    assert "different data" not in line
+    (tmp_path / "d").mkdir()
+    record = {"dataset": "/elsewhere/slide-both-cpu-seed0", "dataset_hash": "ef" * 32}
+    (tmp_path / "d" / "record.json").write_text(json.dumps(record))
+    assert (
+        "`slide-both-cpu-seed0` `cdcdcdcdcdcd`: 1, `efefefefefef`: 1 (**records made on "
+        "different data**)." in provenance(tmp_path)
+    )
+
+
 def test_a_method_without_a_reward_model_to_choose_joins_every_selection_figure(tmp_path):
     """constant (R = 1) has no reward model to select: it is drawn in each selection
     metric's curve figure of its set-up, not in a figure of its own."""
