@@ -17,6 +17,7 @@ one is refused (:class:`RecordError`, naming it), since it is not what a record 
 from __future__ import annotations
 
 import functools
+import json
 import os
 import subprocess
 import tempfile
@@ -28,6 +29,7 @@ __all__ = [
     "RECORD_PATTERNS",
     "RecordError",
     "git_revision",
+    "read_records",
     "record_files",
     "save_records",
     "write_record",
@@ -146,3 +148,17 @@ def save_records(run_dir: str | Path, dest: str | Path) -> list[Path]:
     if not (run_dir / "failed.json").exists():
         (dest / "failed.json").unlink(missing_ok=True)
     return written
+
+
+def read_records(root: str | Path) -> list[tuple[Path, dict]]:
+    """Every readable ``record.json`` under ``root`` with its contents, in path order; a
+    damaged one is left out here (whoever reads that cell's record says so)."""
+    records = []
+    for path in sorted(Path(root).rglob(COMPLETE)):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(record, dict):
+            records.append((path, record))
+    return records

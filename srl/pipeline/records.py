@@ -35,7 +35,7 @@ from pathlib import Path
 
 from srl.jobs.generate import generate_config
 from srl.pipeline.cache import code_version, read_marker
-from srl.records import COMPLETE, save_records, write_record
+from srl.records import COMPLETE, read_records, save_records, write_record
 from srl.report.results import ResultError, load_result
 
 log = logging.getLogger(__name__)
@@ -189,12 +189,8 @@ def check_dataset(records: str | Path, job) -> None:
         return
     generate = json.loads(json.dumps(generate_config(job.cfg).content(), default=str))
     others: dict[str, list[Path]] = {}
-    for marker in sorted(Path(records).rglob(RECORD)):
-        try:
-            saved = json.loads(marker.read_text())
-        except (OSError, ValueError):  # read_record says so when that cell comes up
-            continue
-        if not isinstance(saved, dict) or saved.get("settings", {}).get("generate") != generate:
+    for marker, saved in read_records(records):  # a damaged one: read_record says so
+        if saved.get("settings", {}).get("generate") != generate:
             continue
         recorded = saved.get("dataset_hash")
         if recorded and recorded != job.content_hash:

@@ -5,12 +5,11 @@ Writes ``report.md`` (table, figures, notes), ``report.csv`` and ``figures/*.png
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from srl.records import COMPLETE
+from srl.records import COMPLETE, read_records
 from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_table
 from srl.report.figures import (
     METRIC_LABELS,
@@ -92,15 +91,7 @@ def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult
 def _records(root: Path) -> list[dict]:
     """The readable ``record.json`` files under ``root`` (:mod:`srl.pipeline.records`), in
     path order; a damaged one is left out here (the pipeline refuses it where it reads it)."""
-    records = []
-    for path in sorted(Path(root).rglob(COMPLETE)):
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        if isinstance(record, dict):
-            records.append(record)
-    return records
+    return [record for _, record in read_records(root)]
 
 
 def compute_lines(root: Path) -> list[str]:
