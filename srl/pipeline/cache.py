@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import srl
@@ -26,21 +27,29 @@ PACKAGE_DIR = Path(srl.__file__).resolve().parent
 SOURCE_SUFFIXES = (".py", ".yaml")
 
 
+def _is_source(path: Path) -> bool:
+    return path.suffix in SOURCE_SUFFIXES
+
+
 @functools.cache
-def source_hash(package_dir: Path = PACKAGE_DIR) -> str:
-    """sha256 over the relative path and bytes of every ``.py`` and ``.yaml`` file under
-    ``package_dir`` (sorted): the same sources give the same hash wherever they live."""
+def source_hash(
+    package_dir: Path = PACKAGE_DIR, include: Callable[[Path], bool] = _is_source
+) -> str:
+    """sha256 over the relative path and bytes of every file under ``package_dir`` (sorted)
+    that ``include`` keeps, given its path relative to ``package_dir``; by default every
+    ``.py`` and ``.yaml`` file. The same sources give the same hash wherever they live."""
     digest = hashlib.sha256()
     package_dir = Path(package_dir)
     files = sorted(  # followlinks: a checkout's srl/conf is a link to the top-level conf/
         Path(root, name)
         for root, _, names in os.walk(package_dir, followlinks=True)
         for name in names
-        if Path(name).suffix in SOURCE_SUFFIXES
     )
     for path in files:
-        digest.update(path.relative_to(package_dir).as_posix().encode() + b"\0")
-        digest.update(path.read_bytes() + b"\0")
+        relative = path.relative_to(package_dir)
+        if include(relative):
+            digest.update(relative.as_posix().encode() + b"\0")
+            digest.update(path.read_bytes() + b"\0")
     return digest.hexdigest()
 
 

@@ -9,10 +9,24 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from srl.config import CONF_DIR
-from srl.pipeline.cache import source_hash
+from srl.pipeline.cache import PACKAGE_DIR, source_hash
 from srl.report.plan import PLAN, PLAN_FORMAT, PlannedCell, plan_cells
 
-__all__ = ["experiment_cells", "write_plan"]
+__all__ = ["composing_hash", "experiment_cells", "write_plan"]
+
+
+def composes(path: Path) -> bool:
+    """Whether a package file (its path under ``srl/``) decides how a plan composes: the
+    configs, their schemas and resolvers (``srl/config``) and this module."""
+    return path.suffix == ".yaml" or (
+        path.suffix == ".py"
+        and (path.parts[0] == "config" or path.as_posix() == "pipeline/plan.py")
+    )
+
+
+def composing_hash(package_dir: Path = PACKAGE_DIR) -> str:
+    """:func:`~srl.pipeline.cache.source_hash` over the files that :func:`composes` keeps."""
+    return source_hash(package_dir, composes)
 
 
 def _key(override: str) -> str:
@@ -67,9 +81,10 @@ def write_plan(
     """Writes ``folder/plan.json``: every cell of ``experiments``' sweeps; returns them.
 
     Composing each cell takes about a second, so a plan of the same experiments, overrides
-    and sources (srl's :func:`~srl.pipeline.cache.source_hash`, configs included) is kept.
+    and composing sources (:func:`composing_hash`) is kept: a change to a learner or a
+    stage leaves the plan, and its file, as they were.
     """
-    blob = json.dumps([list(experiments), list(overrides), source_hash()])
+    blob = json.dumps([list(experiments), list(overrides), composing_hash()])
     key = hashlib.sha256(blob.encode()).hexdigest()
     folder = Path(folder)
     try:

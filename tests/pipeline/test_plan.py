@@ -4,10 +4,13 @@ records name them, and the report's table of what is done, failed and not yet re
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
 
+from srl.pipeline import plan
+from srl.pipeline.cache import PACKAGE_DIR, source_hash
 from srl.pipeline.plan import experiment_cells
 from srl.report import build_report
 from srl.report.plan import PLAN, PLAN_FORMAT, cell_status, read_plan
@@ -101,8 +104,6 @@ def test_a_damaged_plan_is_refused_naming_it(tmp_path):
 
 
 def test_a_plan_of_the_same_inputs_is_kept_and_other_inputs_write_it_again(tmp_path, monkeypatch):
-    import srl.pipeline.plan as plan
-
     made = []
 
     def cells(experiment, overrides):
@@ -123,3 +124,30 @@ def test_a_plan_of_the_same_inputs_is_kept_and_other_inputs_write_it_again(tmp_p
         path.write_text(json.dumps(damaged))
         assert plan.write_plan(tmp_path, "fig3", ["a", "b"], ["scale=paper"])[0].job == "a-job"
     assert len(made) == 8
+
+
+def test_the_plan_key_follows_the_configs_not_the_learners(tmp_path):
+    copies = [tmp_path / where / "srl" for where in ("a", "b")]
+    for copy in copies:
+        shutil.copytree(PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    package, other = copies
+    digest = source_hash.__wrapped__  # uncached: each call reads the files
+
+    def key(folder):
+        return digest(folder, plan.composes)
+
+    assert key(package) == key(other)
+    learner = package / "objectives" / "crr.py"
+    learner.write_text(learner.read_text() + "\n# a faster update\n")
+    assert key(package) == key(other)  # the plan, and its file, stay as they were
+    assert digest(package) != digest(other)  # while every stage's key moves
+    for edited, change in (
+        (package / "conf" / "config.yaml", ("gamma: 0.99", "gamma: 0.9")),
+        (package / "config" / "__init__.py", ("", "# a resolver\n")),
+        (package / "pipeline" / "plan.py", ("", "# how cells are named\n")),
+    ):
+        before = edited.read_text()
+        edited.write_text(before.replace(*change, 1) if change[0] else change[1] + before)
+        assert key(package) != key(other), edited
+        edited.write_text(before)
+        assert key(package) == key(other)
