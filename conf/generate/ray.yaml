@@ -14,6 +14,8 @@ defaults:
 backend: ray
 frames_per_batch: 200
 shard_steps: 20000
+portable: true    # each actor checks it was started pinned (a cluster of your own: put
+                  # srl.data.portable.PORTABLE_ENV in generate.ray.init.runtime_env.env_vars)
 ray:
   init:               # ray.init() keyword arguments; add others with +generate.ray.init.KEY=...
     address: null     # `auto` joins a running cluster; null starts a local one

@@ -177,6 +177,9 @@ class GenerateRunConfig:
     frames_per_batch: int = 200  # steps per collector batch
     shard_steps: int = 20000  # steps per shard file on disk
     ray: dict = field(default_factory=dict)  # backend=ray: ray.init and actor options
+    # workers pinned to portable arithmetic (srl.data.portable): the same bytes on any
+    # x86-64 CPU with AVX2; false: this CPU's own kernels
+    portable: bool = True
 
     def __post_init__(self) -> None:
         check_positive("generate.frames_per_batch", self.frames_per_batch)

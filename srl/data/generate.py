@@ -24,6 +24,7 @@ import torch
 from tqdm import tqdm
 
 from srl.data.behaviour import BEHAVIOUR_KEYS, BehaviourConfig, BehaviourMix, BehaviourPolicy
+from srl.data.portable import LEVEL, arithmetic, portable_workers, unpinned
 from srl.data.schema import MANIFEST, Manifest, observation_keys
 from srl.data.storage import DatasetError, read_manifest
 from srl.data.writer import ShardWriter, episode_record
@@ -33,7 +34,9 @@ log = logging.getLogger(__name__)
 #: Where the workers run: processes on this machine, or TorchRL's Ray collector.
 BACKENDS = ("local", "ray")
 # Fields of GenerateConfig that change how a dataset is written, never what it holds.
-_HOW = ("frames_per_batch", "shard_steps", "backend", "ray")
+# ``portable`` is one of them: it makes other bytes only on a CPU above the pinned level, and
+# the manifest's ``arithmetic`` records it.
+_HOW = ("frames_per_batch", "shard_steps", "backend", "ray", "portable")
 
 
 @dataclass
@@ -54,6 +57,10 @@ class GenerateConfig:
     shard_steps: int = 20000
     backend: str = "local"
     ray: dict = field(default_factory=dict)
+    #: Workers pinned to portable arithmetic (:mod:`srl.data.portable`): the same bytes from
+    #: the same settings on any x86-64 CPU with AVX2. ``False`` lets them use the CPU's own
+    #: kernels, and ``workers=1`` run in this process (e.g. to step through it in a debugger).
+    portable: bool = True
 
     def __post_init__(self) -> None:
         for key, low in (("episodes", 1), ("workers", 1), ("frames_per_batch", 1)):
@@ -74,6 +81,14 @@ class GenerateConfig:
 
 
 def _worker_env(cfg: GenerateConfig, worker: int, first_episode: int):
+    if cfg.portable and (found := unpinned()):
+        raise RuntimeError(
+            f"generation worker {worker} runs {' and '.join(found)} with kernels above "
+            f"{LEVEL}, so its dataset would hold other bytes than the same settings give on "
+            "another CPU. Its process did not start with srl.data.portable.PORTABLE_ENV "
+            "(a Ray cluster started elsewhere: give those variables in its runtime_env); "
+            "or set generate.portable=false to generate with this CPU's own arithmetic."
+        )
     mix = BehaviourMix(
         cfg.task, seed=cfg.seed, total_episodes=cfg.episodes, first_episode=first_episode,
         stride=cfg.workers, config=cfg.behaviour,
@@ -119,13 +134,16 @@ def generate(
     remaining = [i for i in range(cfg.episodes) if i not in done]
     if remaining:
         _collect(cfg, writer, done, progress=progress, stats={} if stats is None else stats)
-    return writer.finalise(task=cfg.task, obs=cfg.obs, generator=cfg.content())
+    return writer.finalise(
+        task=cfg.task, obs=cfg.obs, generator=cfg.content(), arithmetic=arithmetic(cfg.portable)
+    )
 
 
 def _start_collector(cfg: GenerateConfig, factories: list, policy):
     """:func:`_make_collector`, with a worker's failure to start raised as a WorkerError."""
     try:
-        return _make_collector(cfg, factories, policy)
+        with portable_workers(cfg.portable):  # the workers it starts load numpy and torch pinned
+            return _make_collector(cfg, factories, policy)
     except Exception as error:  # TorchRL re-raises the worker's own exception type
         _release(error)
         raise WorkerError(
@@ -176,7 +194,7 @@ def _make_collector(cfg: GenerateConfig, factories: list, policy):
             sync=False, ray_init_config=options.pop("init", None),
             remote_configs=options.pop("remote", None), **options,
         )  # fmt: skip
-    if cfg.workers == 1:
+    if cfg.workers == 1 and not cfg.portable:  # in this process, whose libraries are loaded
         return Collector(
             factories[0], policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1
         )

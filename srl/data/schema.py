@@ -144,6 +144,9 @@ class Manifest:
     files: dict[str, dict] = field(default_factory=dict)
     generator: dict = field(default_factory=dict)
     schema_version: int = SCHEMA_VERSION
+    # How the generator's workers did their arithmetic (srl.data.portable.arithmetic): the
+    # pinned CPU level, the CPU and the library versions. {} in datasets made before it.
+    arithmetic: dict = field(default_factory=dict)
 
     def write(self, directory: Path) -> None:
         data = asdict(self)

@@ -265,8 +265,11 @@ class ShardWriter:
         self._shards[shard] = _parse_record(record)
         self._buffer.clear()
 
-    def finalise(self, *, task: str, obs: str, generator: dict) -> Manifest:
-        """Merges every shard into ``dest`` atomically and returns the manifest."""
+    def finalise(
+        self, *, task: str, obs: str, generator: dict, arithmetic: dict | None = None
+    ) -> Manifest:
+        """Merges every shard into ``dest`` atomically and returns the manifest
+        (``arithmetic``: :func:`srl.data.portable.arithmetic` of the run that finalises it)."""
         self.flush()
         shards = self.shards()
         if not shards:
@@ -318,6 +321,7 @@ class ShardWriter:
             keys=keys,
             files=files,
             generator=generator,
+            arithmetic=arithmetic or {},
         )
         missing = set(observation_keys(obs)) - set(manifest.keys["steps"])
         if missing:

@@ -30,6 +30,7 @@ def generate_config(cfg: DictConfig) -> GenerateConfig:
         task=task.name, episodes=scale.episodes, seed=groups["data"].seed, workers=scale.workers,
         **env_kwargs(task, obs), behaviour=behaviour, frames_per_batch=run.frames_per_batch,
         shard_steps=run.shard_steps, backend=str(run.backend), ray=dict(run.ray),
+        portable=bool(run.portable),
     )  # fmt: skip
 
 

@@ -18,10 +18,11 @@ from srl.data.writer import COMPLETE, ShardWriter
 from tests.data.faults import plant_pickle
 
 REPO = Path(__file__).resolve().parents[2]
-# One in-process worker, short episodes, a shard every ~2 episodes: seconds per run.
+# One in-process worker (unpinned: a pinned one is a spawned process, seconds more per run;
+# tests/data/test_portable.py has those), short episodes, a shard every ~2 episodes.
 CFG = GenerateConfig(
     task="lift", obs="features", episodes=8, workers=1, max_steps=40, shard_steps=70,
-    frames_per_batch=40,
+    frames_per_batch=40, portable=False,
 )  # fmt: skip
 
 
