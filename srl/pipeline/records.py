@@ -33,6 +33,7 @@ import logging
 import time
 from pathlib import Path
 
+from srl.data.schema import MANIFEST
 from srl.jobs.generate import generate_config
 from srl.pipeline.cache import code_version, read_marker
 from srl.records import COMPLETE, read_records, save_records, write_record
@@ -202,10 +203,27 @@ def check_dataset(records: str | Path, job) -> None:
         f"{job.dataset}: its content hash {job.content_hash[:12]} is not the one that "
         f"{len(folders)} record(s) in {records} with the same generator settings were made "
         f"on ({recorded[:12]}, e.g. {folders[0]}): this machine generated other data from "
-        "those settings (MuJoCo builds and CPUs can differ), and new cells would be compared "
-        "with cells on other data. Nothing was run. Run on the dataset those records were made "
-        "on (data.root=...), or keep this study's records in another folder "
-        "(pipeline.records=...)."
+        "those settings (another CPU's arithmetic, another MuJoCo build, or a change to the "
+        "generator), and new cells would be compared with cells on other data. Nothing was "
+        "run. Run on the dataset those records were made on (data.root=...), or keep this "
+        f"study's records in another folder (pipeline.records=...).{unpinned_hint(job.dataset)}"
+    )
+
+
+def unpinned_hint(dataset: Path) -> str:
+    """What to add to a refusal when ``dataset`` was generated with its CPU's own arithmetic
+    (a manifest without a pinned level, :mod:`srl.data.portable`), else ``""``."""
+    try:
+        arithmetic = json.loads((Path(dataset) / MANIFEST).read_text()).get("arithmetic") or {}
+    except (OSError, ValueError, AttributeError):
+        return ""
+    if arithmetic.get("pinned"):
+        return ""
+    return (
+        f" {dataset} was generated with its CPU's own arithmetic (its manifest names no "
+        "pinned level): generated again into another data.root by this srl, whose workers "
+        "are pinned to x86-64-v3 (generate.portable), it holds the bytes that the same "
+        "settings give on any x86-64 CPU with AVX2."
     )
 
 

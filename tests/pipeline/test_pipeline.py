@@ -260,6 +260,7 @@ def test_records_made_on_other_data_refuse_the_job_before_any_method_runs(data_r
         run(overrides + ["pipeline.methods=[gt,bc]"], tmp_path / "other" / "job")
     assert "Nothing was run" in str(refused.value) and "000000000000" in str(refused.value)
     assert str(records / "job" / "gt") in str(refused.value)
+    assert "own arithmetic" not in str(refused.value)  # generated pinned: nothing to redo
     assert not (tmp_path / "other" / "job" / "bc").exists()
     assert json.loads(marker.read_text())["dataset_hash"] == "0" * 64  # records untouched
     # another records folder: the job runs
@@ -268,6 +269,22 @@ def test_records_made_on_other_data_refuse_the_job_before_any_method_runs(data_r
     ]  # fmt: skip
     run(elsewhere + ["pipeline.methods=[bc]"], tmp_path / "job")
     assert (tmp_path / "other-records" / "job" / "bc" / "record.json").is_file()
+
+
+def test_a_refusal_says_when_the_dataset_was_made_with_its_cpus_own_arithmetic(tmp_path):
+    from srl.pipeline.records import unpinned_hint
+
+    for arithmetic, said in (
+        ({"pinned": "x86-64-v3", "cpu": "AMD EPYC"}, False),
+        ({"pinned": None, "cpu": "AMD EPYC"}, True),  # generate.portable=false
+        (None, True),  # made before srl recorded it
+    ):
+        (tmp_path / "manifest.json").write_text(
+            json.dumps({"task": "box"} if arithmetic is None else {"arithmetic": arithmetic})
+        )
+        hint = unpinned_hint(tmp_path)
+        assert bool(hint) is said and (not said or "generate.portable" in hint), arithmetic
+    assert unpinned_hint(tmp_path / "absent") == ""
 
 
 def test_records_in_a_file_are_refused_before_any_compute(data_root, tmp_path):
