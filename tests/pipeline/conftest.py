@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
@@ -42,3 +43,14 @@ def data_root(tmp_path_factory) -> Path:
     overrides = tiny(root) + ["pipeline.stages=[generate]"]
     run_pipeline(make(overrides), root.parent / "generate-job", overrides=overrides)
     return root
+
+
+@pytest.fixture
+def package_copies(tmp_path) -> tuple[Path, Path]:
+    """Two copies of srl's package folder in different places, for the source hashes."""
+    from srl.pipeline.cache import PACKAGE_DIR
+
+    copies = (tmp_path / "a" / "srl", tmp_path / "b" / "srl")
+    for copy in copies:
+        shutil.copytree(PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    return copies

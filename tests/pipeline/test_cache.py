@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 import srl
 import srl.pipeline.cache
 from srl.pipeline import run_pipeline
-from srl.pipeline.cache import PACKAGE_DIR, code_version, config_hash, source_hash
+from srl.pipeline.cache import code_version, config_hash, source_hash
 from tests.pipeline.conftest import make, tiny
 
 
-def test_the_source_hash_is_stable_and_changes_with_any_source(tmp_path):
-    copies = [tmp_path / where / "srl" for where in ("a", "b")]
-    for copy in copies:
-        shutil.copytree(PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
-    package, other = copies
+def test_the_source_hash_is_stable_and_changes_with_any_source(package_copies):
+    package, other = package_copies
     digest = source_hash.__wrapped__  # uncached: each call reads the files
     assert digest(package) == digest(package) == digest(other)  # wherever it lives
     assert (package / "conf" / "config.yaml").is_file()  # the configs count too

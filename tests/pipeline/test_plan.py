@@ -4,13 +4,12 @@ records name them, and the report's table of what is done, failed and not yet re
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import pytest
 
 from srl.pipeline import plan
-from srl.pipeline.cache import PACKAGE_DIR, source_hash
+from srl.pipeline.cache import source_hash
 from srl.pipeline.plan import experiment_cells
 from srl.report import build_report
 from srl.report.plan import PLAN, PLAN_FORMAT, cell_status, read_plan
@@ -126,11 +125,8 @@ def test_a_plan_of_the_same_inputs_is_kept_and_other_inputs_write_it_again(tmp_p
     assert len(made) == 8
 
 
-def test_the_plan_key_follows_the_configs_not_the_learners(tmp_path):
-    copies = [tmp_path / where / "srl" for where in ("a", "b")]
-    for copy in copies:
-        shutil.copytree(PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
-    package, other = copies
+def test_the_plan_key_follows_the_configs_not_the_learners(package_copies):
+    package, other = package_copies
     digest = source_hash.__wrapped__  # uncached: each call reads the files
 
     def key(folder):
