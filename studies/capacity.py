@@ -94,6 +94,7 @@ from pathlib import Path
 from srl.data import TrajectoryDataset, annotate
 from srl.data.annotate import SupervisionConfig
 from srl.pipeline.cache import git_revision
+from srl.pipeline.records import unpinned_hint
 from srl.records import RecordError, save_records
 from srl.report.capacity import (
     ALL_METHODS,
@@ -450,7 +451,8 @@ def check_dataset(
         print(
             f"capacity: {manifest_path} has content hash {content_hash[:12]}, not the "
             f"{', '.join(h[:12] for h in hashes)} of the study's earlier {task} runs: the "
-            "same generator settings, regenerated (on another machine?); both are recorded",
+            f"same generator settings, regenerated (on another machine?); both are "
+            f"recorded.{unpinned_hint(dataset)}",
             file=sys.stderr, flush=True,
         )  # fmt: skip
     entry.update(

@@ -451,7 +451,9 @@ def test_records_outlive_the_run_folder_and_a_regenerated_dataset_is_said(
     # regenerated with the same settings (another machine): said, and both hashes kept
     _manifest(tmp_path, content_hash="bbb")
     assert study.main(argv) == 0
-    assert "has content hash bbb, not the aaa" in capsys.readouterr().err
+    said = capsys.readouterr().err
+    assert "has content hash bbb, not the aaa" in said
+    assert "own arithmetic" in said  # its manifest names no pinned level
     recorded = json.loads((tmp_path / "records" / "study.json").read_text())["datasets"]["lift"]
     assert recorded["content_hashes"] == ["aaa", "bbb"] and recorded["content_hash"] == "bbb"
     # bytes the study has seen are its dataset, whatever the generator says
