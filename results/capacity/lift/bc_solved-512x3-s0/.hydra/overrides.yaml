@@ -1,0 +1,12 @@
+- agent=bc
+- train.episodes=runs/capacity/lift/solved.json
+- task=lift
+- obs=features
+- scale=cpu
+- seed=0
+- train.dataset=data/lift-features-cpu-seed0
+- agent.model.hidden_dims=[512,512,512]
+- train.eval_seed=2000
+- train.threads=1
+- train.progress=false
+- resume=true

@@ -1,0 +1,13 @@
+- agent=crr_mc
+- reward=gt
+- train.gt_dir=runs/capacity/lift/gt-dataset
+- task=lift
+- obs=features
+- scale=cpu
+- seed=0
+- train.dataset=data/lift-features-cpu-seed0
+- agent.model.hidden_dims=[512,512,512]
+- train.eval_seed=2000
+- train.threads=1
+- train.progress=false
+- resume=true
