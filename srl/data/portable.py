@@ -10,10 +10,9 @@ them reads from the environment when it first loads: :data:`PORTABLE_ENV`, set f
 processes :func:`portable_workers` starts. With it, the AVX-512 machine wrote the AVX2
 machine's bytes (``abc3695ef17a``).
 
-The pinned level is the one most x86-64 CPUs of the last decade have. A CPU below it runs
-its own best kernels (no library can be pinned above what the CPU has), and a CPU of
-another architecture is not pinned at all; :func:`arithmetic` says which held, and the
-manifest records it.
+The pinned level is the one most x86-64 CPUs of the last decade have. A CPU below it (no
+AVX2 or FMA) is not pinned and runs its own kernels, nor is a CPU of another architecture;
+:func:`arithmetic` says which held, and the manifest records it.
 """
 
 from __future__ import annotations
@@ -41,8 +40,14 @@ _NUMPY_ABOVE = ("X86_V4", "AVX512_SKX")
 _TORCH_AT_MOST = ("DEFAULT", "NO AVX", "AVX2")
 
 
-def _x86() -> bool:
-    return platform.machine().lower() in ("x86_64", "amd64")
+def _pinnable() -> bool:
+    """Whether this CPU reaches the pinned level: x86-64 with AVX2 and FMA (below it, a
+    library told to run AVX2 kernels would stop on an illegal instruction)."""
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return False
+    from numpy._core._multiarray_umath import __cpu_features__  # what the CPU has
+
+    return bool(__cpu_features__.get("AVX2") and __cpu_features__.get("FMA3"))
 
 
 @contextlib.contextmanager
@@ -53,7 +58,7 @@ def portable_workers(enabled: bool = True) -> Iterator[None]:
     This process's own libraries are already loaded and stay as they are: the arithmetic
     that makes the data has to run in those workers.
     """
-    if not (enabled and _x86()):
+    if not (enabled and _pinnable()):
         yield
         return
     saved = {key: os.environ.get(key) for key in PORTABLE_ENV}
@@ -89,7 +94,7 @@ def arithmetic(pinned: bool) -> dict:
     import torch
 
     return {
-        "pinned": LEVEL if pinned and _x86() else None,
+        "pinned": LEVEL if pinned and _pinnable() else None,
         "machine": platform.machine(),
         "cpu": _cpu_name(),
         "numpy": numpy.__version__,

@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import platform
 
 import pytest
 
 from srl.data import generate as generate_module
+from srl.data import portable
 from srl.data.generate import GenerateConfig, generate
 from srl.data.portable import LEVEL, PORTABLE_ENV, arithmetic, portable_workers, unpinned
 
-X86 = platform.machine().lower() in ("x86_64", "amd64")
+PINNABLE = portable._pinnable()  # x86-64 with AVX2 and FMA
 CFG = dict(task="lift", obs="features", episodes=2, max_steps=30, frames_per_batch=30)
 
 
@@ -31,7 +31,7 @@ def _spawned() -> tuple[dict, list]:
     return result
 
 
-@pytest.mark.skipif(not X86, reason="the pinned level is an x86-64 one")
+@pytest.mark.skipif(not PINNABLE, reason="the pinned level is x86-64 with AVX2 and FMA")
 def test_a_worker_started_in_portable_workers_loads_its_libraries_pinned(monkeypatch):
     monkeypatch.setenv("ATEN_CPU_CAPABILITY", "default")  # the user's own, restored after
     monkeypatch.delenv("OPENBLAS_CORETYPE", raising=False)
@@ -56,10 +56,19 @@ def test_a_worker_whose_libraries_are_not_pinned_refuses_to_generate(monkeypatch
 
 def test_the_manifest_records_the_arithmetic_that_made_the_data(tmp_path):
     pinned = generate(GenerateConfig(**CFG, workers=1), tmp_path / "pinned", progress=False)
-    assert pinned.arithmetic["pinned"] == (LEVEL if X86 else None)
+    assert pinned.arithmetic["pinned"] == (LEVEL if PINNABLE else None)
     own = generate(
         GenerateConfig(**CFG, workers=1, portable=False), tmp_path / "own", progress=False
     )
     assert own.arithmetic["pinned"] is None
     assert own.arithmetic["cpu"] == pinned.arithmetic["cpu"] == arithmetic(True)["cpu"]
     assert own.generator == pinned.generator  # the same settings: how is not what
+
+
+def test_a_cpu_below_the_pinned_level_is_left_to_its_own_kernels(monkeypatch):
+    # told to run AVX2 kernels, its libraries would stop on an illegal instruction
+    monkeypatch.setattr(portable, "_pinnable", lambda: False)
+    monkeypatch.delenv("ATEN_CPU_CAPABILITY", raising=False)
+    with portable_workers():
+        assert "ATEN_CPU_CAPABILITY" not in os.environ
+    assert arithmetic(True)["pinned"] is None
