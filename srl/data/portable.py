@@ -1,9 +1,9 @@
 """Portable arithmetic: the same dataset bytes from the same settings on any x86-64 CPU.
 
 numpy, torch and the BLAS libraries choose their kernels by the CPU they run on, and the
-kernels of an AVX-512 CPU can round in the last bit otherwise than an AVX2 CPU's. MuJoCo's contacts amplify such a bit
-into another trajectory within an episode, so the same generator settings gave other bytes
-on another CPU (``insertion``: ``ad1c0613c6a5`` on an AVX-512 machine against
+kernels of an AVX-512 CPU can round in the last bit otherwise than an AVX2 CPU's. MuJoCo's
+contacts amplify such a bit into another trajectory within an episode, so the same
+generator settings gave other bytes on another CPU (``insertion``: ``ad1c0613c6a5`` on an AVX-512 machine against
 ``abc3695ef17a`` on an AVX2 one; docs/results/datasets.md). Generation therefore runs its
 workers with every library pinned to the x86-64-v3 level (AVX2 and FMA), which each of
 them reads from the environment when it first loads: :data:`PORTABLE_ENV`, set for the
@@ -81,8 +81,9 @@ def unpinned() -> list[str]:
     found = []
     if any(__cpu_features__.get(name) for name in _NUMPY_ABOVE):
         found.append("numpy")
-    if torch.backends.cpu.get_cpu_capability() not in _TORCH_AT_MOST:
-        found.append(f"torch ({torch.backends.cpu.get_cpu_capability()})")
+    capability = torch.backends.cpu.get_cpu_capability()
+    if capability not in _TORCH_AT_MOST:
+        found.append(f"torch ({capability})")
     return found
 
 

@@ -33,6 +33,7 @@ import logging
 import time
 from pathlib import Path
 
+from srl.data.portable import LEVEL
 from srl.data.schema import MANIFEST
 from srl.jobs.generate import generate_config
 from srl.pipeline.cache import code_version, read_marker
@@ -222,7 +223,7 @@ def unpinned_hint(dataset: Path) -> str:
     return (
         f" {dataset} was generated with its CPU's own arithmetic (its manifest names no "
         "pinned level): generated again into another data.root by this srl, whose workers "
-        "are pinned to x86-64-v3 (generate.portable), it holds the bytes that the same "
+        f"are pinned to {LEVEL} (generate.portable), it holds the bytes that the same "
         "settings give on any x86-64 CPU with AVX2."
     )
 
