@@ -56,6 +56,10 @@ train:
   precision: ${scale.train_precision}  # the agent's nets: fp32 | bf16 autocast | auto (bf16 where native; the cpu scale)
 resume: false           # srl-train: continue from the run directory's last checkpoint
 
+# srl-reward: what every reward group shares from the scale (the rest: conf/reward/)
+reward:
+  pixel_precision: ${scale.reward_pixel_precision}  # pixel reward nets' convs: fp32 | bf16 autocast | auto (bf16 where native; the cpu scale)
+
 # `srl-demo` (what `make run` runs until the full pipeline exists): the scripted expert
 # on the composed task, its success rate, and a PNG strip of both cameras.
 demo:

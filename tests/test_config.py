@@ -104,6 +104,19 @@ def test_each_scale_says_the_agents_precision(scale, precision):
     assert validate(make([f"scale={scale}"]))["train"].precision == precision
 
 
+@pytest.mark.parametrize(
+    "scale, precision", [("tiny", "fp32"), ("quick", "fp32"), ("cpu", "auto"), ("paper", "auto")]
+)
+def test_each_scale_says_the_pixel_reward_nets_precision(scale, precision):
+    assert validate(make([f"scale={scale}"]))["reward"].pixel_precision == precision
+    # the command line's choice wins over the scale's, and a bad one is refused by name
+    chosen = validate(make([f"scale={scale}", "reward.pixel_precision=bf16"]))
+    assert chosen["reward"].pixel_precision == "bf16"
+    with pytest.raises(ConfigCompositionException) as error:
+        make([f"scale={scale}", "scale.reward_pixel_precision=fp16"])
+    assert "reward_pixel_precision" in str(error.value) + str(error.value.__cause__)
+
+
 def test_validated_options_compare_and_print_as_their_strings():
     objects = validate(make(["obs=features", "agent.loss.weight=binary"]))
     assert objects["obs"].policy == "features" and f"{objects['agent'].loss.weight}" == "binary"

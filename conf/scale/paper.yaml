@@ -17,6 +17,7 @@ train_compile: false     # untested on a GPU (no GPU here)
 train_precision: auto     # bf16 on a GPU that has it (untested here)
 reward_steps: 20000   # srl-reward: gradient steps per reward model (at most)
 reward_batch: 1024
+reward_pixel_precision: auto   # bf16 on a GPU that has it (untested here)
 episode_probability: 0.0625      # the annotators, the paper's: D_E p = 1/16,
 timestep_probability: 0.0078125  # D_0 p = 1/128,
 validation_fraction: 0.025       # V 2.5% of D

@@ -130,6 +130,8 @@ class ScaleConfig:
     # costs ~100x a feature MLP per row, so CPU scales train it on less.
     reward_pixel_steps: Optional[int] = None  # noqa: UP045 (OmegaConf reads typing.Optional)
     reward_pixel_batch: Optional[int] = None  # noqa: UP045
+    # the pixel reward nets' conv arithmetic (reward.pixel_precision): fp32 | bf16 | auto
+    reward_pixel_precision: Precision = Precision.fp32
     # How much the simulated annotators give (the supervision group reads these; the
     # paper's from a 4000-episode D; a smaller D needs more to approach its counts).
     episode_probability: float = (

@@ -20,9 +20,11 @@ from srl.data.embeddings import EmbeddedDataset
 from srl.envs.layout import PIXEL_KEYS
 from srl.jobs.embeddings import embedding_cache, encoder_hash
 from srl.jobs.train import training_device
+from srl.nets.precision import resolve_precision
 from srl.rewards import RewardRelabel, make_reward_method
 from srl.rewards.active import annotate_actively
 from srl.rewards.methods import validation_quality
+from srl.rewards.config import reads_option
 from srl.rewards.relabel import relabel_dataset
 
 log = logging.getLogger(__name__)
@@ -96,6 +98,16 @@ def reward_record(groups: dict, dataset, steps: int, batch: int) -> dict:
         "reward": {k: v for k, v in reward.items() if k not in REWARD_FREE_KEYS},
         **reward_inputs(groups),
     }  # fmt: skip
+
+
+def _precision(reward, obs: str, device) -> str | None:
+    """The arithmetic the method's nets ran in: ``reward.pixel_precision`` as this device
+    resolves it (``auto``: bf16 where native) for pixel nets, fp32 for feature MLPs,
+    ``None`` for a method that fits no net (SQIL, OT, the constant and true rewards)."""
+    fits_net = reads_option(reward.method, "pixel_precision")
+    if not fits_net or (reward.method == "gt" and not reward.learned):
+        return None
+    return resolve_precision(reward.pixel_precision, device) if obs == "pixels" else "fp32"
 
 
 def _check_cameras(dataset: TrajectoryDataset) -> None:
@@ -222,6 +234,7 @@ def run_reward(
         "models": [_model_record(report) for report in method.reports],
         "iterations": method.iteration_report(),
         "config": dataclasses.asdict(reward), **inputs,
+        "precision": _precision(reward, obs, device),
     }  # fmt: skip
     if reward.relabel:
         relabelled = relabel_dataset(

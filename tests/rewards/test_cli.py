@@ -15,6 +15,7 @@ import srl.cli.reward
 import srl.config  # noqa: F401  (registers the schemas)
 from srl.data import TrajectoryDataset
 from srl.jobs.reward import run_reward
+from srl.nets.precision import resolve_precision
 from srl.rewards import METHODS, RewardRelabel
 from tests.cli.hydra_main import run_main
 from tests.rewards.conftest import SEED
@@ -62,7 +63,9 @@ def test_every_method_runs_and_writes_its_outputs(toy_dir, tmp_path, method):
     if method == "ot":  # no net: every row relabelled from the transport's table
         assert type(transform.model).__name__ == "StepLookupReward"
         assert torch.allclose(rewards.reshape(-1), transform.model.values)
-    if method not in ("gt", "sqil", "constant", "gt_demos", "ot"):
+    netless = ("gt", "sqil", "constant", "gt_demos", "ot")
+    assert metrics["precision"] == (None if method in netless else "fp32")  # features: fp32
+    if method not in netless:
         assert type(transform.model).__name__ in ("NetReward", "MeanReward")
         assert (out / "checkpoints").is_dir() and metrics["models"]
 
@@ -83,22 +86,27 @@ def test_wrong_obs_for_the_dataset_names_the_keys(toy_dir, tmp_path):
         run_reward(cfg, tmp_path)
 
 
-def test_a_pixel_reward_from_the_cli(tmp_path):
+@pytest.mark.parametrize("precision", [None, "auto"])
+def test_a_pixel_reward_from_the_cli(tmp_path, precision):
     from tests.rewards.conftest import EPISODES
     from tests.rewards.toy import write_toy_dataset
 
     pix = write_toy_dataset(tmp_path / "data" / "pix", EPISODES, pixels=True)
     args = overrides(pix, "tgr", "episode") + [
         "obs=pixels", "reward.pixel_channels=4", "reward.hidden_dims=[8]", "reward.relabel=false",
-    ]  # fmt: skip
+    ] + ([f"reward.pixel_precision={precision}"] if precision else [])  # fmt: skip
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("config", overrides=args)
     metrics = run_reward(cfg, tmp_path / "run")
     assert metrics["obs"] == "pixels" and 0.0 <= metrics["quality"]["auc_pr"] <= 1.0
+    # the tiny scale's fp32, or auto as this CPU resolves it (the nets ran in it)
+    assert metrics["precision"] == resolve_precision(precision or "fp32")
+    assert metrics["config"]["pixel_precision"] == (precision or "fp32")
     model = RewardRelabel.load(
         tmp_path / "run" / "reward=tgr,supervision=episode,budget=1" / "reward_model.pt"
     ).model
     assert model.obs == "pixels" and ("next", "pixels_hand") in model.in_keys
+    assert model.head.encoder.precision == metrics["precision"]  # and relabels in it
 
 
 def srl_reward(monkeypatch, toy_dir, run_dir, *extra: str) -> int:
