@@ -29,6 +29,7 @@ __all__ = [
     "RECORD_PATTERNS",
     "RecordError",
     "git_revision",
+    "read_json_object",
     "read_records",
     "record_files",
     "save_records",
@@ -150,15 +151,23 @@ def save_records(run_dir: str | Path, dest: str | Path) -> list[Path]:
     return written
 
 
+def read_json_object(path: str | Path) -> dict | None:
+    """The JSON object in ``path``, or ``None`` when it is missing, unreadable, not JSON or
+    not an object: for the readers that only summarise (a report line, a hint in an error
+    message), where a damaged file is reported by whoever opens it for its contents."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
 def read_records(root: str | Path) -> list[tuple[Path, dict]]:
     """Every readable ``record.json`` under ``root`` with its contents, in path order; a
     damaged one is left out here (whoever reads that cell's record says so)."""
     records = []
     for path in sorted(Path(root).rglob(COMPLETE)):
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, ValueError):
-            continue
-        if isinstance(record, dict):
+        record = read_json_object(path)
+        if record is not None:
             records.append((path, record))
     return records

@@ -80,3 +80,18 @@ def test_a_frozen_copy_made_by_git_archive_names_its_commit(tmp_path):
     (tmp_path / "plain" / "_revision.txt").write_text("$Format:%h$\n")  # not substituted
     assert git_revision(tmp_path / "plain") is None  # (cached per folder: another one)
     assert git_revision(tmp_path) is None  # no file at all
+
+
+def test_the_lenient_reader_gives_an_object_or_none(tmp_path):
+    from srl.records import read_json_object, read_records
+
+    cases = {"ok.json": '{"a": 1}', "list.json": "[1]", "bad.json": "{not json", "empty.json": ""}
+    for name, text in cases.items():
+        (tmp_path / name).write_text(text)
+    assert read_json_object(tmp_path / "ok.json") == {"a": 1}
+    for name in ("list.json", "bad.json", "empty.json", "absent.json"):
+        assert read_json_object(tmp_path / name) is None, name
+    for name, text in (("a", '{"key": "x"}'), ("b", "[]"), ("c", "{")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "record.json").write_text(text)
+    assert read_records(tmp_path) == [(tmp_path / "a" / "record.json", {"key": "x"})]

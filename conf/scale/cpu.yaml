@@ -19,7 +19,7 @@ reward_steps: 3000    # srl-reward: gradient steps per reward model (at most)
 reward_batch: 256
 reward_pixel_steps: 1500   # pixel reward nets (conv, ~100x a feature MLP per row): less
 reward_pixel_batch: 64     # (5-9 min per model here with other jobs: docs/results/rewards.md)
-reward_pixel_precision: auto   # bf16 where the CPU has it natively, else fp32: 2.0x the training steps/s and 2.1x the relabelling rows/s of fp32 on an AVX512-BF16 EPYC (docs/results/rewards.md)
+reward_pixel_precision: auto   # bf16 where the CPU has it natively, else fp32: 2.5x the training steps/s, 1.9x the scoring rows/s of fp32 on an AVX512-BF16 EPYC (docs/rewards.md)
 # The annotators (the supervision group reads these). The paper drew 181-371 demonstrations,
 # 16-47 timestep-annotated episodes and a V of 59-101 episodes from a 4000-episode D; its
 # p = 1/16, 1/128 and 2.5% give 15, 2 and 12 on this 500-episode D. Raised so the counts

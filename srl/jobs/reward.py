@@ -23,8 +23,8 @@ from srl.jobs.train import training_device
 from srl.nets.precision import resolve_precision
 from srl.rewards import RewardRelabel, make_reward_method
 from srl.rewards.active import annotate_actively
-from srl.rewards.methods import validation_quality
 from srl.rewards.config import reads_option
+from srl.rewards.methods import validation_quality
 from srl.rewards.relabel import relabel_dataset
 
 log = logging.getLogger(__name__)

@@ -37,7 +37,7 @@ from srl.data.portable import LEVEL
 from srl.data.schema import MANIFEST
 from srl.jobs.generate import generate_config
 from srl.pipeline.cache import code_version, read_marker
-from srl.records import COMPLETE, read_records, save_records, write_record
+from srl.records import COMPLETE, read_json_object, read_records, save_records, write_record
 from srl.report.results import ResultError, load_result
 
 log = logging.getLogger(__name__)
@@ -214,11 +214,11 @@ def check_dataset(records: str | Path, job) -> None:
 def unpinned_hint(dataset: Path) -> str:
     """What to add to a refusal when ``dataset`` was generated with its CPU's own arithmetic
     (a manifest without a pinned level, :mod:`srl.data.portable`), else ``""``."""
-    try:
-        arithmetic = json.loads((Path(dataset) / MANIFEST).read_text()).get("arithmetic") or {}
-    except (OSError, ValueError, AttributeError):
+    manifest = read_json_object(Path(dataset) / MANIFEST)
+    if manifest is None:
         return ""
-    if arithmetic.get("pinned"):
+    arithmetic = manifest.get("arithmetic") or {}  # an older srl's manifest: none
+    if not isinstance(arithmetic, dict) or arithmetic.get("pinned"):
         return ""
     return (
         f" {dataset} was generated with its CPU's own arithmetic (its manifest names no "

@@ -9,7 +9,7 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from srl.records import COMPLETE, read_records
+from srl.records import COMPLETE, read_json_object, read_records
 from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_table
 from srl.report.figures import (
     METRIC_LABELS,
@@ -380,7 +380,45 @@ def provenance(root: Path) -> str:
             )
             + "."
         )
-    return text
+    return text + arithmetic_text(root)
+
+
+def _reward_precision(metrics: dict) -> str | None:
+    """What a recorded reward's nets ran in: ``metrics.json``'s ``precision``; for a run
+    made before srl wrote it, a pixel net's ``reward.pixel_precision`` (``auto``: not
+    known); ``None`` for a method that fit no net (no ``models``) or a features MLP."""
+    if metrics.get("obs") != "pixels":
+        return None
+    if "precision" in metrics:  # None: a method that fit no net
+        return metrics["precision"]
+    if not metrics.get("models"):
+        return None
+    chosen = (metrics.get("config") or {}).get("pixel_precision", "fp32")
+    return "unrecorded (auto)" if chosen == "auto" else chosen
+
+
+def arithmetic_text(root: Path) -> str:
+    """`` Arithmetic (precision: records): ...``: the precision the recorded methods' nets
+    ran in (``train/summary.json``'s and, for pixel reward nets, ``reward/metrics.json``'s),
+    counted over the records under ``root``; ``""`` without any. ``auto`` resolves per
+    machine (bf16 where the CPU has native bfloat16), so one study's records may hold both:
+    srl-train's and srl-reward's docs give the measurements that they score alike."""
+    counts: dict[str, dict[str, int]] = {"policies": {}, "pixel reward nets": {}}
+    for path, _ in read_records(root):
+        summary = read_json_object(path.parent / "train" / "summary.json")
+        metrics = read_json_object(path.parent / "reward" / "metrics.json") or {}
+        for kind, value in (
+            ("policies", None if summary is None else summary.get("precision", "unrecorded")),
+            ("pixel reward nets", _reward_precision(metrics)),
+        ):
+            if isinstance(value, str):
+                counts[kind][value] = counts[kind].get(value, 0) + 1
+    parts = [
+        f"{kind} " + ", ".join(f"{value}: {n}" for value, n in sorted(by.items()))
+        for kind, by in counts.items()
+        if by
+    ]
+    return f" Arithmetic (precision: records): {'; '.join(parts)}." if parts else ""
 
 
 def incomplete_text(incomplete: Sequence[Incomplete]) -> str:

@@ -285,6 +285,8 @@ def test_a_refusal_says_when_the_dataset_was_made_with_its_cpus_own_arithmetic(t
         hint = unpinned_hint(tmp_path)
         assert bool(hint) is said and (not said or "generate.portable" in hint), arithmetic
     assert unpinned_hint(tmp_path / "absent") == ""
+    (tmp_path / "manifest.json").write_text("{not json")  # refused where it is opened
+    assert unpinned_hint(tmp_path) == ""
 
 
 def test_records_in_a_file_are_refused_before_any_compute(data_root, tmp_path):

@@ -407,3 +407,37 @@ def test_curves_say_they_are_training_evaluations_where_finals_are_report_ones(t
     assert phrase not in plain
     curves = reported.split("## Training curves")[1].split("\n## ")[0]
     assert phrase in curves and "50 episodes of env seed 3000" in reported
+
+
+def test_the_report_counts_the_precision_its_records_ran_in(tmp_path):
+    from srl.report.build import arithmetic_text, provenance
+
+    assert arithmetic_text(tmp_path) == ""
+    cells = {  # name: (train summary, reward metrics)
+        "gt-s0": ({"precision": "bf16"}, None),
+        "gt-s1": ({"precision": "fp32"}, None),
+        "tgr-s0": ({"precision": "bf16"}, {"obs": "pixels", "precision": "bf16", "models": [{}]}),
+        # made before metrics.json said it: the config's choice, or unknown for auto
+        "tgr-s1": ({}, {"obs": "pixels", "models": [{}], "config": {"pixel_precision": "fp32"}}),
+        "tgr-s2": ({"precision": "bf16"},
+                   {"obs": "pixels", "models": [{}], "config": {"pixel_precision": "auto"}}),
+        "sqil-s0": ({"precision": "bf16"}, {"obs": "pixels", "precision": None, "models": []}),
+        "oril-f": ({"precision": "bf16"}, {"obs": "features", "precision": "fp32"}),
+        "damaged": (None, None),
+    }  # fmt: skip
+    for name, (summary, metrics) in cells.items():
+        folder = tmp_path / name
+        (folder / "train").mkdir(parents=True)
+        (folder / "record.json").write_text("{}")
+        (folder / "train" / "summary.json").write_text(
+            "{not json" if summary is None else json.dumps(summary)
+        )
+        if metrics is not None:
+            (folder / "reward").mkdir()
+            (folder / "reward" / "metrics.json").write_text(json.dumps(metrics))
+    text = arithmetic_text(tmp_path)
+    assert text == (
+        " Arithmetic (precision: records): policies bf16: 5, fp32: 1, unrecorded: 1; "
+        "pixel reward nets bf16: 1, fp32: 1, unrecorded (auto): 1."
+    )
+    assert provenance(tmp_path).endswith(text)
