@@ -36,6 +36,7 @@ __all__ = [
     "autocast",
     "check_precision",
     "native_bf16",
+    "native_precision",
     "precision_of",
     "resolve_precision",
 ]
@@ -128,6 +129,37 @@ class PrecisionMLP(nn.Sequential):
         return f"precision={self.precision}"
 
 
+def _nets(modules: Iterable[nn.Module]) -> list[nn.Module]:
+    """Every srl net inside ``modules``: each submodule whose ``precision`` is one of
+    :data:`PRECISIONS`."""
+    return [
+        m for module in modules for m in module.modules()
+        if isinstance(getattr(m, "precision", None), str) and m.precision in PRECISIONS
+    ]  # fmt: skip
+
+
+def native_precision(module: nn.Module, device: str | torch.device = "cpu") -> bool:
+    """Makes ``module``'s bf16 nets run in fp32 where ``device`` has no native bfloat16
+    (:func:`native_bf16`), as ``auto`` would have chosen there: a net trained in bf16 on
+    one machine and loaded on one where bf16 is emulated (many times slower than fp32)
+    then scores at fp32's speed, its float32 weights unchanged. Returns whether any net
+    changed; elsewhere ``module`` is left as it is.
+
+    Examples:
+        >>> net = PrecisionMLP(nn.Linear(2, 2), precision="bf16")
+        >>> native_precision(net, "cpu") == (not native_bf16("cpu"))
+        True
+        >>> net.precision == ("bf16" if native_bf16("cpu") else "fp32")
+        True
+    """
+    if native_bf16(device):
+        return False
+    changed = [m for m in _nets([module]) if m.precision == "bf16"]
+    for m in changed:
+        m.precision = "fp32"
+    return bool(changed)
+
+
 @contextlib.contextmanager
 def precision_of(modules: Iterable[nn.Module], precision: Precision) -> Iterator[None]:
     """Runs every srl net inside ``modules`` (each submodule with a ``precision``) in
@@ -146,10 +178,7 @@ def precision_of(modules: Iterable[nn.Module], precision: Precision) -> Iterator
         'bf16'
     """
     check_precision(precision)
-    nets = [
-        m for module in modules for m in module.modules()
-        if isinstance(getattr(m, "precision", None), str) and m.precision in PRECISIONS
-    ]  # fmt: skip
+    nets = _nets(modules)
     saved = [m.precision for m in nets]
     for m in nets:
         m.precision = precision

@@ -6,6 +6,7 @@ constructor settings, and loads back with weights-only ``torch.load``.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 from typing import ClassVar
@@ -14,6 +15,7 @@ import torch
 from tensordict import NestedKey, TensorDictBase
 from torch import Tensor, nn
 
+from srl.nets.precision import native_precision
 from srl.rewards.nets import RewardHead, input_keys
 
 FORMAT = "srl.reward_model/1"
@@ -22,6 +24,7 @@ FORMAT = "srl.reward_model/1"
 #: scored 1.7x fewer frames/s on a 2-core EPYC (``benchmarks/relabel_throughput.py``).
 PIXEL_CPU_CHUNK = 128
 _REGISTRY: dict[str, type[RewardModel]] = {}
+log = logging.getLogger(__name__)
 
 __all__ = [
     "DemoLookupReward",
@@ -132,11 +135,19 @@ def build_reward_model(kind: str, config: dict) -> RewardModel:
     return _REGISTRY[kind](**config)
 
 
-def reward_model_from_dict(data: dict) -> RewardModel:
+def reward_model_from_dict(data: dict, device: str | torch.device = "cpu") -> RewardModel:
+    """The model ``data`` (:meth:`RewardModel.to_dict`) holds, for ``device``: a pixel net
+    trained in bf16 scores in fp32 where ``device`` has no native bfloat16
+    (:func:`~srl.nets.precision.native_precision`, logged), as ``auto`` chooses there."""
     if data.get("format") != FORMAT:
         raise ValueError(f"not an srl reward model (format {data.get('format')!r}).")
     model = build_reward_model(data["kind"], data["config"])
     model.load_state_dict(data["state_dict"])
+    if native_precision(model, device):
+        log.warning(
+            "%s reward model: trained in bf16; %s has no native bfloat16 (emulated, many "
+            "times slower), so it scores in fp32", data["kind"], device,
+        )  # fmt: skip
     return model.eval()
 
 
@@ -146,7 +157,7 @@ def load_reward_model(path: str | Path, *, map_location: str | torch.device = "c
     data = torch.load(path, map_location=map_location, weights_only=True)
     if isinstance(data, dict) and isinstance(data.get("model"), dict) and "format" in data:
         data = data["model"]  # a RewardRelabel file: its settings, then the model
-    return reward_model_from_dict(data)
+    return reward_model_from_dict(data, map_location)
 
 
 class NetReward(RewardModel):

@@ -203,13 +203,15 @@ class RewardRelabel(Transform):
     ) -> RewardRelabel:
         """Loads a saved transform, or a bare saved reward model, with weights-only ``torch.load``.
 
-        ``overrides`` (``threshold=...`` etc.) replace the saved settings.
+        ``overrides`` (``threshold=...`` etc.) replace the saved settings. A pixel net
+        trained in bf16 scores in fp32 on a ``map_location`` without native bfloat16
+        (:func:`~srl.rewards.models.reward_model_from_dict`).
         """
         data = torch.load(path, map_location=map_location, weights_only=True)
         if data.get("format") == FORMAT:
             settings = {k: data[k] for k in ("threshold", "original_key", "reward_key")}
-            model = reward_model_from_dict(data["model"])
+            model = reward_model_from_dict(data["model"], map_location)
         else:
-            settings, model = {}, reward_model_from_dict(data)
+            settings, model = {}, reward_model_from_dict(data, map_location)
         settings.update(overrides)
         return cls(model, **settings)

@@ -169,6 +169,31 @@ def test_save_and_load_with_weights_only(tmp_path, kind):
     )
 
 
+@pytest.mark.parametrize("native", [True, False])
+def test_a_bf16_pixel_net_scores_in_fp32_where_bf16_is_not_native(
+    tmp_path, monkeypatch, caplog, native
+):
+    import srl.nets.precision
+
+    torch.manual_seed(0)
+    model = MeanReward([NetReward("pixels", channels=4, hidden_dims=[8], precision="bf16")])
+    RewardRelabel(model).save(tmp_path / "t.pt")
+    monkeypatch.setattr(srl.nets.precision, "native_bf16", lambda device="cpu": native)
+    nets = lambda m: [
+        x.precision for x in m.modules() if isinstance(getattr(x, "precision", None), str)
+    ]
+    for loaded in (
+        RewardRelabel.load(tmp_path / "t.pt").model,
+        load_reward_model(tmp_path / "t.pt"),
+    ):
+        # the conv trunk, its projection and the proprio MLP in bf16; the head's MLP fp32
+        assert nets(loaded) == ["bf16" if native else "fp32"] * 3 + ["fp32"]
+        assert loaded.to_dict()["config"] == model.to_dict()["config"]  # trained in bf16
+    warned = "trained in bf16; cpu has no native bfloat16" in caplog.text
+    assert warned is not native
+    assert nets(model) == ["bf16"] * 3 + ["fp32"]  # the model saved is left as it was
+
+
 def test_wrong_keys_or_shapes_name_the_expected_keys():
     t = RewardRelabel(net())
     data = transitions()
