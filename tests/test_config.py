@@ -117,6 +117,20 @@ def test_each_scale_says_the_pixel_reward_nets_precision(scale, precision):
     assert "reward_pixel_precision" in str(error.value) + str(error.value.__cause__)
 
 
+def test_the_pixel_precision_keys_only_the_methods_that_fit_a_net():
+    from srl.rewards import METHODS, RewardConfig
+
+    fit = {m for m in METHODS if RewardConfig(method=m).reads("pixel_precision")}
+    assert set(METHODS) - fit == {"sqil", "ot", "gt", "gt_demos", "constant"}
+    for method in METHODS:
+        for choice in ("auto", "bf16", "fp32"):
+            record = RewardConfig(method=method, pixel_precision=choice).record()
+            # the others keep the records made before the cpu scale's default became auto
+            assert record["pixel_precision"] == (choice if method in fit else "fp32")
+    learned = RewardConfig(method="gt", learned=True, pixel_precision="auto").record()
+    assert learned["pixel_precision"] == "auto"  # a learned GT classifier fits a net
+
+
 def test_validated_options_compare_and_print_as_their_strings():
     objects = validate(make(["obs=features", "agent.loss.weight=binary"]))
     assert objects["obs"].policy == "features" and f"{objects['agent'].loss.weight}" == "binary"

@@ -23,7 +23,6 @@ from srl.jobs.train import training_device
 from srl.nets.precision import resolve_precision
 from srl.rewards import RewardRelabel, make_reward_method
 from srl.rewards.active import annotate_actively
-from srl.rewards.config import reads_option
 from srl.rewards.methods import validation_quality
 from srl.rewards.relabel import relabel_dataset
 
@@ -104,8 +103,7 @@ def _precision(reward, obs: str, device) -> str | None:
     """The arithmetic the method's nets ran in: ``reward.pixel_precision`` as this device
     resolves it (``auto``: bf16 where native) for pixel nets, fp32 for feature MLPs,
     ``None`` for a method that fits no net (SQIL, OT, the constant and true rewards)."""
-    fits_net = reads_option(reward.method, "pixel_precision")
-    if not fits_net or (reward.method == "gt" and not reward.learned):
+    if not reward.reads("pixel_precision"):
         return None
     return resolve_precision(reward.pixel_precision, device) if obs == "pixels" else "fp32"
 

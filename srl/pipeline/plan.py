@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -12,16 +13,55 @@ from srl.config import CONF_DIR
 from srl.pipeline.cache import PACKAGE_DIR, source_hash
 from srl.report.plan import PLAN, PLAN_FORMAT, PlannedCell, plan_cells
 
-__all__ = ["composing_hash", "experiment_cells", "write_plan"]
+__all__ = ["KEYING_MODULES", "composing_hash", "experiment_cells", "planned_keys", "write_plan"]
+
+log = logging.getLogger(__name__)
+
+
+#: The modules, besides ``srl/config``, whose code decides a planned method's record key
+#: (:func:`srl.pipeline.records.cell_key`: the stages' configs and what they read).
+KEYING_MODULES = (
+    "pipeline/plan.py", "pipeline/records.py", "pipeline/stages.py", "pipeline/run.py",
+    "jobs/generate.py", "jobs/reward.py", "jobs/train.py", "rewards/config.py",
+)  # fmt: skip
 
 
 def composes(path: Path) -> bool:
-    """Whether a package file (its path under ``srl/``) decides how a plan composes: the
-    configs, their schemas and resolvers (``srl/config``) and this module."""
+    """Whether a package file (its path under ``srl/``) decides how a plan composes or what
+    its record keys are: the configs, their schemas and resolvers (``srl/config``), this
+    module and :data:`KEYING_MODULES`."""
     return path.suffix == ".yaml" or (
-        path.suffix == ".py"
-        and (path.parts[0] == "config" or path.as_posix() == "pipeline/plan.py")
+        path.suffix == ".py" and (path.parts[0] == "config" or path.as_posix() in KEYING_MODULES)
     )
+
+
+def planned_keys(cfg, overrides: Sequence[str]) -> dict[str, str]:
+    """The record key (:func:`~srl.pipeline.records.cell_key`) of each method of the job
+    ``cfg`` composes (``overrides``: its command line), as the configs give it now, by the
+    method's folder in the job (``"gt"``, or a selection's picks: ``"tgr/best-auc_pr"``):
+    a record made with other settings than these is run again, and its new record replaces
+    it. A method whose key only a run can compute (one that reads a file not made yet) is
+    left out, said in the log."""
+    from srl.config import job_methods, validate
+    from srl.jobs.generate import dataset_path
+    from srl.pipeline.records import cell_key
+    from srl.pipeline.run import compose_method, selection_runs
+    from srl.pipeline.stages import Job, MethodRun
+
+    groups = validate(cfg)
+    select = groups["pipeline"].select
+    methods = job_methods(groups["pipeline"].methods, groups["reward"].method, groups["agent"].name)
+    job = Job(cfg=cfg, dir=Path("job"), dataset=dataset_path(cfg))  # labels: under job.dir
+    keys = {}
+    for method in methods:
+        try:
+            method_cfg = compose_method(cfg, list(overrides), method, config_name="pipeline")
+            run = MethodRun(method, method_cfg, job.dir / method, job)
+            targets = selection_runs(run, select)[1] if select.selects(method) else [run]
+            keys.update({target.label: cell_key(target)[0] for target in targets})
+        except (OSError, ValueError) as error:
+            log.info("%s: no planned key for %s (%s)", overrides, method, error)
+    return keys
 
 
 def composing_hash(package_dir: Path = PACKAGE_DIR) -> str:
@@ -65,7 +105,8 @@ def experiment_cells(experiment: str, overrides: Sequence[str] = ()) -> list[Pla
                 HydraConfig.instance().set_config(job)
                 cells.append(
                     PlannedCell(experiment, tuple(point), str(job.run_name),
-                                tuple(str(job.run_methods).split("+")))
+                                tuple(str(job.run_methods).split("+")),
+                                planned_keys(job, [*base, *point]))
                 )  # fmt: skip
     finally:
         HydraConfig.instance().cfg = None
@@ -99,7 +140,7 @@ def write_plan(
         "format": PLAN_FORMAT, "key": key, "figure": figure, "experiments": list(experiments),
         "overrides": list(overrides),
         "cells": [{"experiment": c.experiment, "overrides": list(c.overrides), "job": c.job,
-                   "methods": list(c.methods)} for c in cells],
+                   "methods": list(c.methods), "keys": dict(c.keys)} for c in cells],
     }  # fmt: skip
     tmp = folder / f".{PLAN}.tmp"
     tmp.write_text(json.dumps(data, indent=1))

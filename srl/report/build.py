@@ -299,18 +299,20 @@ def plan_lines(root: Path) -> list[str]:
         return []
     seeds = sorted({c.value("seed") or "" for c in cells}, key=lambda v: (len(v), v))
     rows: dict[tuple[str, str], dict[str, str]] = {}
-    counts = {"done": 0, "in part": 0, "failed": 0, "not run": 0}
+    counts = {"done": 0, "in part": 0, "other settings": 0, "failed": 0, "not run": 0}
     for cell in cells:
         values = []
         for status, path in cell_status(root, cell).values():
             counts[status] += 1
-            if status in ("done", "in part"):
+            if status in ("done", "in part", "other settings"):
                 try:
                     value = f"{load_result(path).final['success_rate']:.0%}"
                 except (ResultError, KeyError, TypeError):
                     value = "unreadable"
                 if status == "in part":
                     value += f" (in part: {', '.join(recorded_picks(path.parent.parent))} picks)"
+                if status == "other settings":
+                    value += " (other settings)"
                 values.append(value)
             else:
                 values.append(status)
@@ -321,6 +323,13 @@ def plan_lines(root: Path) -> list[str]:
     lines = [
         f"{counts['done']} of the plan's {total} method runs are recorded, "
         + (f"{counts['in part']} in part, " if counts["in part"] else "")
+        + (
+            f"{counts['other settings']} recorded with other settings than the plan's now "
+            "(the configs changed since: the pipeline runs them again, and their new records "
+            "replace these), "
+            if counts["other settings"]
+            else ""
+        )
         + f"{counts['failed']} failed, {counts['not run']} not recorded yet: not started, or "
         f"running (`{PLAN}`, written by srl-study: every cell of the figure's sweeps). Each "
         "cell is its final success rate on the report episodes; a selection's is its AUC-PR "

@@ -12,11 +12,11 @@ of a study that has not finished says which cells it lacks.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from srl.records import COMPLETE
+from srl.records import COMPLETE, read_json_object
 from srl.report.results import ResultError
 
 PLAN = "plan.json"
@@ -36,12 +36,15 @@ __all__ = [
 @dataclass(frozen=True)
 class PlannedCell:
     """One job of a sweep: its experiment, the sweep's values for it (``key=value``), its
-    folder name and the methods it runs."""
+    folder name, the methods it runs and, by method folder (``"gt"``,
+    ``"tgr/best-auc_pr"``), the record key each has as the configs give it now (empty in
+    a plan written before srl kept them)."""
 
     experiment: str
     overrides: tuple[str, ...]
     job: str
     methods: tuple[str, ...]
+    keys: dict[str, str] = field(default_factory=dict, compare=False, hash=False)
 
     def value(self, key: str) -> str | None:
         """The sweep's value of ``key`` for this cell (``None``: not swept)."""
@@ -77,10 +80,15 @@ def plan_cells(data: Any, path: Path) -> list[PlannedCell]:
     try:
         if data.get("format") != PLAN_FORMAT:
             raise ValueError(f"format {data.get('format')!r}, not {PLAN_FORMAT!r}")
-        return [
-            PlannedCell(c["experiment"], tuple(c["overrides"]), c["job"], tuple(c["methods"]))
+        cells = [
+            PlannedCell(c["experiment"], tuple(c["overrides"]), c["job"], tuple(c["methods"]),
+                        dict(c.get("keys") or {}))
             for c in data["cells"]
-        ]
+        ]  # fmt: skip
+        for cell in cells:
+            if not all(isinstance(v, str) for v in [*cell.keys, *cell.keys.values()]):
+                raise ValueError(f"{cell.job}: its keys are not strings")
+        return cells
     except (ValueError, KeyError, TypeError, AttributeError) as error:
         raise _not_a_plan(path, error) from None
 
@@ -105,20 +113,34 @@ def _all_picks(folder: Path) -> set[str] | None:
     return None
 
 
+def _other_settings(records: Path, cell: PlannedCell, target: str) -> bool:
+    """Whether ``target``'s record (``"gt"``, ``"tgr/best-auc_pr"``) holds another key than
+    the plan's: made with settings the configs no longer give (``False`` where the plan
+    has no key for it, or the record cannot be read)."""
+    planned = cell.keys.get(target)
+    record = read_json_object(Path(records) / cell.job / target / COMPLETE)
+    return planned is not None and record is not None and record.get("key") != planned
+
+
 def cell_status(records: Path, cell: PlannedCell) -> dict[str, tuple[str, Path | None]]:
     """Each method of ``cell``: ``("done", its result.json)`` when recorded (a selection:
     every pick, and the path is its AUC-PR pick's), ``("in part", a recorded pick's
     result.json)`` for a selection some of whose picks are recorded (the AUC-PR pick's where
-    it is one of them), ``("failed", error.txt)``, or ``("not run", None)``."""
+    it is one of them), ``("other settings", result.json)`` when a record's key is not the
+    plan's (the configs changed since: the pipeline runs it again and its new record
+    replaces this one), ``("failed", error.txt)``, or ``("not run", None)``."""
     out = {}
     for method in cell.methods:
         folder = Path(records) / cell.job / method
         if (folder / COMPLETE).is_file():
-            out[method] = ("done", folder / "result.json")
+            stale = _other_settings(records, cell, method)
+            out[method] = ("other settings" if stale else "done", folder / "result.json")
         elif recorded := recorded_picks(folder):
             wanted = _all_picks(folder)
             status = "done" if wanted is None or wanted <= set(recorded) else "in part"
             shown = "auc_pr" if "auc_pr" in recorded else recorded[0]
+            if any(_other_settings(records, cell, f"{method}/best-{m}") for m in recorded):
+                status = "other settings"
             out[method] = (status, folder / f"best-{shown}" / "result.json")
         elif errors := sorted(folder.rglob("error.txt")):
             out[method] = ("failed", errors[0])

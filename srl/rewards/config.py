@@ -50,6 +50,7 @@ __all__ = [
     "NET_OPTIONS",
     "OT_INPUTS",
     "RECORDED_FROM",
+    "UNREAD_RECORDED_AS",
     "REGULARIZERS",
     "T0_MODES",
     "RewardConfig",
@@ -100,6 +101,10 @@ METHOD_OPTIONS: dict[str, tuple[str, ...]] = {
 #: every earlier record meant: :meth:`RewardConfig.record` leaves such an option out while
 #: it holds that value, so the records made before it still match.
 RECORDED_FROM: dict[str, object] = {"ot_input": "features"}
+#: Options whose default changed for the methods that read them: a method that does not
+#: read one (:meth:`RewardConfig.reads`) records it at the value every record made before
+#: the change holds, so that the change runs again only the methods it concerns.
+UNREAD_RECORDED_AS: dict[str, object] = {"pixel_precision": "fp32"}
 
 
 def reads_option(method: str, option: str) -> bool:
@@ -294,10 +299,27 @@ class RewardConfig:
         cache of ``obs.encoder``'s embeddings (:func:`srl.jobs.reward.run_reward`)."""
         return self.method == "ot" and self.ot_input == "embedding"
 
+    def reads(self, option: str) -> bool:
+        """Whether this reward reads ``reward.<option>`` (:func:`reads_option`; ``gt``
+        reads the net options only when ``learned``).
+
+        Examples:
+            >>> RewardConfig(method="tgr").reads("pixel_precision")
+            True
+            >>> RewardConfig(method="gt").reads("pixel_precision")
+            False
+            >>> RewardConfig(method="gt", learned=True).reads("pixel_precision")
+            True
+        """
+        if self.method == "gt" and not self.learned and option in NET_OPTIONS:
+            return False
+        return reads_option(self.method, option)
+
     def record(self) -> dict:
         """Every option, JSON-ready, as a run's record and the pipeline's reward-stage key
         hold them: those of :data:`RECORDED_FROM` only where they depart from the value
-        that the records made before them meant.
+        that the records made before them meant, and those of :data:`UNREAD_RECORDED_AS`
+        at that value for a method that does not read them.
 
         Examples:
             >>> "ot_input" in RewardConfig(method="ot").record()
@@ -305,7 +327,11 @@ class RewardConfig:
             >>> RewardConfig(method="ot", ot_input="embedding").record()["ot_input"]
             'embedding'
         """
-        return {
+        options = {
             k: v for k, v in dataclasses.asdict(self).items()
             if k not in RECORDED_FROM or v != RECORDED_FROM[k]
         }  # fmt: skip
+        for option, value in UNREAD_RECORDED_AS.items():
+            if not self.reads(option):
+                options[option] = value
+        return options

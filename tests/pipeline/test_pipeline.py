@@ -14,6 +14,7 @@ import pytest
 import torch
 
 from srl.pipeline import PipelineError, run_pipeline
+from srl.pipeline.plan import planned_keys
 from srl.report import build_report, find_incomplete, load_result
 from tests.pipeline.conftest import make, tiny
 
@@ -230,13 +231,21 @@ def test_report_evaluation_and_records_of_a_cell_on_a_fresh_machine(data_root, t
     )
     on_records = build_report(records, tmp_path / "report")  # the records alone
     assert on_records["n_runs"] == 2 and "| train |" in on_records["report_md"].read_text()
+    # the study's plan keys each method as the pipeline keys its record
+    keys = lambda: {m: json.loads((records / "job" / m / "record.json").read_text())["key"]
+                    for m in ("gt", "bc")}  # fmt: skip
+    recorded = keys()
+    assert planned_keys(make(overrides), overrides) == recorded
     # other settings: the cell runs again (here only its evaluation), its record replaced
     caplog.set_level("WARNING")
     changed = overrides[:-1] + ["pipeline.report_episodes=1"]
+    planned = planned_keys(make(changed), changed)
+    assert planned["gt"] != recorded["gt"] and planned["bc"] != recorded["bc"]
     out = run(changed, tmp_path / "first" / "job")
     assert "gt:evaluate" in out["ran"] and "gt:train" not in out["ran"]
     assert "recorded with other settings" in caplog.text
     assert load_result(records / "job" / "gt" / "result.json").report["episodes"] == 1
+    assert keys() == planned
 
 
 def test_records_made_on_other_data_refuse_the_job_before_any_method_runs(data_root, tmp_path):

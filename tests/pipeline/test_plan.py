@@ -27,6 +27,9 @@ def test_the_plan_is_the_whole_sweep_named_as_the_records_are():
         "task=box,obs=both,method=gt,agent=crr,supervision=episode,budget=1,scale=cpu,seed=0"
     )
     assert first.methods == ("gt",) and first.value("seed") == "0"
+    # each method's record key as the configs give it now; seeds are other cells
+    assert set(first.keys) == {"gt"} and len(first.keys["gt"]) == 64
+    assert len({c.keys["gt"] for c in cells}) == len(cells)
 
 
 def _plan(root: Path, jobs: list[tuple[str, str, str]]) -> None:
@@ -90,6 +93,47 @@ def test_the_report_lists_every_planned_cell_done_failed_or_not_yet(tmp_path):
     assert cell_status(root, cells[-1])["tgr"] == ("done", pick / "result.json")
 
 
+def test_a_record_of_other_settings_than_the_plans_is_shown_as_such(tmp_path):
+    root = tmp_path / "fig3"
+    _plan(root, [("gt-0", "gt", "0"), ("gt-1", "gt", "1"), ("tgr-0", "tgr", "0")])
+    data = json.loads((root / PLAN).read_text())
+    keys = [
+        {"gt": "a" * 64},
+        {"gt": "b" * 64},
+        {f"tgr/best-{m}": m * 4 for m in ("auc_pr", "f_score")},
+    ]
+    for cell, planned in zip(data["cells"], keys):
+        cell["keys"] = planned
+    (root / PLAN).write_text(json.dumps(data))
+    records = {"gt-0/gt": "a" * 64, "gt-1/gt": "c" * 64,  # the configs changed since
+               "tgr-0/tgr/best-auc_pr": "auc_pr" * 4, "tgr-0/tgr/best-f_score": "old"}  # fmt: skip
+    for folder, key in records.items():
+        (root / folder).mkdir(parents=True)
+        method = folder.split("/")[1]
+        written = result(method=method, final_success=0.5)
+        (root / folder / "result.json").write_text(json.dumps(written))
+        (root / folder / "record.json").write_text(json.dumps({"key": key}))
+    cells = read_plan(root)
+    assert [cell_status(root, c)[c.methods[0]][0] for c in cells] == [
+        "done", "other settings", "other settings",  # one of tgr's picks is stale
+    ]  # fmt: skip
+    (root / "tgr-0/tgr/best-f_score/record.json").write_text(json.dumps({"key": "f_score" * 4}))
+    assert cell_status(root, cells[2])["tgr"][0] == "done"
+    text = build_report(root, tmp_path / "page", skip_invalid=True)["report_md"].read_text()
+    section = text.split("## Planned cells")[1].split("\n## ")[0]
+    assert "2 of the plan's 3 method runs are recorded, 1 recorded with other settings" in section
+    assert "| fig3_episode_level | pipeline.methods=[gt] | 50% | 50% (other settings) |" in section
+    # a plan written before srl kept keys: every record counts as made with its settings
+    for cell in data["cells"]:
+        del cell["keys"]
+    (root / PLAN).write_text(json.dumps(data))
+    assert cell_status(root, read_plan(root)[1])["gt"][0] == "done"
+    data["cells"][0]["keys"] = {"gt": 1}
+    (root / PLAN).write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="its keys are not strings"):
+        read_plan(root)
+
+
 def test_a_damaged_plan_is_refused_naming_it(tmp_path):
     assert read_plan(tmp_path) is None  # no plan: the report has no such section
     (tmp_path / PLAN).write_text('{"format": "something else"}')
@@ -141,6 +185,7 @@ def test_the_plan_key_follows_the_configs_not_the_learners(package_copies):
         (package / "conf" / "config.yaml", ("gamma: 0.99", "gamma: 0.9")),
         (package / "config" / "__init__.py", ("", "# a resolver\n")),
         (package / "pipeline" / "plan.py", ("", "# how cells are named\n")),
+        (package / "pipeline" / "stages.py", ("", "# what a stage's key holds\n")),
     ):
         before = edited.read_text()
         edited.write_text(before.replace(*change, 1) if change[0] else change[1] + before)
