@@ -20,7 +20,7 @@ from srl.data.embeddings import EmbeddedDataset
 from srl.envs.layout import PIXEL_KEYS
 from srl.jobs.embeddings import embedding_cache, encoder_hash
 from srl.jobs.train import training_device
-from srl.nets.precision import resolve_precision
+from srl.nets.precision import net_precision
 from srl.rewards import RewardRelabel, make_reward_method
 from srl.rewards.active import annotate_actively
 from srl.rewards.methods import validation_quality
@@ -97,15 +97,6 @@ def reward_record(groups: dict, dataset, steps: int, batch: int) -> dict:
         "reward": {k: v for k, v in reward.items() if k not in REWARD_FREE_KEYS},
         **reward_inputs(groups),
     }  # fmt: skip
-
-
-def _precision(reward, obs: str, device) -> str | None:
-    """The arithmetic the method's nets ran in: ``reward.pixel_precision`` as this device
-    resolves it (``auto``: bf16 where native) for pixel nets, fp32 for feature MLPs,
-    ``None`` for a method that fits no net (SQIL, OT, the constant and true rewards)."""
-    if not reward.reads("pixel_precision"):
-        return None
-    return resolve_precision(reward.pixel_precision, device) if obs == "pixels" else "fp32"
 
 
 def _check_cameras(dataset: TrajectoryDataset) -> None:
@@ -232,7 +223,7 @@ def run_reward(
         "models": [_model_record(report) for report in method.reports],
         "iterations": method.iteration_report(),
         "config": dataclasses.asdict(reward), **inputs,
-        "precision": _precision(reward, obs, device),
+        "precision": net_precision(model),  # None: a method that fits no net
     }  # fmt: skip
     if reward.relabel:
         relabelled = relabel_dataset(

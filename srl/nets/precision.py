@@ -37,6 +37,7 @@ __all__ = [
     "check_precision",
     "native_bf16",
     "native_precision",
+    "net_precision",
     "precision_of",
     "resolve_precision",
 ]
@@ -136,6 +137,23 @@ def _nets(modules: Iterable[nn.Module]) -> list[nn.Module]:
         m for module in modules for m in module.modules()
         if isinstance(getattr(m, "precision", None), str) and m.precision in PRECISIONS
     ]  # fmt: skip
+
+
+def net_precision(module: nn.Module) -> Precision | None:
+    """The arithmetic ``module``'s srl nets run in: ``"bf16"`` where any of them does,
+    ``"fp32"`` where all run in float32, ``None`` for a module that holds no net (SQIL's
+    labels, OT's rewards, the constant reward). What a reward's ``metrics.json`` records.
+
+    Examples:
+        >>> net_precision(nn.Sequential(PrecisionMLP(nn.Linear(2, 2), precision="bf16")))
+        'bf16'
+        >>> net_precision(PrecisionMLP(nn.Linear(2, 2))), net_precision(nn.Identity())
+        ('fp32', None)
+    """
+    nets = _nets([module])
+    if not nets:
+        return None
+    return "bf16" if any(m.precision == "bf16" for m in nets) else "fp32"
 
 
 def native_precision(module: nn.Module, device: str | torch.device = "cpu") -> bool:

@@ -88,19 +88,19 @@ def load_runs(root: Path, *, skip_invalid: bool = False) -> tuple[list[RunResult
     return runs, errors
 
 
-def _records(root: Path) -> list[dict]:
-    """The readable ``record.json`` files under ``root`` (:mod:`srl.pipeline.records`), in
-    path order; a damaged one is left out here (the pipeline refuses it where it reads it)."""
-    return [record for _, record in read_records(root)]
+Records = Sequence[tuple[Path, dict]]
+"""``(path, record)`` of each readable ``record.json`` under a folder, in path order
+(:func:`srl.records.read_records`: a damaged one is left out here, and the pipeline refuses
+it where it reads it). The report reads them once and hands them to each section."""
 
 
-def compute_lines(root: Path) -> list[str]:
+def compute_lines(root: Path, records: Records | None = None) -> list[str]:
     """The compute of the recorded methods under ``root`` (``record.json``'s
     ``stage_seconds``, :mod:`srl.pipeline.records`), summed per stage, as markdown lines;
-    ``[]`` when there is no record."""
+    ``[]`` when there is no record. ``records``: those already read (else read here)."""
     totals: dict[str, float] = {}
     n = 0
-    for record in _records(root):
+    for _, record in read_records(root) if records is None else records:
         seconds = record.get("stage_seconds") or {}
         n += 1
         for stage, value in seconds.items():
@@ -357,13 +357,14 @@ def plan_lines(root: Path) -> list[str]:
     return lines
 
 
-def provenance(root: Path) -> str:
+def provenance(root: Path, records: Records | None = None) -> str:
     """``Provenance:`` the command that made the report, and the commits of the code that
     made the runs under ``root``, from their records' ``record.json`` (``pipeline.records``)
-    or, without records, from nothing: said so."""
+    or, without records, from nothing: said so. ``records``: those already read."""
+    records = read_records(root) if records is None else records
     commits = set()
     data: dict[str, dict[str, int]] = {}  # dataset folder name -> content hash -> records
-    for record in _records(root):
+    for _, record in records:
         code = record.get("code")
         revision = code.get("revision") if isinstance(code, dict) else code
         if isinstance(revision, str) and revision:
@@ -389,7 +390,7 @@ def provenance(root: Path) -> str:
             )
             + "."
         )
-    return text + arithmetic_text(root)
+    return text + arithmetic_text(root, records)
 
 
 def _reward_precision(metrics: dict) -> str | None:
@@ -406,14 +407,15 @@ def _reward_precision(metrics: dict) -> str | None:
     return "unrecorded (auto)" if chosen == "auto" else chosen
 
 
-def arithmetic_text(root: Path) -> str:
+def arithmetic_text(root: Path, records: Records | None = None) -> str:
     """`` Arithmetic (precision: records): ...``: the precision the recorded methods' nets
     ran in (``train/summary.json``'s and, for pixel reward nets, ``reward/metrics.json``'s),
     counted over the records under ``root``; ``""`` without any. ``auto`` resolves per
     machine (bf16 where the CPU has native bfloat16), so one study's records may hold both:
-    srl-train's and srl-reward's docs give the measurements that they score alike."""
+    srl-train's and srl-reward's docs give the measurements that they score alike.
+    ``records``: those already read."""
     counts: dict[str, dict[str, int]] = {"policies": {}, "pixel reward nets": {}}
-    for path, _ in read_records(root):
+    for path, _ in read_records(root) if records is None else records:
         summary = read_json_object(path.parent / "train" / "summary.json")
         metrics = read_json_object(path.parent / "reward" / "metrics.json") or {}
         for kind, value in (
@@ -451,6 +453,7 @@ def _markdown(
     note: str | None,
     incomplete: Sequence[Incomplete] = (),
 ) -> str:
+    records = read_records(root)
     common = [
         f"{key} `{getattr(runs[0], key)}`"
         for key in OPTIONAL_KEYS
@@ -472,7 +475,7 @@ def _markdown(
         )
         + ".",
         "",
-        provenance(root),
+        provenance(root, records),
         "",
         "## Final scores",
         "",
@@ -491,7 +494,7 @@ def _markdown(
         "",
         markdown_table(rows, metric=metric),
     ]
-    compute = compute_lines(root)
+    compute = compute_lines(root, records)
     if compute:
         lines += ["## Compute", "", *compute, ""]
     claimed = claim_runs(runs)
