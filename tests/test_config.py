@@ -152,6 +152,27 @@ def test_invalid_values_fail_validation_naming_the_key(override, match):
         validate(cfg)
 
 
+def test_validation_of_equal_nodes_is_made_once_and_each_caller_gets_its_own_objects():
+    import srl.config as config
+
+    cfg = make(["reward=tgr"])
+    config._CHECKED.clear()
+    first = validate(cfg)
+    made = len(config._CHECKED)
+    second = validate(cfg)
+    assert (
+        len(config._CHECKED) == made and first == second and first["reward"] is not second["reward"]
+    )
+    second["reward"].lr = 123.0  # a caller's change stays its own
+    assert validate(cfg)["reward"].lr == first["reward"].lr != 123.0
+    # other values are checked on their own: 1 and 1.0 are not the same node
+    assert validate(make(["reward=tgr", "reward.lr=1"]))["reward"].lr == 1
+    assert len(config._CHECKED) == made + 1
+    for _ in range(2):  # a refused node is refused every time, never remembered
+        with pytest.raises(ValueError, match="obs.image_size must be >= 1"):
+            validate(make(["obs.image_size=0"]))
+
+
 def test_reward_budget_takes_the_pixel_settings_for_pixel_nets_only():
     scale = validate(make(["scale=cpu"]))["scale"]
     assert scale.reward_pixel_steps is not None  # the cpu scale trains pixel nets on less

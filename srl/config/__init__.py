@@ -16,7 +16,9 @@ the composition layer reads into :data:`SCHEMAS`.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import json
 from pathlib import Path
 
 from hydra.core.config_store import ConfigStore
@@ -126,17 +128,34 @@ def _plain(value):
     return value
 
 
+#: :func:`_checked`'s results by (key, schema, the node's values as JSON): a study's plan
+#: validates each cell's groups once per method and candidate (about 30 times a cell, most
+#: of them the same nodes), and a schema's merge costs tens of milliseconds.
+_CHECKED: dict[tuple[str, type, str], object] = {}
+_CHECKED_MAX = 1024
+
+
 def _checked(key: str, schema: type, node) -> object:
     """``node`` merged onto ``schema`` (types, named options), instantiated (checks) and
-    made plain (:func:`_plain`)."""
+    made plain (:func:`_plain`); a fresh copy of the object made for equal values before
+    (:data:`_CHECKED`), so a caller may change what it gets. A refused node is checked again
+    each time."""
     try:
         if isinstance(node, DictConfig):  # resolved here: interpolations read the whole cfg
             node = OmegaConf.to_container(node, resolve=True)
+        # json keeps 1, 1.0 and True apart; repr: a value YAML does not make (a Choice)
+        memo = (key, schema, json.dumps(node, sort_keys=True, default=repr))
+        if memo in _CHECKED:
+            return copy.deepcopy(_CHECKED[memo])
         merged = OmegaConf.merge(OmegaConf.structured(schema), node)
     except OmegaConfBaseException as error:
         where = f"{key}.{error.full_key}" if key and error.full_key else key or error.full_key
         raise ValueError(f"{where}: {error.msg}") from None
-    return _plain(OmegaConf.to_object(merged))
+    checked = _plain(OmegaConf.to_object(merged))
+    if len(_CHECKED) >= _CHECKED_MAX:
+        _CHECKED.clear()
+    _CHECKED[memo] = copy.deepcopy(checked)
+    return checked
 
 
 def resolve_defaults(cfg: DictConfig) -> DictConfig:

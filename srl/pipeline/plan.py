@@ -40,12 +40,13 @@ def planned_keys(cfg, overrides: Sequence[str]) -> dict[str, str]:
     ``cfg`` composes (``overrides``: its command line), as the configs give it now, by the
     method's folder in the job (``"gt"``, or a selection's picks: ``"tgr/best-auc_pr"``):
     a record made with other settings than these is run again, and its new record replaces
-    it. A method whose key only a run can compute (one that reads a file not made yet) is
-    left out, said in the log."""
+    it. A method whose key only a run can compute (one that reads a file not made yet), or
+    whose run would fail (a selection candidate its configs refuse: the run says so as a
+    failed cell), is left out, said in the log; the other methods keep theirs."""
     from srl.config import job_methods, validate
     from srl.jobs.generate import dataset_path
     from srl.pipeline.records import cell_key
-    from srl.pipeline.run import compose_method, selection_runs
+    from srl.pipeline.run import PipelineError, compose_method, selection_runs
     from srl.pipeline.stages import Job, MethodRun
 
     groups = validate(cfg)
@@ -59,7 +60,7 @@ def planned_keys(cfg, overrides: Sequence[str]) -> dict[str, str]:
             run = MethodRun(method, method_cfg, job.dir / method, job)
             targets = selection_runs(run, select)[1] if select.selects(method) else [run]
             keys.update({target.label: cell_key(target)[0] for target in targets})
-        except (OSError, ValueError) as error:
+        except (OSError, ValueError, PipelineError) as error:
             log.info("%s: no planned key for %s (%s)", overrides, method, error)
     return keys
 

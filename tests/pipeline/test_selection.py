@@ -195,3 +195,22 @@ def test_a_selection_without_the_reward_stage_stops_after_its_candidates(data_ro
     assert not out["failed"] and not out["results"]
     assert sorted(out["ran"]) == ["tgr/candidates/t0=1:annotate", "tgr/candidates/t0=3:annotate"]
     assert not (tmp_path / "tgr" / "selection.json").exists()
+
+
+def test_a_plan_leaves_out_a_method_whose_selection_fails_and_keys_the_rest(
+    data_root, monkeypatch, caplog
+):
+    from srl.pipeline import run as pipeline_run
+    from srl.pipeline.plan import planned_keys
+
+    overrides = tiny(data_root) + SELECT + ["pipeline.methods=[bc,tgr]"]
+    cfg = make(overrides)
+    assert set(planned_keys(cfg, overrides)) == {"bc", *(f"tgr/best-{m}" for m in METRICS)}
+
+    def refused(base, select):
+        raise pipeline_run.PipelineError(f"{base.method}: candidate {{'t0': 3}}: refused")
+
+    monkeypatch.setattr(pipeline_run, "selection_runs", refused)
+    caplog.set_level("INFO")
+    assert set(planned_keys(cfg, overrides)) == {"bc"}  # the plan is still written
+    assert "no planned key for tgr" in caplog.text and "refused" in caplog.text
