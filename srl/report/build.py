@@ -6,6 +6,7 @@ Writes ``report.md`` (table, figures, notes), ``report.csv`` and ``figures/*.png
 from __future__ import annotations
 
 import logging
+import statistics
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from srl.report.figures import (
     iteration_figure,
     metric_return_figure,
 )
-from srl.report.plan import PLAN, cell_status, read_plan, recorded_picks
+from srl.report.plan import PLAN, cell_status, method_hours, read_plan, recorded_picks
 from srl.report.results import (
     FIXED_REWARD_METHODS,
     QUALITY_METRICS,
@@ -290,6 +291,41 @@ def build_report(
     }
 
 
+def _runs(n: int) -> str:
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
+def remaining_lines(hours: dict[str, list[float]], to_run: dict[str, int]) -> list[str]:
+    """What the plan's unrecorded method runs will cost at the recorded costs: per method,
+    the median wall hours of its recorded cells (one thread per job, whatever the machine
+    and its load) times its cells still to run; ``[]`` when every cell is recorded."""
+    if not to_run:
+        return []
+    known = {m: statistics.median(hours[m]) for m in to_run if hours.get(m)}
+    total = sum(known[m] * to_run[m] for m in known)
+    unknown = sorted(m for m in to_run if m not in known)
+    parts = [
+        f"{m} {to_run[m]} × {known[m]:.2f} h (median of {len(hours[m])})" for m in sorted(known)
+    ]
+    return [
+        "",
+        f"**To finish:** {sum(to_run.values())} method runs not recorded with the plan's "
+        f"settings; at the recorded costs (per method, the median wall hours of its recorded "
+        f"cells, `record.json`'s `stage_seconds`, one thread per job) about **{total:.1f} "
+        "core-hours**"
+        + (f": {'; '.join(parts)}" if parts else "")
+        + (
+            f"; no recorded cell to go by for {', '.join(unknown)} "
+            f"({_runs(sum(to_run[m] for m in unknown))}, not counted)"
+            if unknown
+            else ""
+        )
+        + ". A selection's cost includes its candidates' reward models; a stage another "
+        "cell already made (a shared pick) costs nothing again, and a dataset not made yet "
+        "is not counted (its generation: docs/results/datasets.md).",
+    ]
+
+
 def plan_lines(root: Path) -> list[str]:
     """Every cell of the study's plan beside the records (``plan.json``, written by
     ``srl-study``): a table with a column per seed, each cell the recorded final success
@@ -300,10 +336,20 @@ def plan_lines(root: Path) -> list[str]:
     seeds = sorted({c.value("seed") or "" for c in cells}, key=lambda v: (len(v), v))
     rows: dict[tuple[str, str], dict[str, str]] = {}
     counts = {"done": 0, "in part": 0, "other settings": 0, "failed": 0, "not run": 0}
+    experiments = {cell.experiment for cell in cells}  # a method's cost is per experiment
+    hours: dict[str, list[float]] = {}  # method -> the wall hours of its recorded cells
+    to_run: dict[str, int] = {}  # method -> its cells not recorded with the plan's settings
     for cell in cells:
         values = []
-        for status, path in cell_status(root, cell).values():
+        for method, (status, path) in cell_status(root, cell).items():
             counts[status] += 1
+            kind = method if len(experiments) == 1 else f"{cell.experiment}: {method}"
+            if status == "done":
+                spent = method_hours(root, cell, method)
+                if spent is not None:
+                    hours.setdefault(kind, []).append(spent)
+            else:
+                to_run[kind] = to_run.get(kind, 0) + 1
             if status in ("done", "in part", "other settings"):
                 try:
                     value = f"{load_result(path).final['success_rate']:.0%}"
@@ -347,6 +393,7 @@ def plan_lines(root: Path) -> list[str]:
     for (experiment, swept), by_seed in rows.items():
         values = [by_seed.get(s, "") for s in seeds]
         lines.append(f"| {experiment} | {swept or '-'} | " + " | ".join(values) + " |")
+    lines += remaining_lines(hours, to_run)
     planned = {cell.job for cell in cells}
     outside = sorted({p.relative_to(root).parts[0] for p in root.rglob(COMPLETE)} - planned)
     if outside:

@@ -27,6 +27,7 @@ __all__ = [
     "PLAN_FORMAT",
     "PlannedCell",
     "cell_status",
+    "method_hours",
     "plan_cells",
     "read_plan",
     "recorded_picks",
@@ -153,3 +154,18 @@ def recorded_picks(folder: Path) -> list[str]:
     """The metrics whose picks are recorded in a selection's method ``folder``
     (``best-<metric>/record.json``), sorted."""
     return sorted(p.parent.name.removeprefix("best-") for p in folder.glob("best-*/record.json"))
+
+
+def method_hours(records: Path, cell: PlannedCell, method: str) -> float | None:
+    """The wall hours ``cell``'s ``method`` took, from its records' ``stage_seconds``
+    (``record.json``; a selection: summed over its picks' records, the candidates' reward
+    stage being in the first pick's); ``None`` without a readable record."""
+    folder = Path(records) / cell.job / method
+    seconds = None
+    for path in [folder / COMPLETE, *sorted(folder.glob(f"best-*/{COMPLETE}"))]:
+        record = read_json_object(path)
+        stages = record.get("stage_seconds") if record else None
+        if isinstance(stages, dict):
+            values = [float(v) for v in stages.values() if isinstance(v, (int, float))]
+            seconds = (seconds or 0.0) + sum(values)
+    return None if seconds is None else seconds / 3600

@@ -93,6 +93,40 @@ def test_the_report_lists_every_planned_cell_done_failed_or_not_yet(tmp_path):
     assert cell_status(root, cells[-1])["tgr"] == ("done", pick / "result.json")
 
 
+def test_the_plan_says_what_its_unrecorded_runs_cost_at_the_recorded_costs(tmp_path):
+    from srl.report.plan import method_hours
+
+    root = tmp_path / "fig3"
+    jobs = [(f"gt-{s}", "gt", str(s)) for s in range(3)] + [
+        (f"tgr-{s}", "tgr", str(s)) for s in range(2)
+    ]
+    _plan(root, [*jobs, ("bc-0", "bc", "0")])
+    for job, seconds in (
+        ("gt-0", {"train": 1800.0, "evaluate": 1800.0}),
+        ("gt-1", {"train": 10800.0}),
+    ):
+        done = root / job / "gt"
+        done.mkdir(parents=True)
+        (done / "result.json").write_text(json.dumps(result(method="gt")))
+        (done / "record.json").write_text(json.dumps({"stage_seconds": seconds}))
+    for metric, seconds in (
+        ("auc_pr", {"reward": 5400.0, "train": 900.0}),
+        ("f_score", {"train": 900.0}),
+    ):
+        pick = root / "tgr-0" / "tgr" / f"best-{metric}"  # the candidates' reward: one pick's
+        pick.mkdir(parents=True)
+        (pick / "result.json").write_text(json.dumps(result(method="tgr")))
+        (pick / "record.json").write_text(json.dumps({"stage_seconds": seconds}))
+    cells = read_plan(root)
+    assert [method_hours(root, c, c.methods[0]) for c in cells] == [1.0, 3.0, None, 2.0, None, None]
+    text = build_report(root, tmp_path / "page", skip_invalid=True)["report_md"].read_text()
+    line = next(x for x in text.splitlines() if x.startswith("**To finish:**"))
+    # gt: one cell left at the median of 1 h and 3 h; tgr: one at 2 h; bc: nothing to go by
+    assert "3 method runs not recorded" in line and "about **4.0 core-hours**" in line
+    assert "gt 1 × 2.00 h (median of 2); tgr 1 × 2.00 h (median of 1)" in line
+    assert "no recorded cell to go by for bc (1 run, not counted)" in line
+
+
 def test_a_record_of_other_settings_than_the_plans_is_shown_as_such(tmp_path):
     root = tmp_path / "fig3"
     _plan(root, [("gt-0", "gt", "0"), ("gt-1", "gt", "1"), ("tgr-0", "tgr", "0")])
