@@ -5,6 +5,7 @@ srl-report runs/pipeline/box --out reports/box --metric precision
 srl-report --rewards runs/quality/pixels runs/quality/features   # srl-reward runs: V table
 srl-report --capacity runs/capacity   # studies/capacity.py's runs: capacity.md, .csv, .json
 srl-report --annotations data/box-features-cpu-seed0 --scale cpu --seeds 0 1 2   # D_E, D_0, V
+srl-report --claims results/study/fig3 results/study/fig4 --out docs/results/study/claims.md
 """
 
 from __future__ import annotations
@@ -15,7 +16,13 @@ import sys
 from pathlib import Path
 
 from srl.jobs.annotations import annotation_counts, annotation_table
-from srl.report import ResultError, build_report, reward_table, write_capacity_report
+from srl.report import (
+    ResultError,
+    build_report,
+    claims_page,
+    reward_table,
+    write_capacity_report,
+)
 from srl.report.results import QUALITY_METRICS
 
 
@@ -44,6 +51,14 @@ def main(argv: list[str] | None = None) -> int:
         "folders of studies/capacity.py under this directory",
     )
     parser.add_argument(
+        "--claims",
+        type=Path,
+        nargs="+",
+        metavar="ROOT",
+        help="instead: the paper's five claims per task from the runs under these record "
+        "folders together (e.g. the study's fig3 and fig4), as markdown",
+    )
+    parser.add_argument(
         "--annotations",
         type=Path,
         nargs="+",
@@ -65,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--out",
         type=Path,
-        help="output directory (default: MULTIRUN_DIR or STUDY_DIR); with --rewards, a "
-        "markdown file (default: print the table)",
+        help="output directory (default: MULTIRUN_DIR or STUDY_DIR); with --rewards, "
+        "--claims and --annotations, a markdown file (default: print it)",
     )
     parser.add_argument(
         "--metric",
@@ -83,14 +98,16 @@ def main(argv: list[str] | None = None) -> int:
         "--note", help='a line put first in report.md and every figure title, e.g. "SYNTHETIC DATA"'
     )
     args = parser.parse_args(argv)
-    modes = (args.root, args.rewards, args.capacity, args.annotations)
+    modes = (args.root, args.rewards, args.capacity, args.claims, args.annotations)
     if sum(x is not None for x in modes) != 1:
         parser.error(
-            "give one of MULTIRUN_DIR, --rewards ROOT..., --capacity STUDY_DIR and "
-            "--annotations DATASET..., not two"
+            "give one of MULTIRUN_DIR, --rewards ROOT..., --capacity STUDY_DIR, --claims "
+            "ROOT... and --annotations DATASET..., not two"
         )
     if (args.rewards or args.capacity or args.annotations) and args.skip_invalid:
         parser.error("--skip-invalid reads result.json files, not the other modes'")
+    if args.claims and args.skip_invalid:
+        parser.error("--claims always skips invalid result.json files and names them")
     logging.basicConfig(level=logging.WARNING, format="srl-report: %(levelname)s: %(message)s")
     if args.rewards:
         return _rewards(args)
@@ -98,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         return _capacity(args)
     if args.annotations:
         return _annotations(args)
+    if args.claims:
+        return _claims(args)
     try:
         report = build_report(
             args.root, args.out, metric=args.metric, skip_invalid=args.skip_invalid, note=args.note
@@ -131,6 +150,16 @@ def _rewards(args: argparse.Namespace) -> int:
     if args.note:
         table = f"**{args.note}**\n\n{table}"
     _write_or_print(table, args.out)
+    return 0
+
+
+def _claims(args: argparse.Namespace) -> int:
+    try:
+        page = claims_page(args.claims, note=args.note)
+    except ResultError as error:
+        print(f"srl-report: {error}", file=sys.stderr)
+        return 2
+    _write_or_print(page, args.out)
     return 0
 
 

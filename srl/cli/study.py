@@ -18,7 +18,8 @@ records into ``<report dir>/<figure>/`` (a failed cell is listed as failed there
 ``-- hydra/launcher=slurm``). Before a figure's multiruns it writes its plan,
 ``<records>/<figure>/plan.json``: every cell of its sweeps (overrides after ``--`` on a
 swept key narrow what runs, not the plan), which the report lists as done, failed or not
-run. See docs/pipeline.md, "The study".
+run. Last, ``<report dir>/claims.md``: the paper's five claims per task over Figs. 3 and 4
+together (``srl-report --claims``). See docs/pipeline.md, "The study".
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from pathlib import Path
 from srl.pipeline.plan import write_plan
 from srl.report.plan import PLAN
 
-__all__ = ["FIGURES", "main", "study_commands"]
+__all__ = ["CLAIMS", "CLAIM_FIGURES", "FIGURES", "main", "study_commands"]
 
 #: Figure -> the experiments (``conf/experiment/*.yaml``) whose runs make it, in order.
 FIGURES: dict[str, tuple[str, ...]] = {
@@ -48,6 +49,13 @@ FIGURES: dict[str, tuple[str, ...]] = {
     # ours: episode and timestep labels together at equal cost, with GT once per seed
     "beyond_mixed": ("beyond_mixed", "beyond_mixed_gt"),
 }
+
+
+#: The figures whose runs the study's claims page reads together (``srl-report --claims``):
+#: the episode-level and the timestep-level methods at 1x, each cell once.
+CLAIM_FIGURES = ("fig3", "fig4")
+#: The claims page's name among the figures' commands and in the report folder.
+CLAIMS = "claims"
 
 
 def scale_overrides(scale: str) -> list[str]:
@@ -78,6 +86,12 @@ def study_commands(
         out.append(
             (figure, [python, "-m", "srl.cli.report", str(records / figure),
                       "--out", str(report_dir / figure), "--skip-invalid"])
+        )  # fmt: skip
+    if any(figure in CLAIM_FIGURES for figure in figures):  # after them: it reads both
+        out.append(
+            (CLAIMS, [python, "-m", "srl.cli.report", "--claims",
+                      *(str(records / f) for f in CLAIM_FIGURES),
+                      "--out", str(report_dir / f"{CLAIMS}.md")])
         )  # fmt: skip
     return out
 
@@ -133,11 +147,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.dry_run:
             continue
         reporting = command[2] == "srl.cli.report"
-        if reporting and not any((args.records / figure).rglob("result.json")):
-            print(f"srl-study: {figure}: no finished cell in {args.records / figure} yet; "
-                  "no report", flush=True)  # fmt: skip
+        read = CLAIM_FIGURES if figure == CLAIMS else (figure,)
+        if reporting and not any(
+            (args.records / f).is_dir() and any((args.records / f).rglob("result.json"))
+            for f in read
+        ):
+            print(f"srl-study: {figure}: no finished cell in "
+                  f"{', '.join(str(args.records / f) for f in read)} yet; no report",
+                  flush=True)  # fmt: skip
             continue
-        if figure not in planned:  # every cell of its sweeps, for the report to list
+        if figure == CLAIMS:
+            args.report_dir.mkdir(parents=True, exist_ok=True)
+        elif figure not in planned:  # every cell of its sweeps, for the report to list
             planned.add(figure)
             cells = write_plan(
                 args.records / figure, figure, FIGURES[figure],
@@ -145,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
             )  # fmt: skip
             print(f"srl-study: {figure}: {len(cells)} cells planned "
                   f"({args.records / figure / PLAN})", flush=True)  # fmt: skip
-        if reporting:
+        if reporting and figure != CLAIMS:
             (args.report_dir / figure).mkdir(parents=True, exist_ok=True)
         status = subprocess.run(command).returncode
         if status != 0:  # a failed cell fails its multirun; the other figures still run

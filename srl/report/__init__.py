@@ -4,7 +4,7 @@ and the paper's figures (curves, reward metric against return, TGR-i over iterat
 study's run folders into its table.
 """
 
-from srl.report.build import build_report, load_runs
+from srl.report.build import build_report, claims_page, load_runs
 from srl.report.capacity import CapacityTable, capacity_table, write_capacity_report
 from srl.report.results import (
     Incomplete,
@@ -34,6 +34,7 @@ __all__ = [
     "RunResult",
     "build_report",
     "capacity_table",
+    "claims_page",
     "collect_reward_runs",
     "find_incomplete",
     "find_results",

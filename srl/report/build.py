@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from srl.records import COMPLETE, read_json_object, read_records
-from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_table
+from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_table, episode_level
 from srl.report.figures import (
     METRIC_LABELS,
     budget_figures,
@@ -40,7 +40,7 @@ from srl.report.table import (
     write_csv,
 )
 
-__all__ = ["build_report", "load_runs"]
+__all__ = ["build_report", "claims_page", "load_runs"]
 
 log = logging.getLogger(__name__)
 
@@ -404,10 +404,11 @@ def plan_lines(root: Path) -> list[str]:
     return lines
 
 
-def provenance(root: Path, records: Records | None = None) -> str:
-    """``Provenance:`` the command that made the report, and the commits of the code that
-    made the runs under ``root``, from their records' ``record.json`` (``pipeline.records``)
-    or, without records, from nothing: said so. ``records``: those already read."""
+def provenance(root: Path, records: Records | None = None, command: str | None = None) -> str:
+    """``Provenance:`` the command that made the report (``command``, default ``srl-report
+    root``), and the commits of the code that made the runs under ``root``, from their
+    records' ``record.json`` (``pipeline.records``) or, without records, from nothing: said
+    so. ``records``: those already read."""
     records = read_records(root) if records is None else records
     commits = set()
     data: dict[str, dict[str, int]] = {}  # dataset folder name -> content hash -> records
@@ -425,7 +426,7 @@ def provenance(root: Path, records: Records | None = None) -> str:
         if commits
         else "the runs' commits not recorded (no record.json under the folder)"
     )
-    text = f"Provenance: `srl-report {root}`; {made}."
+    text = f"Provenance: `{command or f'srl-report {root}'}`; {made}."
     if data:
         text += (
             " Data (content hash: records): "
@@ -578,4 +579,60 @@ def _markdown(
         lines += [f"- {item}" for item in notes]
         lines += [f"- Skipped (invalid): {error}" for error in skipped]
         lines.append("")
+    return "\n".join(lines)
+
+
+def claims_page(roots: Sequence[Path], *, note: str | None = None) -> str:
+    """The paper's five claims over the study: one table from the runs of several record
+    folders together (``srl-report --claims``), so that a claim comparing methods of two
+    figures (4: TGR-i, Fig. 3, against sup-and-flat, Fig. 4) reads both. A folder without a
+    ``result.json`` yet is named as such; an invalid file is skipped and named.
+
+    Raises:
+        ResultError: no folder holds a valid ``result.json``.
+    """
+    runs: list[RunResult] = []
+    read: list[str] = []
+    for root in roots:
+        try:
+            found, errors = load_runs(Path(root), skip_invalid=True)
+        except FileNotFoundError:
+            read.append(f"`{root}`: no records yet")
+            continue
+        except ResultError as error:  # none there, or none of them valid: the first line says
+            read.append(f"`{root}`: no runs ({str(error).splitlines()[0]})")
+            continue
+        runs += found
+        read.append(
+            f"`{root}`: {_runs(len(found))}"
+            + (f", {len(errors)} invalid skipped" if errors else "")
+        )
+    if not runs:
+        raise ResultError("no valid result.json under " + ", ".join(str(r) for r in roots))
+    claimed = claim_runs(runs)
+    records = [pair for root in roots if Path(root).is_dir() for pair in read_records(root)]
+    command = "srl-report --claims " + " ".join(str(r) for r in roots)
+    lines = ["# The paper's claims over the study", ""]
+    if note:
+        lines += [f"**{note}**", ""]
+    lines += [
+        "Each of the paper's Sec. 4 claims on each task, from the final success rates of "
+        "the runs of these record folders together: " + "; ".join(read) + ". The rules, the "
+        "margin and which runs each claim reads are `srl.report.claims`'s: differences in "
+        "points with their 95% Welch interval over seeds, or Pearson r; claims 1 and 3 read "
+        "the episode-level runs (BC on D_E), 2 the timestep-level ones, 4 one of each."
+        + (
+            f" Reward models picked on V: each method's best by {CLAIM_PICK}."
+            if any(r.selected_by for r in runs)
+            else ""
+        )
+        + _relabel_note(runs, claimed),
+        "",
+        claims_table(claim_cells(claimed)),
+        f"Episode-level runs: {len(episode_level(claimed))} of the {len(claimed)} the claims "
+        "read. Each figure's page has its own table, its runs and its planned cells.",
+        "",
+        provenance(Path(roots[0]), records, command=command),
+        "",
+    ]
     return "\n".join(lines)

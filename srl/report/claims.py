@@ -23,7 +23,8 @@ and 4 say "as good as": they hold when the difference's interval lies above
 past it, and are within noise otherwise. A comparison with fewer than two seeds on a side
 has no interval: "too few seeds". A method with no run: "not run". The claims read the 1x
 budget's runs of the study's RL agent and BC, with the learned rewards of one relabelling
-(R, or ``[R >= threshold]``: :func:`claim_runs`).
+(R, or ``[R >= threshold]``: :func:`claim_runs`); claims 1 and 3 read the episode-level runs
+only (:func:`episode_level`), so a table over Figs. 3 and 4 together compares with BC on D_E.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ __all__ = [
     "claim_runs",
     "claims_table",
     "claims_markdown",
+    "episode_level",
 ]
 
 #: How far below (in success rate) TGR-i may be and still be "among the top" or "match".
@@ -195,17 +197,25 @@ def claim_runs(
     return one_relabelling([r for r in runs if r.agent in (agent, "bc")], relabel)
 
 
+def episode_level(runs: Sequence[RunResult]) -> list[RunResult]:
+    """The runs of the episode-level claims (1 and 3, the paper's Fig. 3): those with
+    episode supervision, so that BC is BC on D_E where a study's runs also hold Fig. 4's
+    timestep-level cells, whose BC reads other annotations."""
+    return [r for r in runs if r.supervision == "episode"]
+
+
 def claim_cells(
     runs: Sequence[RunResult], agent: str | None = None, relabel: str | None = None
 ) -> list[ClaimCell]:
     """Every claim on every task of :func:`claim_runs` (final success rates and returns)."""
     runs = claim_runs(runs, agent, relabel)
+    episode = episode_level(runs)
     cells = []
     for task in sorted({r.task for r in runs}):
         cells += [
-            _claim1(runs, task),
+            _claim1(episode, task),
             _pair(runs, task, 2, "sup_and_flat", "sup_demo", _directional),
-            _claim3(runs, task),
+            _claim3(episode, task),
             _pair(runs, task, 4, "tgr_i", "sup_and_flat", _as_good),
             _claim5(runs, task),
         ]

@@ -31,6 +31,12 @@ def test_every_figure_has_its_experiments_and_a_report():
         fig3[0]
     )
     assert fig3[-1][2:] == ["srl.cli.report", "rec/fig3", "--out", "out/fig3", "--skip-invalid"]
+    # last, the claims over Figs. 3 and 4 together, whichever of them ran
+    assert commands[-1][0] == "claims" and commands[-1][1][2:] == [
+        "srl.cli.report", "--claims", "rec/fig3", "rec/fig4", "--out", "out/claims.md",
+    ]  # fmt: skip
+    assert study_commands(["fig4"])[-1][0] == "claims"
+    assert all(f != "claims" for f, _ in study_commands(["fig5", "fig6"]))
     paper = study_commands(["fig4"], scale="paper")[0][1]
     assert "scale=paper" in paper and "obs=both" not in paper  # the experiments' pixels
 
@@ -68,6 +74,8 @@ def test_a_study_runs_records_reports_and_skips_what_is_recorded(data_root, tmp_
     page = (pages / "fig4" / "report.md").read_text()
     assert "0 of the plan's 48 method runs are recorded, 0 failed, 48 not recorded yet" in page
     assert "Recorded outside the plan (run with settings" in page and ": `task=lift" in page
+    claims = (pages / "claims.md").read_text()  # fig3 has no records: said, fig4's read
+    assert f"`{records / 'fig3'}`: no records yet; `{records / 'fig4'}`: 1 run" in claims
     again = subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "gt: recorded in" in again.stderr + again.stdout

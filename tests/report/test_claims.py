@@ -132,3 +132,47 @@ def test_a_threshold_outside_0_1_is_refused():
     for bad in (0.0, 1.0, 1.5, "0.5"):
         with pytest.raises(ResultError, match="'threshold'"):
             parse_result(result() | {"threshold": bad}, Path("r/result.json"))
+
+
+def test_the_episode_level_claims_compare_with_bc_on_d_e_not_figure_4s_bc():
+    fig3 = runs_of({"bc": [0.10, 0.12, 0.08], "sqil": [0.10, 0.12, 0.08],
+                    "tgr": [0.30, 0.32, 0.28]})  # fmt: skip
+    fig4_bc = []  # BC of the timestep-level cells: other annotations, here far better
+    for run in runs_of({"bc": [0.90, 0.92, 0.88]}):
+        data = result(method="bc", seed=run.seed, supervision="timestep", final_success=0.9)
+        data["agent"] = "bc"
+        fig4_bc.append(parse_result(data, Path(f"fig4/bc/{run.seed}/result.json")))
+    assert verdicts(fig3 + fig4_bc)[1] == verdicts(fig3)[1] == "holds"
+
+
+def test_the_study_claims_page_reads_figures_3_and_4_together(tmp_path, capsys):
+    from srl.cli.report import main as report_main
+    from srl.report import claims_page
+
+    fig3, fig4 = tmp_path / "fig3", tmp_path / "fig4"
+    for seed in (0, 1, 2):
+        for method, success in (("bc", 0.1), ("sqil", 0.1), ("tgr_i", 0.6)):
+            data = result(method=method, seed=seed, final_success=success + 0.01 * seed)
+            data["agent"] = "bc" if method == "bc" else "crr_mc"
+            write(fig3, f"{method}-{seed}", data)
+        data = result(method="sup_and_flat", seed=seed, supervision="timestep",
+                      final_success=0.61 + 0.01 * seed)  # fmt: skip
+        data["agent"] = "crr_mc"
+        write(fig4, f"saf-{seed}", data)
+    (fig4 / "bad" / "gt").mkdir(parents=True)
+    (fig4 / "bad" / "gt" / "result.json").write_text("{")
+    page = claims_page([fig3, fig4, tmp_path / "fig9"])
+    assert page.startswith("# The paper's claims over the study")
+    assert (
+        f"`{fig3}`: 9 runs; `{fig4}`: 3 runs, 1 invalid skipped; `{tmp_path / 'fig9'}`: no records yet"
+        in page
+    )
+    row4 = next(line for line in page.splitlines() if line.startswith("| 4."))
+    assert "**holds**: tgr_i − sup_and_flat: -1 pts" in row4  # the two figures' methods, together
+    assert "Provenance: `srl-report --claims " in page
+    # the CLI writes it; nothing valid anywhere is refused, naming the folders
+    out = tmp_path / "pages" / "claims.md"
+    assert report_main(["--claims", str(fig3), str(fig4), "--out", str(out)]) == 0
+    assert out.read_text().startswith("# The paper's claims over the study")
+    assert report_main(["--claims", str(tmp_path / "fig9")]) == 2
+    assert "no valid result.json under" in capsys.readouterr().err
