@@ -58,16 +58,21 @@ _PACKAGE_DIR = Path(__file__).resolve().parent
 
 @functools.cache
 def git_revision(package_dir: Path = _PACKAGE_DIR) -> str | None:
-    """``git describe --always --dirty`` of the checkout holding ``package_dir`` (srl's
-    sources by default): the commit a record names. Outside a checkout, the commit
-    ``git archive`` wrote into ``_revision.txt`` (``export-subst``: a frozen copy made with
-    ``git archive HEAD srl conf``); ``None`` when neither says (a wheel)."""
+    """``git describe --always`` of the checkout holding ``package_dir`` (srl's sources by
+    default): the commit a record names, with ``-dirty`` when the code the runs read,
+    ``package_dir`` and the ``conf`` folder beside it, differs from that commit (a change
+    elsewhere, such as a study's copy whose ``results/`` and ``data/`` are links to
+    another checkout's, is not the code's). Outside a checkout, the commit ``git archive``
+    wrote into ``_revision.txt`` (``export-subst``: a frozen copy made with ``git archive
+    HEAD srl conf``); ``None`` when neither says (a wheel)."""
     try:
-        out = subprocess.run(
-            ["git", "describe", "--always", "--dirty", "--tags"], cwd=package_dir,
-            capture_output=True, text=True, timeout=10, check=True,
-        )  # fmt: skip
-        return out.stdout.strip() or None
+        git = {"cwd": package_dir, "capture_output": True, "text": True, "timeout": 10}
+        out = subprocess.run(["git", "describe", "--always", "--tags"], check=True, **git)
+        revision = out.stdout.strip()
+        if revision:
+            status = subprocess.run(["git", "status", "--porcelain", "--", ".", "../conf"],
+                                    check=True, **git)  # fmt: skip
+            return revision + ("-dirty" if status.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         pass
     try:

@@ -82,6 +82,38 @@ def test_a_frozen_copy_made_by_git_archive_names_its_commit(tmp_path):
     assert git_revision(tmp_path) is None  # no file at all
 
 
+def test_a_checkouts_revision_is_dirty_only_for_changes_to_the_code(tmp_path):
+    """A study's frozen copy links its results/ and data/ to the main checkout's: that is
+    no change to the code the records name."""
+    import subprocess
+
+    from srl.records import git_revision
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                       cwd=tmp_path, check=True, capture_output=True)  # fmt: skip
+
+    for name in ("srl/a.py", "conf/c.yaml", "results/r.json"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("x\n")
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-qm", "c")
+    (tmp_path / "results" / "r.json").unlink()  # a study's copy: results/ is a link
+    (tmp_path / "results").rmdir()
+    (tmp_path / "results").symlink_to(tmp_path / "srl")
+    clean = git_revision(tmp_path / "srl")
+    assert clean and not clean.endswith("-dirty")
+    git_revision.cache_clear()
+    (tmp_path / "conf" / "c.yaml").write_text("y\n")  # the configs are the code's
+    assert git_revision(tmp_path / "srl") == clean + "-dirty"
+    git_revision.cache_clear()
+    git("checkout", "--", "conf")
+    (tmp_path / "srl" / "b.py").write_text("new module\n")  # untracked code counts too
+    assert git_revision(tmp_path / "srl") == clean + "-dirty"
+    git_revision.cache_clear()
+
+
 def test_the_lenient_reader_gives_an_object_or_none(tmp_path):
     from srl.records import read_json_object, read_records
 
