@@ -11,7 +11,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from srl.records import COMPLETE, read_json_object, read_records
-from srl.report.claims import CLAIM_PICK, claim_cells, claim_runs, claims_table, episode_level
+from srl.report.claims import (
+    CLAIM_PICK,
+    claim_cells,
+    claim_runs,
+    claims_table,
+    context_table,
+    episode_level,
+)
 from srl.report.figures import (
     METRIC_LABELS,
     budget_figures,
@@ -632,6 +639,16 @@ def claims_page(roots: Sequence[Path], *, note: str | None = None) -> str:
         f"Episode-level runs: {len(episode_level(claimed))} of the {len(claimed)} the claims "
         "read. Each figure's page has its own table, its runs and its planned cells.",
         "",
+        "## What bounds each task",
+        "",
+        "The same runs' final success rates (mean ± the 95% half-width in points over "
+        "seeds): the agent with the true reward (GT, the learner's ceiling on the task's "
+        "data), the references of claim 1, and each learned reward with its mean AUC-PR on "
+        "V. A verdict within noise where GT itself is low says more about the learner than "
+        "about the rewards; a learned reward with a high AUC-PR and a low success, more about "
+        "how the policy uses the reward than about the reward.",
+        "",
+        context_table(claimed),
         provenance(Path(roots[0]), records, command=command),
         "",
     ]

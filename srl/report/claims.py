@@ -42,6 +42,7 @@ from srl.report.results import (
     distinct_policies,
     one_relabelling,
 )
+from srl.report.stats import mean_ci
 
 __all__ = [
     "CLAIMS",
@@ -52,6 +53,7 @@ __all__ = [
     "claim_runs",
     "claims_table",
     "claims_markdown",
+    "context_table",
     "episode_level",
 ]
 
@@ -242,6 +244,48 @@ def claims_table(cells: Sequence[ClaimCell]) -> str:
         lines.append(
             f"| {i}. {claim} | "
             + " | ".join(f"**{row[t].verdict}**: {row[t].text}" for t in tasks)
+            + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _rate(values: Sequence[float]) -> str:
+    """``"24% ± 15 (n=3)"``: a mean success rate and its 95% half-width in points."""
+    if not values:
+        return "not run"
+    ci = mean_ci(values)
+    if ci.n == 1:
+        return f"{ci.mean:.0%} (n=1)"
+    return f"{ci.mean:.0%} ± {100 * ci.half_width:.0f} (n={ci.n})"
+
+
+def context_table(runs: Sequence[RunResult]) -> str:
+    """What bounds the claims on each task of :func:`claim_runs`' ``runs``: the agent's
+    success with the true reward (GT: the learner's ceiling on that data), BC on D_E and
+    SQIL (the references of claim 1), and each learned reward's success beside its mean
+    V AUC-PR (the reward's quality). A claim within noise where GT itself is low says more
+    about the learner than about the rewards; one that fails where AUC-PR is high, more
+    about how the policy uses the reward than about the reward."""
+    episode = episode_level(runs)
+    learned = [*LEARNED, "sup_demo", "sup_and_flat"]
+    lines = [
+        "| task | GT | BC on D_E | SQIL | learned rewards: success (V AUC-PR) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for task in sorted({r.task for r in runs}):
+        parts = []
+        for method in learned:
+            ran = [r for r in runs if r.task == task and r.method == method]
+            if not ran:
+                continue
+            aucs = [r.reward_quality["auc_pr"] for r in ran
+                    if r.reward_quality and "auc_pr" in r.reward_quality]  # fmt: skip
+            auc = f"{sum(aucs) / len(aucs):.2f}" if aucs else "-"
+            parts.append(f"{method} {_rate([r.final['success_rate'] for r in ran])} ({auc})")
+        lines.append(
+            f"| {task} | {_rate(_success(runs, task, 'gt'))} | "
+            f"{_rate(_success(episode, task, 'bc'))} | {_rate(_success(runs, task, 'sqil'))} | "
+            + ("; ".join(parts) or "none run")
             + " |"
         )
     return "\n".join(lines) + "\n"

@@ -176,3 +176,14 @@ def test_the_study_claims_page_reads_figures_3_and_4_together(tmp_path, capsys):
     assert out.read_text().startswith("# The paper's claims over the study")
     assert report_main(["--claims", str(tmp_path / "fig9")]) == 2
     assert "no valid result.json under" in capsys.readouterr().err
+
+
+def test_the_context_table_gives_each_tasks_ceiling_references_and_reward_quality():
+    from srl.report.claims import context_table
+
+    runs = runs_of({"gt": [0.2, 0.3, 0.25], "bc": [0.0, 0.02, 0.04], "tgr": [0.1]})
+    runs += runs_of({"gt": [0.5]}, task="slide")
+    table = context_table(runs)
+    box = next(line for line in table.splitlines() if line.startswith("| box |"))
+    assert box.startswith("| box | 25% ± 12 (n=3) | 2% ± 5 (n=3) | not run | tgr 10% (n=1) (")
+    assert "| slide | 50% (n=1) | not run | not run | none run |" in table
