@@ -149,8 +149,7 @@ def _rewards(args: argparse.Namespace) -> int:
         return 2
     if args.note:
         table = f"**{args.note}**\n\n{table}"
-    _write_or_print(table, args.out)
-    return 0
+    return _write_or_print(table, args.out)
 
 
 def _claims(args: argparse.Namespace) -> int:
@@ -159,8 +158,7 @@ def _claims(args: argparse.Namespace) -> int:
     except ResultError as error:
         print(f"srl-report: {error}", file=sys.stderr)
         return 2
-    _write_or_print(page, args.out)
-    return 0
+    return _write_or_print(page, args.out)
 
 
 def _annotations(args: argparse.Namespace) -> int:
@@ -172,17 +170,35 @@ def _annotations(args: argparse.Namespace) -> int:
     table = annotation_table(rows, scale=args.scale)
     if args.note:
         table = f"**{args.note}**\n\n{table}"
-    _write_or_print(table, args.out)
-    return 0
+    return _write_or_print(table, args.out)
 
 
-def _write_or_print(table: str, out: Path | None) -> None:
-    if out:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(table)
-        print(f"table:   {out}")
-    else:
+#: The first line of every markdown file srl-report writes with ``--out`` (``--rewards``,
+#: ``--claims``, ``--annotations``): a file that has it is one srl-report wrote, and only
+#: such a file is written over.
+WRITTEN_BY = "<!-- written by srl-report: it writes this file again; edits here are lost -->"
+
+
+def _write_or_print(table: str, out: Path | None) -> int:
+    """Writes ``table`` to ``out`` (0), refusing (2) an existing file srl-report did not
+    write (no :data:`WRITTEN_BY` line first), or prints it."""
+    if not out:
         print(table, end="")
+        return 0
+    if out.exists():
+        try:
+            first = out.read_text().split("\n", 1)[0]
+        except (OSError, UnicodeDecodeError):
+            first = None
+        if first != WRITTEN_BY:
+            print(f"srl-report: refusing to write over {out}: srl-report did not write it "
+                  f"(its first line is not {WRITTEN_BY!r}); choose another --out or move "
+                  "that file away", file=sys.stderr)  # fmt: skip
+            return 2
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(f"{WRITTEN_BY}\n\n{table}")
+    print(f"table:   {out}")
+    return 0
 
 
 def _capacity(args: argparse.Namespace) -> int:

@@ -173,7 +173,7 @@ def test_the_study_claims_page_reads_figures_3_and_4_together(tmp_path, capsys):
     # the CLI writes it; nothing valid anywhere is refused, naming the folders
     out = tmp_path / "pages" / "claims.md"
     assert report_main(["--claims", str(fig3), str(fig4), "--out", str(out)]) == 0
-    assert out.read_text().startswith("# The paper's claims over the study")
+    assert out.read_text().split("\n", 2)[2].startswith("# The paper's claims over the study")
     assert report_main(["--claims", str(tmp_path / "fig9")]) == 2
     assert "no valid result.json under" in capsys.readouterr().err
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from srl.cli.report import main
+from srl.cli.report import WRITTEN_BY, main
 from srl.report import ResultError, reward_label, reward_table
 from tests.report.synthetic import reward_metrics, write_reward
 
@@ -91,7 +91,13 @@ def test_cli_prints_the_table_or_writes_it(tmp_path, capsys):
     argv = ["--rewards", str(tmp_path), "--metric", "precision", "--out", str(out), "--note", "N"]
     assert main(argv) == 0
     text = out.read_text()
-    assert text.startswith("**N**\n\n| method |") and "0.35 (1)" in text
+    assert text.startswith(f"{WRITTEN_BY}\n\n**N**\n\n| method |") and "0.35 (1)" in text
+    assert main(argv) == 0  # its own file: written again
+    mine = tmp_path / "notes.md"  # a file srl-report did not write is never written over
+    mine.write_text("my notes\n")
+    assert main([*argv[:-4], "--out", str(mine)]) == 2
+    assert mine.read_text() == "my notes\n"
+    assert "refusing to write over" in capsys.readouterr().err
 
 
 def test_cli_errors_exit_2_or_usage(tmp_path, capsys):
