@@ -149,6 +149,30 @@ def _relative(path: Path, start: Path) -> str:
     return path.relative_to(start).as_posix()
 
 
+#: The first line of the ``report.md`` and ``report.csv`` build_report writes: an existing
+#: file without it is not one srl-report wrote, and is never written over.
+OWN_FIRST_LINES = {"report.md": "# srl report", "report.csv": "task,"}
+
+
+def refuse_foreign_outputs(out_dir: Path) -> None:
+    """Raises :class:`ResultError` naming a ``report.md`` or ``report.csv`` in ``out_dir``
+    that srl-report did not write (its first line is not :data:`OWN_FIRST_LINES`'), so
+    that ``--out docs`` never writes over a page of the docs."""
+    for name, first in OWN_FIRST_LINES.items():
+        path = Path(out_dir) / name
+        if not path.exists():
+            continue
+        try:
+            line = path.read_text().split("\n", 1)[0]
+        except (OSError, UnicodeDecodeError):
+            line = None
+        if line is None or not line.startswith(first):
+            raise ResultError(
+                f"refusing to write over {path}: srl-report did not write it (its first line "
+                f"is not {first!r}); choose another --out or move that file away."
+            )
+
+
 def build_report(
     root: Path,
     out_dir: Path | None = None,
@@ -192,6 +216,7 @@ def build_report(
         raise ValueError(f"metric must be one of {list(QUALITY_METRICS)}, got {metric!r}.")
     root = Path(root)
     out_dir = Path(out_dir) if out_dir is not None else root
+    refuse_foreign_outputs(out_dir)
     incomplete = find_incomplete(root)
     try:
         runs, skipped = load_runs(root, skip_invalid=skip_invalid)

@@ -36,6 +36,21 @@ def test_cli_writes_the_report_with_the_chosen_metric(tmp_path, capsys):
     assert not (tmp_path / "multirun" / "report.md").exists()
 
 
+def test_cli_writes_over_its_own_report_only(tmp_path, capsys):
+    _small_multirun(tmp_path / "multirun")
+    out = tmp_path / "report"
+    assert main([str(tmp_path / "multirun"), "--out", str(out)]) == 0
+    assert main([str(tmp_path / "multirun"), "--out", str(out)]) == 0  # its own: again
+    for name, text in (("report.md", "# The report guide\n"), ("report.csv", "a,b\n1,2\n")):
+        docs = tmp_path / f"docs-{name}"  # e.g. --out docs, beside the guide docs/report.md
+        docs.mkdir()
+        (docs / name).write_text(text)
+        assert main([str(tmp_path / "multirun"), "--out", str(docs)]) == 2
+        assert (docs / name).read_text() == text and not (docs / "figures").exists()
+        err = capsys.readouterr().err
+        assert f"refusing to write over {docs / name}: srl-report did not write it" in err
+
+
 def test_cli_on_an_empty_directory_exits_2_with_a_message(tmp_path, capsys):
     assert main([str(tmp_path)]) == 2
     err = capsys.readouterr().err
