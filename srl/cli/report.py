@@ -23,6 +23,7 @@ from srl.report import (
     reward_table,
     write_capacity_report,
 )
+from srl.report.build import may_write_over
 from srl.report.results import QUALITY_METRICS
 
 
@@ -185,16 +186,11 @@ def _write_or_print(table: str, out: Path | None) -> int:
     if not out:
         print(table, end="")
         return 0
-    if out.exists():
-        try:
-            first = out.read_text().split("\n", 1)[0]
-        except (OSError, UnicodeDecodeError):
-            first = None
-        if first != WRITTEN_BY:
-            print(f"srl-report: refusing to write over {out}: srl-report did not write it "
-                  f"(its first line is not {WRITTEN_BY!r}); choose another --out or move "
-                  "that file away", file=sys.stderr)  # fmt: skip
-            return 2
+    if not may_write_over(out, WRITTEN_BY):
+        print(f"srl-report: refusing to write over {out}: srl-report did not write it "
+              f"(its first line is not {WRITTEN_BY!r}); choose another --out or move "
+              "that file away", file=sys.stderr)  # fmt: skip
+        return 2
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(f"{WRITTEN_BY}\n\n{table}")
     print(f"table:   {out}")

@@ -47,7 +47,7 @@ from srl.report.table import (
     write_csv,
 )
 
-__all__ = ["build_report", "claims_page", "load_runs"]
+__all__ = ["build_report", "claims_page", "load_runs", "may_write_over"]
 
 log = logging.getLogger(__name__)
 
@@ -154,19 +154,24 @@ def _relative(path: Path, start: Path) -> str:
 OWN_FIRST_LINES = {"report.md": "# srl report", "report.csv": "task,"}
 
 
+def may_write_over(path: Path, first: str) -> bool:
+    """Whether srl-report may write ``path``: it does not exist, or its first line starts
+    with ``first``, the line srl-report writes first there (so it wrote it)."""
+    if not path.exists():
+        return True
+    try:
+        return path.read_text().split("\n", 1)[0].startswith(first)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
 def refuse_foreign_outputs(out_dir: Path) -> None:
     """Raises :class:`ResultError` naming a ``report.md`` or ``report.csv`` in ``out_dir``
     that srl-report did not write (its first line is not :data:`OWN_FIRST_LINES`'), so
     that ``--out docs`` never writes over a page of the docs."""
     for name, first in OWN_FIRST_LINES.items():
         path = Path(out_dir) / name
-        if not path.exists():
-            continue
-        try:
-            line = path.read_text().split("\n", 1)[0]
-        except (OSError, UnicodeDecodeError):
-            line = None
-        if line is None or not line.startswith(first):
+        if not may_write_over(path, first):
             raise ResultError(
                 f"refusing to write over {path}: srl-report did not write it (its first line "
                 f"is not {first!r}); choose another --out or move that file away."
