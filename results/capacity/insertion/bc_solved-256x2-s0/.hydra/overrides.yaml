@@ -1,0 +1,12 @@
+- agent=bc
+- train.episodes=runs/capacity/insertion/solved.json
+- task=insertion
+- obs=features
+- scale=cpu
+- seed=0
+- train.dataset=data/avx2/insertion-features-cpu-seed0
+- agent.model.hidden_dims=[256,256]
+- train.eval_seed=2000
+- train.threads=1
+- train.progress=false
+- resume=true
