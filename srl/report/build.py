@@ -597,7 +597,15 @@ def _markdown(
                 if any(r.selected_by for r in runs)
                 else ""
             )
-            + _relabel_note(runs, claimed),
+            + _relabel_note(runs, claimed)
+            + (
+                " A claim that needs another figure's methods (2 and 4 read Fig. 4's "
+                "sup-demo and sup-and-flat) is read over the figures together on the "
+                "study's claims page (`srl-study` writes it beside the figures' folders: "
+                "[claims.md](../claims.md))."
+                if (root / PLAN).is_file()
+                else ""
+            ),
             "",
             claims_table(cells),
         ]

@@ -80,6 +80,8 @@ def test_the_report_lists_every_planned_cell_done_failed_or_not_yet(tmp_path):
         in section
     )
     assert "| fig3_episode_level | pipeline.methods=[gt] | 24% | not run |" in section
+    claims = text.split("## The paper's claims")[1].split("\n## ")[0]  # a study's figure:
+    assert "on the study's claims page" in claims and "[claims.md](../claims.md)" in claims
     assert "| fig3_episode_level | pipeline.methods=[oril] | 50% | failed |" in section
     assert (
         "| fig3_episode_level | pipeline.methods=[tgr] | not run | "
