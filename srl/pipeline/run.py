@@ -167,14 +167,33 @@ class _Runner:
             _clear(out, self.job.dir)
         mark_started(out, stage.name, digest)
         log.info("%s: %s%s -> %s", label, stage.name, " (resumed)" if resume else "", out)
+        heads = self._seed_heads(stage, run, upstream, out, label)
         start = time.perf_counter()
         extra = stage.run(run)
+        if heads is not None:
+            extra["heads_key"] = heads
         mark_done(out, stage.name, digest, time.perf_counter() - start, **extra)
+        if heads is not None:
+            self.share.add_heads(heads, out, stage.checkpoints(run))
         run.resume = False
         run.hashes[stage.name] = digest
         self.ran.append(f"{label}:{stage.name}")
         if self.share is not None:
             self.share.add(stage.name, digest, out)
+
+    def _seed_heads(self, stage: Stage, run, upstream: str | None, out: Path, label: str):
+        """A reward stage about to run with ``pipeline.share``: its heads key, after copying
+        in the finished heads another stage of that key trained (``None``: no sharing)."""
+        if self.share is None or not isinstance(stage, RewardStage):
+            return None
+        if stage.name in self.force:  # computed again on purpose: nothing copied in
+            return stage.heads_key(run, upstream)
+        key = stage.heads_key(run, upstream)
+        copied = self.share.seed_heads(key, out, stage.checkpoints(run))
+        if copied:
+            log.info("%s: reward heads shared, resumed from their checkpoints: %s", label,
+                     ", ".join(copied))  # fmt: skip
+        return key
 
     def generate(self) -> None:
         job, stage = self.job, GenerateStage()

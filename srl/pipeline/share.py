@@ -26,9 +26,16 @@ import shutil
 import time
 from pathlib import Path
 
-from srl.pipeline.cache import is_done
+from srl.pipeline.cache import is_done, read_marker
 
-__all__ = ["SHARED_STAGES", "SharedOutputs"]
+__all__ = ["HEADS", "SHARED_STAGES", "SharedOutputs"]
+
+#: The reward heads' entries, ``DIR/reward-heads/<key>.json``: a finished reward stage's
+#: head checkpoints, by the key of everything that decides them (the reward stage's hash
+#: without ``iterations`` and ``combine``: :meth:`srl.pipeline.stages.RewardStage.heads_key`).
+#: TGR-i after 1 and after 3 refinement iterations (Fig. 6) train the same heads A0 ... B1;
+#: the second copies them and trains only what the first did not.
+HEADS = "reward-heads"
 
 #: The stages whose whole output is their folder (the evaluate stage writes into the train
 #: stage's folder and the method's, the ope stage reads the train stage's: not shared).
@@ -91,3 +98,45 @@ class SharedOutputs:
         tmp = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps({"out": str(Path(out).resolve()), "time": time.time()}))
         tmp.replace(entry)
+
+    def add_heads(self, key: str, out: Path, checkpoints: Path) -> None:
+        """Records the head checkpoints of the finished reward stage ``out`` (whose
+        ``done.json`` holds ``heads_key``) under ``key``; the last one recorded wins."""
+        entry = self.root / HEADS / f"{key}.json"
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        tmp = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
+        data = {"out": str(Path(out).resolve()), "checkpoints": str(Path(checkpoints).resolve())}
+        tmp.write_text(json.dumps({**data, "time": time.time()}))
+        tmp.replace(entry)
+
+    def seed_heads(self, key: str, out: Path, checkpoints: Path) -> list[str]:
+        """Copies into ``checkpoints`` (a reward stage about to run in ``out``) the head
+        checkpoints recorded under ``key`` that it does not hold yet; returns their names.
+
+        An entry is a pointer, not a trusted output: it is used only while the folder it
+        names is finished (``done.json``) with this very ``heads_key``, and is not ``out``.
+        A head's checkpoint name says which head it is (its tag, or what the method names
+        it: :meth:`srl.rewards.training.HeadTrainer.train`), so a copied checkpoint is the
+        head this stage would train, finished; the stage resumes each from it.
+        """
+        try:
+            entry = json.loads((self.root / HEADS / f"{key}.json").read_text())
+            source, saved = Path(entry["out"]), Path(entry["checkpoints"])
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+            return []
+        done = read_marker(source)
+        if (
+            source.resolve() == Path(out).resolve()
+            or not isinstance(done, dict)
+            or done.get("heads_key") != key
+            or not saved.is_relative_to(source)
+        ):
+            return []
+        Path(checkpoints).mkdir(parents=True, exist_ok=True)
+        copied = []
+        for path in sorted(saved.glob("*.pt")):
+            target = Path(checkpoints) / path.name
+            if not target.exists():
+                shutil.copy2(path, target)
+                copied.append(path.stem)
+        return copied

@@ -31,7 +31,7 @@ from srl.jobs.embeddings import encoder_hash
 from srl.jobs.generate import generate_config
 from srl.jobs.reward import REWARD_FREE_KEYS, reward_dir_name, reward_inputs, run_reward
 from srl.jobs.train import run_train, training_device
-from srl.pipeline.cache import code_version
+from srl.pipeline.cache import code_version, config_hash
 from srl.rewards import RewardRelabel
 from srl.rewards.active import make_annotations
 from srl.rewards.relabel import relabel_dataset
@@ -227,6 +227,22 @@ class RewardStage(Stage):
     @staticmethod
     def reward_dir(run: MethodRun) -> Path:
         return run.stage_dir("reward") / reward_dir_name(run.cfg)
+
+    #: The reward options that decide no head a method trains, only how many refinement
+    #: iterations run and how their last heads make one reward (TGR-i, ORIL-i).
+    HEAD_FREE = ("iterations", "combine")
+
+    def heads_key(self, run: MethodRun, upstream: str | None) -> str:
+        """The hash of what decides the heads this stage trains: its configuration without
+        :attr:`HEAD_FREE`, the annotate stage's hash and the code (``config_hash``). Two
+        stages of one key train the same head under the same checkpoint name."""
+        config = self.config(run)
+        reward = {k: v for k, v in config["reward"].items() if k not in self.HEAD_FREE}
+        return config_hash("reward-heads", {**config, "reward": reward}, upstream)
+
+    def checkpoints(self, run: MethodRun) -> Path:
+        """Where the reward run's heads checkpoint (:class:`~srl.rewards.training.HeadTrainer`)."""
+        return self.reward_dir(run) / "checkpoints"
 
     def run(self, run: MethodRun) -> dict:
         cfg = run.cfg.copy()

@@ -342,6 +342,7 @@ class RefinedMethod(RewardMethod):
             annotations, self.refinement_pools("D", rows, targets, "distilled"), None,
             tag=f"{self.name}-distilled", index=offset + 2 * i + 2,
             labeller=f"{self.name}-A{i},{self.name}-B{i}",
+            checkpoint=f"{self.name}-distilled{i}",  # after i iterations: another head per i
         )  # fmt: skip
         return model
 

@@ -367,18 +367,20 @@ class HeadTrainer:
         model = NetReward(self.obs, features_dim=features_dim, image_size=image_size, **kwargs)
         return model.to(self.device)
 
-    def settings(self, tag: str, index: int = 0) -> TrainSettings:
-        """Head ``tag``'s :class:`TrainSettings` (its checkpoint under ``out_dir``)."""
+    def settings(self, tag: str, index: int = 0, checkpoint: str | None = None) -> TrainSettings:
+        """Head ``tag``'s :class:`TrainSettings`: its checkpoint is
+        ``out_dir/checkpoints/<checkpoint or tag>.pt``, a name that says which head it is
+        among all those of the method's configuration."""
         cfg = self.config
-        checkpoint = None
+        path = None
         if self.out_dir is not None:
             (self.out_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
-            checkpoint = self.out_dir / "checkpoints" / f"{tag}.pt"
+            path = self.out_dir / "checkpoints" / f"{checkpoint or tag}.pt"
         return TrainSettings(
             steps=self.steps, batch_size=self.batch_size, lr=cfg.lr,
             weight_decay=cfg.weight_decay, eval_every=cfg.eval_every, patience=cfg.patience,
             metric=cfg.metric, seed=self.seed + index, progress=self.progress, desc=tag,
-            checkpoint=checkpoint,
+            checkpoint=path,
         )  # fmt: skip
 
     def train(
@@ -390,6 +392,7 @@ class HeadTrainer:
         tag: str,
         index: int = 0,
         labeller: str = "annotations",
+        checkpoint: str | None = None,
     ) -> tuple[NetReward, TrainResult]:
         """Trains a fresh head on ``pools``, selected on V; records its :class:`FitReport`.
 
@@ -397,9 +400,13 @@ class HeadTrainer:
             annotations: D, V and the sets.
             pools: the loss terms.
             loss: ``None``: the weighted sum of the pools' cross-entropies.
-            tag: the head's name (its report, bar and checkpoint).
+            tag: the head's name (its report, bar and, by default, checkpoint).
             index: which head of the method (its seeds).
             labeller: who made the pools' labels, for the report.
+            checkpoint: the checkpoint's name where the tag does not say which head it
+                is: one name, one training, whatever the method's other options (the
+                pipeline shares finished heads between reward stages that differ only in
+                ``iterations`` and ``combine``: :mod:`srl.pipeline.share`).
 
         Returns:
             The trained head (in eval mode, at its best state on V) and its result.
@@ -410,7 +417,7 @@ class HeadTrainer:
         model.head.set_normalization(cache.normalization(train_rows))
         validation = (annotations.rows(annotations.validation), annotations.validation_labels)
         result = train_reward(
-            model, pools, cache=cache, settings=self.settings(tag, index), loss_fn=loss,
+            model, pools, cache=cache, settings=self.settings(tag, index, checkpoint), loss_fn=loss,
             validation=validation,
         )  # fmt: skip
         starts = annotations.dataset.episodes.get("start").reshape(-1)

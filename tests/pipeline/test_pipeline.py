@@ -369,3 +369,42 @@ def test_a_shared_stage_is_copied_from_the_job_folder_that_made_it(data_root, tm
     shutil.rmtree(tmp_path / "b" / "tgr" / "train")
     fresh = run(base, tmp_path / "b")
     assert "tgr:train" in fresh["ran"] and "tgr:train" not in fresh["shared"]
+
+
+def test_tgr_i_after_more_iterations_reuses_the_heads_of_fewer_and_gets_the_same_model(
+    data_root, tmp_path, caplog
+):
+    """``pipeline.share``: TGR-i after 2 refinement iterations copies the heads a finished
+    TGR-i after 1 trained (A0, B0, A1, B1, and its distilled head, under a name of its own:
+    not the head after 2), trains the rest, and ends with the reward a run without sharing
+    gets."""
+    share = tmp_path / "shared"
+    base = tiny(data_root) + ["pipeline.methods=[tgr_i]", "pipeline.stages=[annotate,reward]"]
+    run([*base, f"pipeline.share={share}", "reward.iterations=1"], tmp_path / "one")
+    caplog.set_level("INFO")
+    shared = run([*base, f"pipeline.share={share}", "reward.iterations=2"], tmp_path / "two")
+    assert "tgr_i:reward" in shared["ran"]  # not the whole stage: another configuration
+    (line,) = [r.getMessage() for r in caplog.records if "reward heads shared" in r.getMessage()]
+    assert line.endswith("tgr_i-A0, tgr_i-A1, tgr_i-B0, tgr_i-B1, tgr_i-distilled1")
+    alone = run([*base, "reward.iterations=2"], tmp_path / "alone")
+    assert "tgr_i:reward" in alone["ran"]
+
+    def metrics(job):
+        (path,) = (tmp_path / job / "tgr_i" / "reward").glob("*/metrics.json")
+        return json.loads(path.read_text())
+
+    two, ref = metrics("two"), metrics("alone")
+    assert two["quality"] == ref["quality"] and two["iterations"] == ref["iterations"]
+    assert [m["name"] for m in two["models"]] == [m["name"] for m in ref["models"]]
+    # the entry names the last stage of the key to finish; once its done.json no longer
+    # holds the key (run again with other settings, say), it is not trusted
+    (entry,) = (share / "reward-heads").glob("*.json")
+    assert json.loads(entry.read_text())["out"] == str(
+        (tmp_path / "two" / "tgr_i" / "reward").resolve()
+    )
+    done = tmp_path / "two" / "tgr_i" / "reward" / "done.json"
+    marker = json.loads(done.read_text())
+    done.write_text(json.dumps({**marker, "heads_key": "other"}))
+    caplog.clear()
+    run([*base, f"pipeline.share={share}", "reward.iterations=3"], tmp_path / "three")
+    assert not [r for r in caplog.records if "reward heads shared" in r.getMessage()]
