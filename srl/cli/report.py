@@ -142,42 +142,39 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _rewards(args: argparse.Namespace) -> int:
-    try:
-        table = reward_table(args.rewards, metric=args.metric)
-    except ResultError as error:
-        print(f"srl-report: {error}", file=sys.stderr)
-        return 2
-    if args.note:
-        table = f"**{args.note}**\n\n{table}"
-    return _write_or_print(table, args.out)
-
-
-def _claims(args: argparse.Namespace) -> int:
-    try:
-        page = claims_page(args.claims, note=args.note)
-    except ResultError as error:
-        print(f"srl-report: {error}", file=sys.stderr)
-        return 2
-    return _write_or_print(page, args.out)
-
-
-def _annotations(args: argparse.Namespace) -> int:
-    try:
-        rows = annotation_counts(args.annotations, scale=args.scale, seeds=tuple(args.seeds))
-    except ValueError as error:  # DatasetError is one
-        print(f"srl-report: {error}", file=sys.stderr)
-        return 2
-    table = annotation_table(rows, scale=args.scale)
-    if args.note:
-        table = f"**{args.note}**\n\n{table}"
-    return _write_or_print(table, args.out)
-
-
 #: The first line of every markdown file srl-report writes with ``--out`` (``--rewards``,
 #: ``--claims``, ``--annotations``): a file that has it is one srl-report wrote, and only
 #: such a file is written over.
 WRITTEN_BY = "<!-- written by srl-report: it writes this file again; edits here are lost -->"
+
+
+def _markdown(make, args: argparse.Namespace, errors=(ResultError,), note: bool = True) -> int:
+    """The ``--out FILE`` modes: the markdown ``make()`` returns (``--note`` first, unless
+    ``make`` places it), written or printed; a refused input exits 2 with its message."""
+    try:
+        text = make()
+    except errors as error:
+        print(f"srl-report: {error}", file=sys.stderr)
+        return 2
+    if note and args.note:
+        text = f"**{args.note}**\n\n{text}"
+    return _write_or_print(text, args.out)
+
+
+def _rewards(args: argparse.Namespace) -> int:
+    return _markdown(lambda: reward_table(args.rewards, metric=args.metric), args)
+
+
+def _claims(args: argparse.Namespace) -> int:  # the page puts the note under its title
+    return _markdown(lambda: claims_page(args.claims, note=args.note), args, note=False)
+
+
+def _annotations(args: argparse.Namespace) -> int:
+    def make() -> str:
+        rows = annotation_counts(args.annotations, scale=args.scale, seeds=tuple(args.seeds))
+        return annotation_table(rows, scale=args.scale)
+
+    return _markdown(make, args, errors=(ValueError,))  # DatasetError is one
 
 
 def _write_or_print(table: str, out: Path | None) -> int:
