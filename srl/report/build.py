@@ -328,6 +328,31 @@ def build_report(
     }
 
 
+def plan_costs(root: Path, cells) -> tuple[dict[str, list[float]], dict[str, int]]:
+    """The plan's costs: per method (``experiment: method`` where the plan has several
+    experiments), the wall hours of each of its recorded cells (:func:`method_hours`), and
+    how many of its cells are not recorded with the plan's settings."""
+    experiments = {cell.experiment for cell in cells}  # a method's cost is per experiment
+    hours: dict[str, list[float]] = {}
+    to_run: dict[str, int] = {}
+    for cell in cells:
+        for method, (status, _) in cell_status(root, cell).items():
+            kind = method if len(experiments) == 1 else f"{cell.experiment}: {method}"
+            if status == "done":
+                spent = method_hours(root, cell, method)
+                if spent is not None:
+                    hours.setdefault(kind, []).append(spent)
+            else:
+                to_run[kind] = to_run.get(kind, 0) + 1
+    return hours, to_run
+
+
+def remaining_hours(hours: dict[str, list[float]], to_run: dict[str, int]) -> float:
+    """The core-hours of the unrecorded runs at the recorded medians (methods with no
+    recorded cell left out)."""
+    return sum(statistics.median(hours[m]) * n for m, n in to_run.items() if hours.get(m))
+
+
 def _runs(n: int) -> str:
     return f"{n} run" if n == 1 else f"{n} runs"
 
@@ -339,7 +364,7 @@ def remaining_lines(hours: dict[str, list[float]], to_run: dict[str, int]) -> li
     if not to_run:
         return []
     known = {m: statistics.median(hours[m]) for m in to_run if hours.get(m)}
-    total = sum(known[m] * to_run[m] for m in known)
+    total = remaining_hours(hours, to_run)
     unknown = sorted(m for m in to_run if m not in known)
     parts = [
         f"{m} {to_run[m]} × {known[m]:.2f} h (median of {len(hours[m])})" for m in sorted(known)
@@ -373,20 +398,10 @@ def plan_lines(root: Path) -> list[str]:
     seeds = sorted({c.value("seed") or "" for c in cells}, key=lambda v: (len(v), v))
     rows: dict[tuple[str, str], dict[str, str]] = {}
     counts = {"done": 0, "in part": 0, "other settings": 0, "failed": 0, "not run": 0}
-    experiments = {cell.experiment for cell in cells}  # a method's cost is per experiment
-    hours: dict[str, list[float]] = {}  # method -> the wall hours of its recorded cells
-    to_run: dict[str, int] = {}  # method -> its cells not recorded with the plan's settings
     for cell in cells:
         values = []
-        for method, (status, path) in cell_status(root, cell).items():
+        for status, path in cell_status(root, cell).values():
             counts[status] += 1
-            kind = method if len(experiments) == 1 else f"{cell.experiment}: {method}"
-            if status == "done":
-                spent = method_hours(root, cell, method)
-                if spent is not None:
-                    hours.setdefault(kind, []).append(spent)
-            else:
-                to_run[kind] = to_run.get(kind, 0) + 1
             if status in ("done", "in part", "other settings"):
                 try:
                     value = f"{load_result(path).final['success_rate']:.0%}"
@@ -430,7 +445,7 @@ def plan_lines(root: Path) -> list[str]:
     for (experiment, swept), by_seed in rows.items():
         values = [by_seed.get(s, "") for s in seeds]
         lines.append(f"| {experiment} | {swept or '-'} | " + " | ".join(values) + " |")
-    lines += remaining_lines(hours, to_run)
+    lines += remaining_lines(*plan_costs(root, cells))
     planned = {cell.job for cell in cells}
     outside = sorted({p.relative_to(root).parts[0] for p in root.rglob(COMPLETE)} - planned)
     if outside:
@@ -687,7 +702,40 @@ def claims_page(roots: Sequence[Path], *, note: str | None = None) -> str:
         "how the policy uses the reward than about the reward.",
         "",
         context_table(claimed),
+        *_study_compute(roots, records),
         provenance(Path(roots[0]), records, command=command),
         "",
     ]
     return "\n".join(lines)
+
+
+def _study_compute(roots: Sequence[Path], records: Records) -> list[str]:
+    """The claims page's compute: the recorded wall hours per stage over all the folders,
+    and per folder with a plan the core-hours its unrecorded runs will take at its
+    recorded costs; ``[]`` without records."""
+    lines = compute_lines(Path(roots[0]), records)
+    if not lines:
+        return []
+    out = ["## Compute", "", *lines, ""]
+    left = []
+    for root in roots:
+        cells = read_plan(Path(root)) if Path(root).is_dir() else None
+        if cells:
+            hours, to_run = plan_costs(Path(root), cells)
+            unknown = sorted(m for m in to_run if not hours.get(m))
+            left.append(
+                f"`{root}`: {_runs(sum(to_run.values()))} to go, about "
+                f"{remaining_hours(hours, to_run):.1f} core-hours"
+                + (
+                    f" (and {', '.join(unknown)}, with no recorded cell to go by)"
+                    if unknown
+                    else ""
+                )
+            )
+    if left:
+        out += [
+            "To finish, at each figure's recorded costs (its page's **To finish** has the "
+            "methods): " + "; ".join(left) + ".",
+            "",
+        ]
+    return out

@@ -127,6 +127,12 @@ def test_the_plan_says_what_its_unrecorded_runs_cost_at_the_recorded_costs(tmp_p
     assert "3 method runs not recorded" in line and "about **4.0 core-hours**" in line
     assert "gt 1 × 2.00 h (median of 2); tgr 1 × 2.00 h (median of 1)" in line
     assert "no recorded cell to go by for bc (1 run, not counted)" in line
+    # the study's claims page sums them over its folders
+    from srl.report import claims_page
+
+    page = claims_page([root])
+    assert "## Compute" in page and "| all | 6.00 |" in page  # gt 1 + 3 h, tgr 1.75 + 0.25 h
+    assert f"`{root}`: 3 runs to go, about 4.0 core-hours (and bc, with no recorded" in page
 
 
 def test_a_record_of_other_settings_than_the_plans_is_shown_as_such(tmp_path):
