@@ -36,6 +36,7 @@ generate:
   frames_per_batch: 200
   shard_steps: 20000
   ray: {}
+  portable: true
 task:
   name: box
   max_steps: 400
@@ -65,6 +66,7 @@ scale:
   reward_batch: 256
   reward_pixel_steps: 1500
   reward_pixel_batch: 64
+  reward_pixel_precision: auto
   episode_probability: 0.5
   timestep_probability: 0.125
   validation_fraction: 0.1
@@ -91,7 +93,7 @@ reward:
   ot_beta: 5.0
   ot_input: features
   balance: true
-  lr: 0.0001
+  lr: 0.0003
   weight_decay: 0.0
   steps: null
   batch_size: null
@@ -103,7 +105,7 @@ reward:
   - 256
   augment: true
   pixel_channels: 32
-  pixel_precision: fp32
+  pixel_precision: auto
   threshold: 0.5
   relabel: true
   progress: true
@@ -142,6 +144,7 @@ pipeline:
   report_episodes: 50
   report_seed: 3000
   records: results/study/fig3
+  share: multirun/shared
   select:
     metrics:
     - precision
@@ -173,12 +176,12 @@ pipeline:
     hard_interval: 100
     hidden_dims: null
 data:
-  root: data
+  root: data/avx2
   seed: 0
   name: box-both-cpu-seed0
   verify: true
 train:
-  dataset: /work/frozen7/multirun/pipeline/fig3_episode_level/task=box,obs=both,method=tgr,agent=crr_mc,supervision=episode,budget=1,scale=cpu,seed=1,threshold=0.5/tgr/candidates/lr=0.0001/relabel/dataset
+  dataset: /tmp/frozen5/multirun/pipeline/fig3_episode_level/task=box,obs=both,method=tgr,agent=crr_mc,supervision=episode,budget=1,scale=cpu,seed=1,threshold=0.5/tgr/candidates/lr=0.0003/relabel/dataset
   episodes: null
   steps: 30000
   batch: 512
