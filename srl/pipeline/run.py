@@ -186,9 +186,9 @@ class _Runner:
         in the finished heads another stage of that key trained (``None``: no sharing)."""
         if self.share is None or not isinstance(stage, RewardStage):
             return None
-        if stage.name in self.force:  # computed again on purpose: nothing copied in
-            return stage.heads_key(run, upstream)
         key = stage.heads_key(run, upstream)
+        if stage.name in self.force:  # computed again on purpose: nothing copied in
+            return key
         copied = self.share.seed_heads(key, out, stage.checkpoints(run))
         if copied:
             log.info("%s: reward heads shared, resumed from their checkpoints: %s", label,

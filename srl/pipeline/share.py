@@ -93,21 +93,13 @@ class SharedOutputs:
         already recorded and still done keeps its entry)."""
         if stage not in SHARED_STAGES or self.find(stage, digest, out) is not None:
             return  # another finished folder holds it already
-        entry = self._entry(stage, digest)
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        tmp = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({"out": str(Path(out).resolve()), "time": time.time()}))
-        tmp.replace(entry)
+        _write_entry(self._entry(stage, digest), {"out": str(Path(out).resolve())})
 
     def add_heads(self, key: str, out: Path, checkpoints: Path) -> None:
         """Records the head checkpoints of the finished reward stage ``out`` (whose
         ``done.json`` holds ``heads_key``) under ``key``; the last one recorded wins."""
-        entry = self.root / HEADS / f"{key}.json"
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        tmp = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
         data = {"out": str(Path(out).resolve()), "checkpoints": str(Path(checkpoints).resolve())}
-        tmp.write_text(json.dumps({**data, "time": time.time()}))
-        tmp.replace(entry)
+        _write_entry(self.root / HEADS / f"{key}.json", data)
 
     def seed_heads(self, key: str, out: Path, checkpoints: Path) -> list[str]:
         """Copies into ``checkpoints`` (a reward stage about to run in ``out``) the head
@@ -140,3 +132,11 @@ class SharedOutputs:
                 shutil.copy2(path, target)
                 copied.append(path.stem)
         return copied
+
+
+def _write_entry(entry: Path, data: dict) -> None:
+    """Writes an entry (``data`` and the time) atomically: a reader sees the old or the new."""
+    entry.parent.mkdir(parents=True, exist_ok=True)
+    tmp = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps({**data, "time": time.time()}))
+    tmp.replace(entry)
